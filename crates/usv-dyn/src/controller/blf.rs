@@ -1,0 +1,397 @@
+//! The adaptive backstepping law with barrier Lyapunov functions, eqs. (9), (10), (15), (16).
+//!
+//! ```text
+//! z1 = eta - x_d,  z2 = nu - alpha
+//! alpha = J^T (x_d' - Q1),            Q1_i = (b1_i^2 - z1_i^2) k1_i z1_i           (9), (10)
+//! tau = C nu + D nu + g + M alpha'
+//!       - sum_i z1_i J_i^T / (b1_i^2 - z1_i^2)                                      [= J^T w1]
+//!       - (z2^T)^+ sum_i z2_i (a_i - alpha'_i) / (b2_i^2 - z2_i^2)                  [= p w2^T (a - alpha')]
+//!       - K2 z2
+//!       - (z2^T)^+ sum_i ( kh z2_i^2/(2 eps^2) + mh z2_i^2/(2 delta^2) -/+ eps^2/2 -/+ delta^2/2 )  (15)
+//! kh' = gamma0 sum_i z2_i^2 / (2 eps^2),  mh' = beta0 sum_i z2_i^2 / (2 delta^2)          (16)
+//! ```
+//!
+//! `kh, mh` (kappa_hat, mu_hat) estimate `h_m^2` and `theta^2`; they are the controller state.
+//! `alpha'` is computed from the state (no numerical differentiation):
+//! `alpha' = r S^T J^T (x_d' - Q1) + J^T (x_d'' - Q1')`, `Q1_i' = k1_i (b1_i^2 - 3 z1_i^2) z1_i'`,
+//! `z1' = J nu - x_d'`.
+//!
+//! The paper leaves four things open; each is an option in [`BlfOptions`]:
+//! [`AlgebraicLoop`], [`PseudoInverse`], [`BarrierMode`] and [`EpsDeltaSign`].
+
+use nalgebra::{Vector2, Vector3};
+
+use super::{ControlOutput, Controller};
+use crate::error::{check, Result, UsvError};
+use crate::reference::RefSample;
+use crate::vessel::{rotation, skew_z, Vessel};
+
+/// How the acceleration `a = nu'` inside the second sum of (15) is obtained. A causal
+/// controller cannot read the true `a` (it depends on `sat(tau)` and on the unknown `H`).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+#[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
+#[cfg_attr(feature = "serde", serde(rename_all = "snake_case"))]
+pub enum AlgebraicLoop {
+    /// Substitute the nominal model `a = M^-1 (tau - C nu - D nu - g)` (no `H`, no saturation)
+    /// and solve the resulting rank-one system `(I + p q^T) tau = rhs` in closed form
+    /// (Sherman–Morrison), with `p = (z2^T)^+`, `q = M^-T w2`. Default.
+    #[default]
+    ImplicitNominal,
+    /// Use the backward difference of the measured velocity over the last accepted step,
+    /// `a ~ (nu_k - nu_{k-1}) / h` (zero before the first step).
+    PreviousStep,
+}
+
+/// The Moore–Penrose inverse `(z2^T)^+` of the row vector `z2^T`, eq. (14).
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+#[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
+#[cfg_attr(feature = "serde", serde(rename_all = "snake_case", tag = "kind"))]
+pub enum PseudoInverse {
+    /// `z2 / |z2|^2`, and exactly `0` at `z2 = 0` as (14) says. It multiplies a constant term
+    /// in (15), so `|tau|` grows like `1/|z2|` near `z2 = 0` (saturation then clips it). Default.
+    #[default]
+    Exact,
+    /// Tikhonov-damped `z2 / (|z2|^2 + rho^2)`: bounded by `1/(2 rho)`; no longer satisfies
+    /// `z2^T p = 1` exactly, so the cancellations of the proof hold only for `|z2| >> rho`.
+    Damped { rho: f64 },
+}
+
+/// Behaviour when a constrained error reaches its bound (`|z1_i| >= b1_i` or `|z2_i| >= b2_i`).
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+#[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
+#[cfg_attr(feature = "serde", serde(rename_all = "snake_case", tag = "kind"))]
+pub enum BarrierMode {
+    /// Stop with [`UsvError::ConstraintViolated`] naming the signal, time, value and bound.
+    /// This is the theory of the paper: the law is undefined outside the set. Default.
+    #[default]
+    Strict,
+    /// Keep going: the barrier terms (`Q1`, `w1 = z1/(b1^2 - z1^2)`, `w2`) are evaluated at the
+    /// error clamped to `[-(1 - margin) b, (1 - margin) b]`, so the law stays finite and keeps
+    /// pushing inward outside the set. `margin` in (0, 1).
+    Guarded { margin: f64 },
+}
+
+/// Sign of the constant `eps^2/2 + delta^2/2` terms in the last sum of (15).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+#[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
+#[cfg_attr(feature = "serde", serde(rename_all = "snake_case"))]
+pub enum EpsDeltaSign {
+    /// As printed: `... - eps^2/2 - delta^2/2`. Then the residual in (19) is
+    /// `+sum(eps^2 + delta^2)`, not 0. Default (the published law).
+    #[default]
+    Printed,
+    /// `... + eps^2/2 + delta^2/2`: the sign the proof of (19) needs.
+    Corrected,
+}
+
+/// Options for the points the paper leaves open.
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+#[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
+#[cfg_attr(feature = "serde", serde(deny_unknown_fields, default))]
+pub struct BlfOptions {
+    pub algebraic_loop: AlgebraicLoop,
+    pub pseudo_inverse: PseudoInverse,
+    pub barrier: BarrierMode,
+    pub eps_delta_sign: EpsDeltaSign,
+    /// Leakage (sigma-modification) on the adaptive laws:
+    /// `kh' = gamma0 (sum z2_i^2/(2 eps^2) - sigma kh)`, same for `mh` with `beta0`.
+    /// `0` is the paper's law (the estimates only grow).
+    pub leakage: f64,
+    /// Drop every barrier term (Q1 -> K1 z1, w1 -> z1, w2 -> 0): the same backstepping design with
+    /// quadratic Lyapunov functions (QLF), the control group of a BLF paper.
+    pub quadratic: bool,
+}
+
+/// Gains and bounds of the law, named as in the paper.
+#[derive(Debug, Clone, Copy, PartialEq)]
+#[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
+#[cfg_attr(feature = "serde", serde(deny_unknown_fields))]
+pub struct BlfGains {
+    /// Diagonal of K1.
+    pub k1: Vector3<f64>,
+    /// Diagonal of K2.
+    pub k2: Vector3<f64>,
+    /// Bounds on |z1_i|.
+    pub b1: Vector3<f64>,
+    /// Bounds on |z2_i|.
+    pub b2: Vector3<f64>,
+    pub gamma0: f64,
+    pub beta0: f64,
+    pub eps: f64,
+    pub delta: f64,
+}
+
+impl BlfGains {
+    /// The paper's simulation section.
+    pub fn paper() -> Self {
+        BlfGains {
+            k1: Vector3::new(1.0, 10.0, 0.1),
+            k2: Vector3::new(0.4, 40.0, 0.001),
+            b1: Vector3::new(4.6, 0.57, 0.14),
+            b2: Vector3::new(5.8, 5.0, 8.0),
+            gamma0: 0.1,
+            beta0: 2.5,
+            eps: 0.5,
+            delta: 0.5,
+        }
+    }
+
+    pub fn validate(&self) -> Result<()> {
+        check::positive3("controller.k1", &self.k1)?;
+        check::positive3("controller.k2", &self.k2)?;
+        check::positive3("controller.b1", &self.b1)?;
+        check::positive3("controller.b2", &self.b2)?;
+        check::positive("controller.gamma0", self.gamma0)?;
+        check::positive("controller.beta0", self.beta0)?;
+        check::positive("controller.eps", self.eps)?;
+        check::positive("controller.delta", self.delta)?;
+        Ok(())
+    }
+}
+
+/// The adaptive BLF controller. State: `[kappa_hat, mu_hat]`.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct BlfController {
+    model: Vessel,
+    gains: BlfGains,
+    options: BlfOptions,
+    initial: Vector2<f64>,
+    // Memory for AlgebraicLoop::PreviousStep.
+    prev_nu: Vector3<f64>,
+    prev_t: f64,
+    has_prev: bool,
+    a_prev: Vector3<f64>,
+}
+
+/// Smallest `|1 + q^T p|` accepted by the Sherman–Morrison solve.
+const MIN_SM_DENOMINATOR: f64 = 1e-9;
+
+impl BlfController {
+    /// `model` is the controller's model of the vessel (usually the plant's own parameters).
+    pub fn new(model: Vessel, gains: BlfGains, options: BlfOptions) -> Result<Self> {
+        gains.validate()?;
+        match options.pseudo_inverse {
+            PseudoInverse::Exact => {}
+            PseudoInverse::Damped { rho } => {
+                check::positive("controller.options.pseudo_inverse.rho", rho)?;
+            }
+        }
+        if let BarrierMode::Guarded { margin } = options.barrier {
+            check::in_open_unit("controller.options.barrier.margin", margin)?;
+        }
+        check::non_negative("controller.options.leakage", options.leakage)?;
+        Ok(BlfController {
+            model,
+            gains,
+            options,
+            initial: Vector2::zeros(),
+            prev_nu: Vector3::zeros(),
+            prev_t: 0.0,
+            has_prev: false,
+            a_prev: Vector3::zeros(),
+        })
+    }
+
+    /// Initial `[kappa_hat(0), mu_hat(0)]` (default zero; the paper does not state them).
+    pub fn with_initial_estimates(mut self, kappa_hat0: f64, mu_hat0: f64) -> Result<Self> {
+        check::non_negative("controller.kappa_hat0", kappa_hat0)?;
+        check::non_negative("controller.mu_hat0", mu_hat0)?;
+        self.initial = Vector2::new(kappa_hat0, mu_hat0);
+        Ok(self)
+    }
+
+    pub fn gains(&self) -> &BlfGains {
+        &self.gains
+    }
+    pub fn options(&self) -> &BlfOptions {
+        &self.options
+    }
+    pub fn model(&self) -> &Vessel {
+        &self.model
+    }
+
+    /// Strict mode: fail if `|z_i| >= b_i`. Guarded: return the clamped error and whether each
+    /// component is clamped (its time derivative is then zero).
+    #[inline]
+    fn barrier_arg(
+        &self,
+        t: f64,
+        z: &Vector3<f64>,
+        b: &Vector3<f64>,
+        sig: fn(usize) -> crate::error::Signal,
+    ) -> Result<(Vector3<f64>, [bool; 3])> {
+        let mut zc = *z;
+        let mut clamped = [false; 3];
+        for i in 0..3 {
+            match self.options.barrier {
+                BarrierMode::Strict => {
+                    // `!(a < b)` also catches NaN.
+                    if !(z[i].abs() < b[i]) {
+                        if !z[i].is_finite() {
+                            return Err(UsvError::NonFinite {
+                                t,
+                                what: sig(i).to_string(),
+                            });
+                        }
+                        return Err(UsvError::ConstraintViolated {
+                            t,
+                            signal: sig(i),
+                            value: z[i],
+                            bound: b[i],
+                        });
+                    }
+                }
+                BarrierMode::Guarded { margin } => {
+                    let lim = (1.0 - margin) * b[i];
+                    if z[i].abs() > lim {
+                        zc[i] = lim.copysign(z[i]);
+                        clamped[i] = true;
+                    }
+                }
+            }
+        }
+        Ok((zc, clamped))
+    }
+}
+
+impl Controller for BlfController {
+    type State = Vector2<f64>;
+
+    fn initial_state(&self) -> Vector2<f64> {
+        self.initial
+    }
+
+    fn control(
+        &self,
+        t: f64,
+        eta: &Vector3<f64>,
+        nu: &Vector3<f64>,
+        xc: &Vector2<f64>,
+        rf: &RefSample,
+    ) -> Result<ControlOutput<Vector2<f64>>> {
+        let g = &self.gains;
+        let (kh, mh) = (xc[0], xc[1]);
+        let b1sq = g.b1.component_mul(&g.b1);
+        let b2sq = g.b2.component_mul(&g.b2);
+        let j = rotation(eta[2]);
+        let jt = j.transpose();
+        let r = nu[2];
+
+        // Step 1: position error and virtual control, eqs. (9)-(10).
+        let z1 = eta - rf.pos;
+        let z1_dot = j * nu - rf.vel; // z1' = J nu - x_d'
+        let (q1, q1_dot, w1) = if self.options.quadratic {
+            // QLF: V1 = 1/2 z1^T z1  =>  Q1 = K1 z1, coupling term z1 (not z1/(b^2 - z^2)).
+            (g.k1.component_mul(&z1), g.k1.component_mul(&z1_dot), z1)
+        } else {
+            let (zc, clamped) = self.barrier_arg(t, &z1, &g.b1, crate::error::Signal::Z1)?;
+            let mut q1 = Vector3::zeros();
+            let mut q1_dot = Vector3::zeros();
+            let mut w1 = Vector3::zeros();
+            for i in 0..3 {
+                let gap = b1sq[i] - zc[i] * zc[i];
+                q1[i] = gap * g.k1[i] * zc[i]; // (10)
+                let zc_dot = if clamped[i] { 0.0 } else { z1_dot[i] };
+                q1_dot[i] = g.k1[i] * (b1sq[i] - 3.0 * zc[i] * zc[i]) * zc_dot;
+                w1[i] = zc[i] / gap;
+            }
+            (q1, q1_dot, w1)
+        };
+        let v_ref = rf.vel - q1;
+        let alpha = jt * v_ref; // (9)
+                                // alpha' = (J')^T (x_d' - Q1) + J^T (x_d'' - Q1'),  J' = r J S.
+        let alpha_dot = (skew_z().transpose() * (jt * v_ref)) * r + jt * (rf.acc - q1_dot);
+
+        // Step 2: velocity error.
+        let z2 = nu - alpha;
+        let w2 = if self.options.quadratic {
+            Vector3::zeros()
+        } else {
+            let (zc2, _) = self.barrier_arg(t, &z2, &g.b2, crate::error::Signal::Z2)?;
+            Vector3::from_fn(|i, _| zc2[i] / (b2sq[i] - zc2[i] * zc2[i]))
+        };
+
+        // (z2^T)^+, eq. (14).
+        let n2 = z2.norm_squared();
+        let p = match self.options.pseudo_inverse {
+            PseudoInverse::Exact => {
+                if n2 == 0.0 {
+                    Vector3::zeros()
+                } else {
+                    z2 / n2
+                }
+            }
+            PseudoInverse::Damped { rho } => z2 / (n2 + rho * rho),
+        };
+
+        // Adaptive sum of (15): sum_i (kh z2_i^2/(2eps^2) + mh z2_i^2/(2delta^2) -/+ eps^2/2 -/+ delta^2/2).
+        let e2 = g.eps * g.eps;
+        let d2 = g.delta * g.delta;
+        let constant = 3.0 * (0.5 * e2 + 0.5 * d2);
+        let adaptive_sum = n2 * (kh / (2.0 * e2) + mh / (2.0 * d2))
+            + match self.options.eps_delta_sign {
+                EpsDeltaSign::Printed => -constant,
+                EpsDeltaSign::Corrected => constant,
+            };
+
+        let m = self.model.mass();
+        let n_forces = self.model.forces(nu); // C nu + D nu + g (g = 0)
+        let base = n_forces + m * alpha_dot - jt * w1 - g.k2.component_mul(&z2) - p * adaptive_sum;
+
+        // The BLF sum with the acceleration, -p w2^T (a - alpha').
+        let tau = match self.options.algebraic_loop {
+            AlgebraicLoop::ImplicitNominal => {
+                // a = M^-1 (tau - n):  (I + p q^T) tau = base + p (q^T n + w2^T alpha'),  q = M^-T w2.
+                let q = self.model.mass_inv().transpose() * w2;
+                let rhs = base + p * (q.dot(&n_forces) + w2.dot(&alpha_dot));
+                let denom = 1.0 + q.dot(&p);
+                if !(denom.abs() >= MIN_SM_DENOMINATOR) {
+                    return Err(UsvError::Singular {
+                        t,
+                        what: "algebraic-loop solve (1 + q^T p)",
+                        denominator: denom,
+                    });
+                }
+                rhs - p * (q.dot(&rhs) / denom)
+            }
+            AlgebraicLoop::PreviousStep => base - p * w2.dot(&(self.a_prev - alpha_dot)),
+        };
+
+        // Adaptive laws (16), with optional leakage.
+        let sigma = self.options.leakage;
+        let dxc = Vector2::new(
+            g.gamma0 * (n2 / (2.0 * e2) - sigma * kh),
+            g.beta0 * (n2 / (2.0 * d2) - sigma * mh),
+        );
+        Ok(ControlOutput {
+            tau,
+            dxc,
+            z1,
+            z2,
+            alpha,
+        })
+    }
+
+    fn observe(&mut self, t: f64, _eta: &Vector3<f64>, nu: &Vector3<f64>, _applied: &Vector3<f64>) {
+        if self.has_prev {
+            let h = t - self.prev_t;
+            if h > 0.0 {
+                self.a_prev = (nu - self.prev_nu) / h;
+            }
+        }
+        self.prev_nu = *nu;
+        self.prev_t = t;
+        self.has_prev = true;
+    }
+
+    fn reset(&mut self) {
+        self.has_prev = false;
+        self.a_prev = Vector3::zeros();
+        self.prev_nu = Vector3::zeros();
+        self.prev_t = 0.0;
+    }
+
+    fn constraint_bounds(&self) -> Option<(Vector3<f64>, Vector3<f64>)> {
+        Some((self.gains.b1, self.gains.b2))
+    }
+}

@@ -1,0 +1,62 @@
+//! Control laws behind one trait. A controller sees the measured state `(eta, nu)`, its own
+//! state (adaptive estimates, integrators) and the reference; it never sees the true
+//! acceleration or the disturbance.
+
+use nalgebra::Vector3;
+
+use crate::error::Result;
+use crate::integrator::ControllerState;
+use crate::reference::RefSample;
+
+pub mod blf;
+
+pub use blf::{AlgebraicLoop, BarrierMode, BlfController, BlfGains, BlfOptions, EpsDeltaSign, PseudoInverse};
+
+/// What a control law computes at one instant.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct ControlOutput<S> {
+    /// The commanded (unsaturated) force `tau`.
+    pub tau: Vector3<f64>,
+    /// Time derivative of the controller's own state (e.g. eq. (16)).
+    pub dxc: S,
+    /// `z1 = eta - x_d`.
+    pub z1: Vector3<f64>,
+    /// `z2 = nu - alpha`.
+    pub z2: Vector3<f64>,
+    /// The virtual control `alpha` (eq. 9), or the velocity reference of the law.
+    pub alpha: Vector3<f64>,
+}
+
+/// A tracking control law.
+pub trait Controller {
+    /// The controller's own continuous state, integrated with the plant.
+    type State: ControllerState;
+
+    /// Initial controller state.
+    fn initial_state(&self) -> Self::State;
+
+    /// Evaluate the law. Must not mutate anything the next evaluation depends on: memory
+    /// changes only in [`Controller::end_step`], so RK4 stages are consistent.
+    fn control(
+        &self,
+        t: f64,
+        eta: &Vector3<f64>,
+        nu: &Vector3<f64>,
+        xc: &Self::State,
+        reference: &RefSample,
+    ) -> Result<ControlOutput<Self::State>>;
+
+    /// Called by the simulator once at the start of a run and once after each accepted step,
+    /// with the time, the measured state and the (saturated) force applied over the last step
+    /// (zero at the start). The only place a controller may update its memory. Default: nothing.
+    fn observe(&mut self, _t: f64, _eta: &Vector3<f64>, _nu: &Vector3<f64>, _applied: &Vector3<f64>) {}
+
+    /// Forget memory (called before a run).
+    fn reset(&mut self) {}
+
+    /// Bounds `(b1, b2)` on `|z1|` and `|z2|` that the simulator monitors (and reports events
+    /// for). Default: none.
+    fn constraint_bounds(&self) -> Option<(Vector3<f64>, Vector3<f64>)> {
+        None
+    }
+}

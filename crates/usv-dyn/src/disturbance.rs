@@ -1,0 +1,294 @@
+//! Environmental disturbances `H` of eq. (4) (body-frame forces and moment), bounded as in
+//! Assumption 3 (`|H| <= h_m`). The controller never sees them.
+
+use nalgebra::Vector3;
+
+use crate::error::{check, Result};
+use crate::vessel::rotation;
+
+/// A disturbance force `H(t, eta, nu)` in the body frame.
+///
+/// `force` takes `&mut self` so that a seeded random process can advance an internal cache
+/// without allocating; its value must nevertheless be a deterministic function of `t` (and of
+/// the state), whatever order the integrator asks in, so that RK4 stages agree and runs are
+/// reproducible bit for bit.
+pub trait Disturbance {
+    fn force(&mut self, t: f64, eta: &Vector3<f64>, nu: &Vector3<f64>) -> Vector3<f64>;
+    /// A bound `h_m` with `|H| <= h_m` for all t (Assumption 3).
+    fn bound(&self) -> f64;
+    /// Forget any cached state (called before a run).
+    fn reset(&mut self) {}
+}
+
+/// Which frame a force vector is given in. Earth-frame forces are rotated into the body frame
+/// with `J(psi)^T` (the moment is unchanged).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+#[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
+#[cfg_attr(feature = "serde", serde(rename_all = "snake_case"))]
+pub enum Frame {
+    #[default]
+    Body,
+    Earth,
+}
+
+#[inline]
+fn to_body(frame: Frame, psi: f64, f: Vector3<f64>) -> Vector3<f64> {
+    match frame {
+        Frame::Body => f,
+        Frame::Earth => rotation(psi).transpose() * f,
+    }
+}
+
+/// `H = 0`.
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct NoDisturbance;
+
+impl Disturbance for NoDisturbance {
+    #[inline]
+    fn force(&mut self, _t: f64, _eta: &Vector3<f64>, _nu: &Vector3<f64>) -> Vector3<f64> {
+        Vector3::zeros()
+    }
+    fn bound(&self) -> f64 {
+        0.0
+    }
+}
+
+/// A constant force, in the body or the earth frame.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct ConstantDisturbance {
+    value: Vector3<f64>,
+    frame: Frame,
+}
+
+impl ConstantDisturbance {
+    pub fn new(value: Vector3<f64>, frame: Frame) -> Result<Self> {
+        check::finite3("disturbance.value", &value)?;
+        Ok(ConstantDisturbance { value, frame })
+    }
+}
+
+impl Disturbance for ConstantDisturbance {
+    #[inline]
+    fn force(&mut self, _t: f64, eta: &Vector3<f64>, _nu: &Vector3<f64>) -> Vector3<f64> {
+        to_body(self.frame, eta[2], self.value)
+    }
+    fn bound(&self) -> f64 {
+        self.value.norm()
+    }
+}
+
+/// `H_i = A_i sin(omega_i t + phi_i)`, in the body or the earth frame.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct SinusoidalDisturbance {
+    amplitude: Vector3<f64>,
+    omega: Vector3<f64>,
+    phase: Vector3<f64>,
+    frame: Frame,
+}
+
+impl SinusoidalDisturbance {
+    pub fn new(amplitude: Vector3<f64>, omega: Vector3<f64>, phase: Vector3<f64>, frame: Frame) -> Result<Self> {
+        check::finite3("disturbance.amplitude", &amplitude)?;
+        check::finite3("disturbance.omega", &omega)?;
+        check::finite3("disturbance.phase", &phase)?;
+        Ok(SinusoidalDisturbance {
+            amplitude,
+            omega,
+            phase,
+            frame,
+        })
+    }
+}
+
+impl Disturbance for SinusoidalDisturbance {
+    #[inline]
+    fn force(&mut self, t: f64, eta: &Vector3<f64>, _nu: &Vector3<f64>) -> Vector3<f64> {
+        let f = Vector3::from_fn(|i, _| self.amplitude[i] * (self.omega[i] * t + self.phase[i]).sin());
+        to_body(self.frame, eta[2], f)
+    }
+    fn bound(&self) -> f64 {
+        self.amplitude.norm()
+    }
+}
+
+/// SplitMix64 finaliser: a good 64-bit mixing function (Steele, Lea, Flood 2014).
+#[inline]
+fn splitmix64(mut z: u64) -> u64 {
+    z = z.wrapping_add(0x9E37_79B9_7F4A_7C15);
+    z = (z ^ (z >> 30)).wrapping_mul(0xBF58_476D_1CE4_E5B9);
+    z = (z ^ (z >> 27)).wrapping_mul(0x94D0_49BB_1331_11EB);
+    z ^ (z >> 31)
+}
+
+/// Uniform in (0, 1) from 53 random bits (never exactly 0).
+#[inline]
+fn unit_open(bits: u64) -> f64 {
+    ((bits >> 11) as f64 + 0.5) * (1.0 / (1u64 << 53) as f64)
+}
+
+/// A standard normal that is a pure function of `(seed, stream, index)` (counter-based, so any
+/// sample can be recomputed without replaying a stream). Box–Muller on two hashed uniforms.
+#[inline]
+pub fn counter_normal(seed: u64, stream: u64, index: u64) -> f64 {
+    let key = splitmix64(seed ^ splitmix64(stream.wrapping_mul(0xD1B5_4A32_D192_ED03) ^ index));
+    let u1 = unit_open(key);
+    let u2 = unit_open(splitmix64(key));
+    (-2.0 * u1.ln()).sqrt() * (std::f64::consts::TAU * u2).cos()
+}
+
+/// A seeded, bounded random disturbance: on knots `t_k = k dt_knot` each axis follows a
+/// first-order Gauss–Markov process
+/// `x_{k+1} = a x_k + sqrt(1 - a^2) sigma w_k`, `a = exp(-dt_knot / t_corr)`, `w_k ~ N(0, 1)`,
+/// started from its stationary law; the knot vector is projected radially onto the ball
+/// `|H| <= h_m`, and `H(t)` interpolates linearly between knots (so it stays inside the ball and
+/// is continuous, which RK4 needs). Reproducible bit for bit from `seed`; no allocation.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct GaussMarkovDisturbance {
+    seed: u64,
+    h_m: f64,
+    sigma: Vector3<f64>,
+    t_corr: f64,
+    dt_knot: f64,
+    a: f64,
+    // Cache: raw process value at knot `k`, and the projected knots k and k + 1.
+    k: u64,
+    x_k: Vector3<f64>,
+    p_k: Vector3<f64>,
+    p_k1: Vector3<f64>,
+    x_k1: Vector3<f64>,
+}
+
+/// Largest knot index (about 10^15): keeps `t / dt_knot` exactly representable.
+const MAX_KNOT: f64 = 1.0e15;
+
+impl GaussMarkovDisturbance {
+    /// `sigma`: per-axis standard deviation before projection; `h_m`: the bound; `t_corr`:
+    /// correlation time (s); `dt_knot`: knot spacing (s).
+    pub fn new(seed: u64, h_m: f64, sigma: Vector3<f64>, t_corr: f64, dt_knot: f64) -> Result<Self> {
+        check::non_negative("disturbance.h_m", h_m)?;
+        check::non_negative3("disturbance.sigma", &sigma)?;
+        check::positive("disturbance.t_corr", t_corr)?;
+        check::positive("disturbance.dt_knot", dt_knot)?;
+        let mut d = GaussMarkovDisturbance {
+            seed,
+            h_m,
+            sigma,
+            t_corr,
+            dt_knot,
+            a: (-dt_knot / t_corr).exp(),
+            k: 0,
+            x_k: Vector3::zeros(),
+            p_k: Vector3::zeros(),
+            p_k1: Vector3::zeros(),
+            x_k1: Vector3::zeros(),
+        };
+        d.rewind();
+        Ok(d)
+    }
+
+    pub fn seed(&self) -> u64 {
+        self.seed
+    }
+
+    #[inline]
+    fn noise(&self, k: u64) -> Vector3<f64> {
+        Vector3::from_fn(|i, _| counter_normal(self.seed, i as u64, k))
+    }
+
+    #[inline]
+    fn project(&self, x: Vector3<f64>) -> Vector3<f64> {
+        let n = x.norm();
+        if n > self.h_m {
+            if n > 0.0 {
+                x * (self.h_m / n)
+            } else {
+                Vector3::zeros()
+            }
+        } else {
+            x
+        }
+    }
+
+    #[inline]
+    fn next(&self, x: &Vector3<f64>, k: u64) -> Vector3<f64> {
+        let b = (1.0 - self.a * self.a).sqrt();
+        x * self.a + self.noise(k + 1).component_mul(&self.sigma) * b
+    }
+
+    fn rewind(&mut self) {
+        self.k = 0;
+        self.x_k = self.noise(0).component_mul(&self.sigma);
+        self.x_k1 = self.next(&self.x_k, 0);
+        self.p_k = self.project(self.x_k);
+        self.p_k1 = self.project(self.x_k1);
+    }
+
+    fn advance(&mut self) {
+        self.k += 1;
+        self.x_k = self.x_k1;
+        self.p_k = self.p_k1;
+        self.x_k1 = self.next(&self.x_k, self.k);
+        self.p_k1 = self.project(self.x_k1);
+    }
+}
+
+impl Disturbance for GaussMarkovDisturbance {
+    fn force(&mut self, t: f64, _eta: &Vector3<f64>, _nu: &Vector3<f64>) -> Vector3<f64> {
+        let s = (t.max(0.0) / self.dt_knot).min(MAX_KNOT);
+        if !s.is_finite() {
+            return Vector3::zeros();
+        }
+        let j = s.floor() as u64;
+        if j < self.k {
+            self.rewind();
+        }
+        while self.k < j {
+            self.advance();
+        }
+        let frac = s - j as f64;
+        self.p_k * (1.0 - frac) + self.p_k1 * frac
+    }
+    fn bound(&self) -> f64 {
+        self.h_m
+    }
+    fn reset(&mut self) {
+        self.rewind();
+    }
+}
+
+/// Any built-in disturbance (static dispatch by `match`).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum AnyDisturbance {
+    None(NoDisturbance),
+    Constant(ConstantDisturbance),
+    Sinusoidal(SinusoidalDisturbance),
+    GaussMarkov(GaussMarkovDisturbance),
+}
+
+impl Disturbance for AnyDisturbance {
+    #[inline]
+    fn force(&mut self, t: f64, eta: &Vector3<f64>, nu: &Vector3<f64>) -> Vector3<f64> {
+        match self {
+            AnyDisturbance::None(d) => d.force(t, eta, nu),
+            AnyDisturbance::Constant(d) => d.force(t, eta, nu),
+            AnyDisturbance::Sinusoidal(d) => d.force(t, eta, nu),
+            AnyDisturbance::GaussMarkov(d) => d.force(t, eta, nu),
+        }
+    }
+    fn bound(&self) -> f64 {
+        match self {
+            AnyDisturbance::None(d) => d.bound(),
+            AnyDisturbance::Constant(d) => d.bound(),
+            AnyDisturbance::Sinusoidal(d) => d.bound(),
+            AnyDisturbance::GaussMarkov(d) => d.bound(),
+        }
+    }
+    fn reset(&mut self) {
+        match self {
+            AnyDisturbance::None(d) => d.reset(),
+            AnyDisturbance::Constant(d) => d.reset(),
+            AnyDisturbance::Sinusoidal(d) => d.reset(),
+            AnyDisturbance::GaussMarkov(d) => d.reset(),
+        }
+    }
+}

@@ -1,0 +1,134 @@
+//! Typed errors. Every fallible constructor and the simulation loop return [`UsvError`];
+//! no input is meant to make the crate panic (a panic is a bug).
+
+use std::fmt;
+
+/// A signal that carries a constraint: `z1[i]` or `z2[i]`.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
+#[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
+pub enum Signal {
+    /// Position/heading tracking error `z1 = eta - x_d`, component `i` (0 = x, 1 = y, 2 = psi).
+    Z1(usize),
+    /// Velocity error `z2 = nu - alpha`, component `i` (0 = u, 1 = v, 2 = r).
+    Z2(usize),
+}
+
+impl fmt::Display for Signal {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        match self {
+            Signal::Z1(i) => write!(f, "z1[{i}]"),
+            Signal::Z2(i) => write!(f, "z2[{i}]"),
+        }
+    }
+}
+
+/// Errors of the crate. Each variant carries the data a user needs to act on it.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+pub enum UsvError {
+    /// A parameter failed validation. `name` is the full field path (e.g. `controller.k1[2]`).
+    #[error("invalid parameter `{name}` = {value}: {reason}")]
+    InvalidParameter {
+        name: String,
+        value: String,
+        reason: String,
+    },
+    /// Strict barrier mode: a constrained error reached or left its bound.
+    #[error("constraint violated: |{signal}| = {value:.6e} >= bound {bound} at t = {t:.6} s")]
+    ConstraintViolated {
+        t: f64,
+        signal: Signal,
+        value: f64,
+        bound: f64,
+    },
+    /// A state or signal became NaN or infinite.
+    #[error("non-finite value in `{what}` at t = {t:.6} s")]
+    NonFinite { t: f64, what: String },
+    /// A linear solve inside a control law was singular (e.g. the algebraic-loop solve).
+    #[error("singular {what} at t = {t:.6} s (denominator {denominator:.3e})")]
+    Singular {
+        t: f64,
+        what: &'static str,
+        denominator: f64,
+    },
+    /// The caller's output buffer is too small or the run would exceed a documented limit.
+    #[error("resource limit: {what}: needs {needed}, limit {limit}")]
+    ResourceLimit { what: String, needed: u64, limit: u64 },
+    /// The run was cancelled by the caller (e.g. Ctrl-C forwarded from Python).
+    #[error("cancelled at t = {t:.6} s")]
+    Cancelled { t: f64 },
+}
+
+impl UsvError {
+    /// Shorthand for [`UsvError::InvalidParameter`].
+    pub fn invalid(name: impl Into<String>, value: impl fmt::Display, reason: impl Into<String>) -> Self {
+        UsvError::InvalidParameter {
+            name: name.into(),
+            value: value.to_string(),
+            reason: reason.into(),
+        }
+    }
+}
+
+pub type Result<T> = std::result::Result<T, UsvError>;
+
+/// Validation helpers used by all constructors.
+pub(crate) mod check {
+    use super::{Result, UsvError};
+    use nalgebra::Vector3;
+
+    pub fn finite(name: &str, v: f64) -> Result<f64> {
+        if v.is_finite() {
+            Ok(v)
+        } else {
+            Err(UsvError::invalid(name, v, "must be a finite number"))
+        }
+    }
+
+    pub fn positive(name: &str, v: f64) -> Result<f64> {
+        finite(name, v)?;
+        if v > 0.0 {
+            Ok(v)
+        } else {
+            Err(UsvError::invalid(name, v, "must be > 0"))
+        }
+    }
+
+    pub fn non_negative(name: &str, v: f64) -> Result<f64> {
+        finite(name, v)?;
+        if v >= 0.0 {
+            Ok(v)
+        } else {
+            Err(UsvError::invalid(name, v, "must be >= 0"))
+        }
+    }
+
+    pub fn finite3(name: &str, v: &Vector3<f64>) -> Result<()> {
+        for i in 0..3 {
+            finite(&format!("{name}[{i}]"), v[i])?;
+        }
+        Ok(())
+    }
+
+    pub fn positive3(name: &str, v: &Vector3<f64>) -> Result<()> {
+        for i in 0..3 {
+            positive(&format!("{name}[{i}]"), v[i])?;
+        }
+        Ok(())
+    }
+
+    pub fn non_negative3(name: &str, v: &Vector3<f64>) -> Result<()> {
+        for i in 0..3 {
+            non_negative(&format!("{name}[{i}]"), v[i])?;
+        }
+        Ok(())
+    }
+
+    pub fn in_open_unit(name: &str, v: f64) -> Result<f64> {
+        finite(name, v)?;
+        if v > 0.0 && v < 1.0 {
+            Ok(v)
+        } else {
+            Err(UsvError::invalid(name, v, "must lie in (0, 1)"))
+        }
+    }
+}

@@ -1,0 +1,75 @@
+//! # usv-dyn
+//!
+//! A simulation engine for trajectory-tracking control of 3-DOF unmanned surface vessels,
+//! built around the paper "Trajectory tracking control of unmanned surface vessels with input
+//! saturation and full-state constraints" (Int. J. Adv. Robotic Systems, 2018,
+//! doi:10.1177/1729881418808113): the CyberShip II model ([`vessel`]), thrust saturation
+//! ([`saturation`]), reference trajectories ([`reference`]), bounded disturbances
+//! ([`disturbance`]), the adaptive barrier-Lyapunov backstepping law ([`controller::blf`]) and an
+//! allocation-free fixed-step RK4 closed loop ([`sim`]).
+//!
+//! The crate knows nothing of Python; the `usvdyn` Python package is a thin layer over it.
+//!
+//! ## Quick start
+//!
+//! ```
+//! use usv_dyn::prelude::*;
+//!
+//! let vessel = Vessel::new(VesselParams::cybership2_paper())?;
+//! let options = BlfOptions { barrier: BarrierMode::Guarded { margin: 0.01 }, ..Default::default() };
+//! let controller = BlfController::new(vessel, BlfGains::paper(), options)?;
+//! let system = ClosedLoop::new(
+//!     vessel,
+//!     Saturation::paper(),
+//!     controller,
+//!     PaperReference::paper(),
+//!     NoDisturbance,
+//! );
+//! let config = SimConfig::new(1e-3, 5.0).record_every(10);
+//! let mut sim = Simulation::new(system, InitialState::paper(), config)?;
+//! let (recording, outcome) = sim.run_recorded()?;
+//! assert_eq!(recording.len(), 501);
+//! println!("max |z1| = {:?}", outcome.metrics.max_abs_z1);
+//! # Ok::<(), usv_dyn::UsvError>(())
+//! ```
+//!
+//! ## Where the paper is silent or wrong
+//! Each point is an option with a documented default: [`controller::AlgebraicLoop`] (how the
+//! acceleration inside (15) is obtained), [`controller::PseudoInverse`] (eq. 14 near `z2 = 0`),
+//! [`controller::BarrierMode`] (what happens when a constrained error reaches its bound),
+//! [`controller::EpsDeltaSign`] (the sign erratum of (15)), [`vessel::CoriolisForm`] (the sign
+//! typos in the printed `C(nu)`), [`sim::ControlTiming`] (continuous-time law or zero-order hold).
+//! The paper's hydrodynamic set is anti-damped in yaw: see
+//! [`vessel::VesselParams::cybership2_paper`].
+
+pub mod controller;
+pub mod disturbance;
+pub mod error;
+pub mod integrator;
+pub mod reference;
+pub mod saturation;
+pub mod sim;
+pub mod vessel;
+
+pub use error::{Result, Signal, UsvError};
+
+/// The types most programs need.
+pub mod prelude {
+    pub use crate::controller::{
+        AlgebraicLoop, BarrierMode, BlfController, BlfGains, BlfOptions, ControlOutput, Controller, EpsDeltaSign,
+        PseudoInverse,
+    };
+    pub use crate::disturbance::{
+        AnyDisturbance, ConstantDisturbance, Disturbance, Frame, GaussMarkovDisturbance, NoDisturbance,
+        SinusoidalDisturbance,
+    };
+    pub use crate::error::{Result, Signal, UsvError};
+    pub use crate::integrator::{OdeState, Rk4, System};
+    pub use crate::reference::{AnyReference, Circle, PaperReference, RefSample, Reference, StraightLine};
+    pub use crate::saturation::Saturation;
+    pub use crate::sim::{
+        ClosedLoop, ClosedLoopState, ConstraintEvent, ControlTiming, InitialState, Metrics, NoRecording, Observer,
+        Outcome, Recording, SimConfig, Simulation,
+    };
+    pub use crate::vessel::{rotation, CoriolisForm, Vessel, VesselParams};
+}

@@ -1,0 +1,177 @@
+//! Reference trajectories `x_d(t) = [x_d, y_d, psi_d]` with their first two time derivatives,
+//! which the virtual control (9) and its derivative need. All are closed-form: nothing is
+//! differentiated numerically.
+
+use nalgebra::Vector3;
+
+use crate::error::{check, Result, UsvError};
+
+/// `x_d, x_d', x_d''` at one instant.
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct RefSample {
+    pub pos: Vector3<f64>,
+    pub vel: Vector3<f64>,
+    pub acc: Vector3<f64>,
+}
+
+/// A desired trajectory in the earth frame.
+pub trait Reference {
+    /// `x_d(t), x_d'(t), x_d''(t)`. Must be finite for every finite `t`.
+    fn sample(&self, t: f64) -> RefSample;
+}
+
+/// The paper's reference, eq. (21):
+/// `x_d = a_x sin(w t)`, `y_d = a_y cos(4 w t)`, `psi_d = atan(y_d' / x_d')`, with the paper's
+/// `a_x = 4`, `a_y = 1.4`, `w = 0.5` (so `y_d = 1.4 cos 2t`).
+///
+/// `atan`, not `atan2`: `psi_d` stays in `(-pi/2, pi/2)` and the vessel runs astern whenever
+/// `x_d' < 0`. The ratio `y_d'/x_d'` is `0/0` at `w t = pi/2 + k pi` (t = pi + 2k pi for the paper),
+/// but it simplifies exactly to `f(t) = -16 (a_y/a_x) sin(w t) cos(2 w t)` (a smooth function), so
+/// `psi_d = atan f` and its derivatives are evaluated in closed form, finite everywhere, `t = pi`
+/// included.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct PaperReference {
+    ax: f64,
+    ay: f64,
+    w: f64,
+}
+
+impl PaperReference {
+    /// The paper's exact trajectory.
+    pub fn paper() -> Self {
+        PaperReference {
+            ax: 4.0,
+            ay: 1.4,
+            w: 0.5,
+        }
+    }
+
+    /// Same family with other amplitudes and base frequency (y keeps frequency `4 w`).
+    pub fn new(ax: f64, ay: f64, w: f64) -> Result<Self> {
+        check::positive("reference.ax", ax)?;
+        check::finite("reference.ay", ay)?;
+        check::positive("reference.w", w)?;
+        Ok(PaperReference { ax, ay, w })
+    }
+}
+
+impl Reference for PaperReference {
+    fn sample(&self, t: f64) -> RefSample {
+        let (ax, ay, w) = (self.ax, self.ay, self.w);
+        let (s1, c1) = (w * t).sin_cos();
+        let (s4, c4) = (4.0 * w * t).sin_cos();
+        let (s2, c2) = (2.0 * w * t).sin_cos();
+        // Position and its derivatives, eq. (21).
+        let (x, xd, xdd) = (ax * s1, ax * w * c1, -ax * w * w * s1);
+        let (y, yd, ydd) = (ay * c4, -4.0 * ay * w * s4, -16.0 * ay * w * w * c4);
+        // psi_d = atan(f), f = y_d'/x_d' = -c sin(wt) cos(2wt), c = 16 a_y / a_x.
+        let c = 16.0 * ay / ax;
+        let f = -c * s1 * c2;
+        let fd = -c * w * (c1 * c2 - 2.0 * s1 * s2);
+        let fdd = c * w * w * (5.0 * s1 * c2 + 4.0 * c1 * s2);
+        let g = 1.0 + f * f;
+        let psi = f.atan();
+        let psid = fd / g;
+        let psidd = fdd / g - 2.0 * f * fd * fd / (g * g);
+        RefSample {
+            pos: Vector3::new(x, y, psi),
+            vel: Vector3::new(xd, yd, psid),
+            acc: Vector3::new(xdd, ydd, psidd),
+        }
+    }
+}
+
+/// A circle of radius `radius` about `center`, at angular rate `omega` (rad/s, sign = direction),
+/// heading tangent to the circle (`psi_d = theta + sign(omega) pi/2`, continuous, unwrapped).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Circle {
+    center: [f64; 2],
+    radius: f64,
+    omega: f64,
+    phase: f64,
+}
+
+impl Circle {
+    pub fn new(center: [f64; 2], radius: f64, omega: f64, phase: f64) -> Result<Self> {
+        check::finite("reference.center[0]", center[0])?;
+        check::finite("reference.center[1]", center[1])?;
+        check::positive("reference.radius", radius)?;
+        check::finite("reference.omega", omega)?;
+        if omega == 0.0 {
+            return Err(UsvError::invalid("reference.omega", omega, "must be non-zero"));
+        }
+        check::finite("reference.phase", phase)?;
+        Ok(Circle {
+            center,
+            radius,
+            omega,
+            phase,
+        })
+    }
+}
+
+impl Reference for Circle {
+    fn sample(&self, t: f64) -> RefSample {
+        let th = self.omega * t + self.phase;
+        let (s, c) = th.sin_cos();
+        let (r, w) = (self.radius, self.omega);
+        RefSample {
+            pos: Vector3::new(
+                self.center[0] + r * c,
+                self.center[1] + r * s,
+                th + w.signum() * std::f64::consts::FRAC_PI_2,
+            ),
+            vel: Vector3::new(-r * w * s, r * w * c, w),
+            acc: Vector3::new(-r * w * w * c, -r * w * w * s, 0.0),
+        }
+    }
+}
+
+/// A straight line from `start` at constant `speed` along `heading` (rad).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct StraightLine {
+    start: [f64; 2],
+    heading: f64,
+    speed: f64,
+}
+
+impl StraightLine {
+    pub fn new(start: [f64; 2], heading: f64, speed: f64) -> Result<Self> {
+        check::finite("reference.start[0]", start[0])?;
+        check::finite("reference.start[1]", start[1])?;
+        check::finite("reference.heading", heading)?;
+        check::finite("reference.speed", speed)?;
+        Ok(StraightLine { start, heading, speed })
+    }
+}
+
+impl Reference for StraightLine {
+    fn sample(&self, t: f64) -> RefSample {
+        let (s, c) = self.heading.sin_cos();
+        let u = self.speed;
+        RefSample {
+            pos: Vector3::new(self.start[0] + u * c * t, self.start[1] + u * s * t, self.heading),
+            vel: Vector3::new(u * c, u * s, 0.0),
+            acc: Vector3::zeros(),
+        }
+    }
+}
+
+/// Any built-in reference, for callers that pick one at run time (static dispatch by `match`).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum AnyReference {
+    Paper(PaperReference),
+    Circle(Circle),
+    Line(StraightLine),
+}
+
+impl Reference for AnyReference {
+    #[inline]
+    fn sample(&self, t: f64) -> RefSample {
+        match self {
+            AnyReference::Paper(r) => r.sample(t),
+            AnyReference::Circle(r) => r.sample(t),
+            AnyReference::Line(r) => r.sample(t),
+        }
+    }
+}

@@ -1,0 +1,69 @@
+//! Input saturation, eq. (1)–(2):
+//! `sat(tau_i) = sign(tau_i) min(tau_i_max, |tau_i|)`, `dtau = sat(tau) - tau`.
+
+use nalgebra::Vector3;
+
+use crate::error::{Result, UsvError};
+
+/// Per-axis thrust limits `tau_max = [X_max (N), Y_max (N), N_max (N m)]`.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Saturation {
+    tau_max: Vector3<f64>,
+}
+
+impl Saturation {
+    /// Limits must be positive; `f64::INFINITY` is allowed and means "no limit on this axis".
+    pub fn new(tau_max: Vector3<f64>) -> Result<Self> {
+        for i in 0..3 {
+            let v = tau_max[i];
+            if v.is_nan() || v <= 0.0 {
+                return Err(UsvError::invalid(
+                    format!("tau_max[{i}]"),
+                    v,
+                    "must be > 0 (inf = unlimited)",
+                ));
+            }
+        }
+        Ok(Saturation { tau_max })
+    }
+
+    /// No saturation on any axis.
+    pub fn unlimited() -> Self {
+        Saturation {
+            tau_max: Vector3::repeat(f64::INFINITY),
+        }
+    }
+
+    /// The paper's limits: 300 N, 350 N, 350 N m.
+    pub fn paper() -> Self {
+        Saturation {
+            tau_max: Vector3::new(300.0, 350.0, 350.0),
+        }
+    }
+
+    pub fn limits(&self) -> &Vector3<f64> {
+        &self.tau_max
+    }
+
+    /// `sat(tau)`, eq. (1). NaN in gives NaN out (caught by the simulator's finiteness check).
+    #[inline]
+    pub fn apply(&self, tau: &Vector3<f64>) -> Vector3<f64> {
+        Vector3::from_fn(|i, _| {
+            let lim = self.tau_max[i];
+            // sign(tau) min(lim, |tau|); clamp keeps NaN as NaN.
+            tau[i].clamp(-lim, lim)
+        })
+    }
+
+    /// `dtau = sat(tau) - tau`, eq. (2).
+    #[inline]
+    pub fn deficit(&self, tau: &Vector3<f64>) -> Vector3<f64> {
+        self.apply(tau) - tau
+    }
+
+    /// Which axes are saturated (`|tau_i| > tau_i_max`).
+    #[inline]
+    pub fn active(&self, tau: &Vector3<f64>) -> [bool; 3] {
+        [0, 1, 2].map(|i| tau[i].abs() > self.tau_max[i])
+    }
+}

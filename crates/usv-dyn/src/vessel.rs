@@ -1,0 +1,372 @@
+//! The 3-DOF vessel model, eq. (4)/(5) of the paper:
+//!
+//! ```text
+//! eta' = J(psi) nu
+//! M nu' + C(nu) nu + D(nu) nu + g(eta) = sat(tau) + H
+//! ```
+//!
+//! with `eta = [x, y, psi]` (earth frame) and `nu = [u, v, r]` (body frame). For a surface
+//! vessel in the horizontal plane the restoring term is `g(eta) = 0`, which is what this crate
+//! uses.
+//!
+//! Hydrodynamic coefficients follow the naming of the paper (and of Skjetne, Smogeli and
+//! Fossen, 2004): `X_u` is the linear surge damping derivative, `X_uu` the `|u|u` one, `Y_rv` the
+//! `|r|v` one, `X_du` the added mass in surge (the paper writes `X_{\dot u}`), and so on.
+
+use nalgebra::{Matrix3, Vector3};
+
+use crate::error::{check, Result, UsvError};
+
+/// Rotation from body to earth frame, `J(psi)` (eq. 4).
+#[inline]
+pub fn rotation(psi: f64) -> Matrix3<f64> {
+    let (s, c) = psi.sin_cos();
+    Matrix3::new(c, -s, 0.0, s, c, 0.0, 0.0, 0.0, 1.0)
+}
+
+/// `S` with `J'(psi) = r J(psi) S` (used for the time derivative of the virtual control).
+#[inline]
+pub fn skew_z() -> Matrix3<f64> {
+    Matrix3::new(0.0, -1.0, 0.0, 1.0, 0.0, 0.0, 0.0, 0.0, 0.0)
+}
+
+/// Which Coriolis–centripetal matrix to use.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+#[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
+#[cfg_attr(feature = "serde", serde(rename_all = "snake_case"))]
+pub enum CoriolisForm {
+    /// The standard skew-symmetric form (Fossen):
+    /// `C = [[0, 0, -m22 v - m23 r], [0, 0, m11 u], [m22 v + m23 r, -m11 u, 0]]`,
+    /// so that `nu^T C(nu) nu = 0`. Default.
+    #[default]
+    SkewSymmetric,
+    /// The matrix exactly as printed under Figure 4 of the paper, with its two sign typos:
+    /// `c13 = (-m - Y_dv) v - (m x_g - Y_dr) r` and `c32 = +(m - X_du) u`. Not skew-symmetric:
+    /// it injects energy. Offered only to study the erratum.
+    Printed,
+}
+
+/// Named hydrodynamic and rigid-body parameters of a 3-DOF surface vessel.
+#[derive(Debug, Clone, Copy, PartialEq)]
+#[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
+#[cfg_attr(feature = "serde", serde(deny_unknown_fields))]
+pub struct VesselParams {
+    /// Mass m [kg].
+    pub m: f64,
+    /// Yaw moment of inertia I_z [kg m^2].
+    pub iz: f64,
+    /// Longitudinal centre of gravity x_g [m].
+    pub xg: f64,
+    // Added mass (the paper writes X_{\dot u} etc.).
+    pub x_du: f64,
+    pub y_dv: f64,
+    pub y_dr: f64,
+    pub n_dv: f64,
+    pub n_dr: f64,
+    // Surge damping: d11 = -X_u - X_uu |u| - X_uuu u^2.
+    pub x_u: f64,
+    pub x_uu: f64,
+    pub x_uuu: f64,
+    // Sway damping: d22 = -Y_v - Y_vv |v| - Y_rv |r|, d23 = -Y_r - Y_vr |v| - Y_rr |r|.
+    pub y_v: f64,
+    pub y_vv: f64,
+    pub y_rv: f64,
+    pub y_r: f64,
+    pub y_vr: f64,
+    pub y_rr: f64,
+    // Yaw damping: d32 = -N_v - N_vv |v| - N_rv |r|, d33 = -N_r - N_vr |v| - N_rr |r|.
+    pub n_v: f64,
+    pub n_vv: f64,
+    pub n_rv: f64,
+    pub n_r: f64,
+    pub n_vr: f64,
+    pub n_rr: f64,
+}
+
+impl VesselParams {
+    /// CyberShip II exactly as printed in the paper (list under Figure 4).
+    ///
+    /// Beware: this set is **anti-damped in yaw**. With `N_r = 4`, `N_vr = 0.5`, `N_rr = 0.8`,
+    /// `d33 = -N_r - N_vr |v| - N_rr |r| <= -4` everywhere, so the open-loop plant is unstable and
+    /// `nu^T D(nu) nu < 0` on much of the velocity space. `m, I_z, x_g`, the added masses and the
+    /// surge terms agree with Skjetne et al. (2004); `Y_v, Y_vv, Y_r, N_v, N_vv` come from another
+    /// circulating set; `Y_rv, Y_vr, Y_rr, N_rv, N_r, N_vr, N_rr` match no published set (mostly
+    /// flipped signs). Use [`VesselParams::cybership2_skjetne2004`] for the published model.
+    pub fn cybership2_paper() -> Self {
+        VesselParams {
+            m: 23.8,
+            iz: 1.76,
+            xg: 0.046,
+            x_du: -2.0,
+            y_dv: -10.0,
+            y_dr: 0.0, // printed as "-0"
+            n_dv: 0.0,
+            n_dr: -1.0,
+            x_u: -0.7225,
+            x_uu: -1.3274,
+            x_uuu: -5.8664,
+            y_v: -0.8612,
+            y_vv: -36.2823,
+            y_rv: 2.0,
+            y_r: 0.1079,
+            y_vr: 1.0,
+            y_rr: 3.0,
+            n_v: 0.1052,
+            n_vv: 5.0437,
+            n_rv: 5.0,
+            n_r: 4.0,
+            n_vr: 0.5,
+            n_rr: 0.8,
+        }
+    }
+
+    /// CyberShip II as published by Skjetne, Smogeli and Fossen, "A nonlinear ship manoeuvering
+    /// model: identification and adaptive control with experiments for a model ship", Modeling,
+    /// Identification and Control 25(1), 2004. Damped in every axis (`d11, d22, d33 > 0`), though
+    /// the sway–yaw coupling (`d23 != d32`) makes `D` non-symmetric.
+    pub fn cybership2_skjetne2004() -> Self {
+        VesselParams {
+            m: 23.8,
+            iz: 1.76,
+            xg: 0.046,
+            x_du: -2.0,
+            y_dv: -10.0,
+            y_dr: 0.0,
+            n_dv: 0.0,
+            n_dr: -1.0,
+            x_u: -0.72253,
+            x_uu: -1.32742,
+            x_uuu: -5.86643,
+            y_v: -0.88965,
+            y_vv: -36.47287,
+            y_rv: -0.805,
+            y_r: -7.250,
+            y_vr: -0.845,
+            y_rr: -3.450,
+            n_v: 0.03130,
+            n_vv: 3.95645,
+            n_rv: 0.130,
+            n_r: -1.900,
+            n_vr: 0.080,
+            n_rr: -0.750,
+        }
+    }
+
+    /// Check every field is finite and that `M` is symmetric positive definite.
+    pub fn validate(&self, prefix: &str) -> Result<()> {
+        let fields: [(&str, f64); 23] = [
+            ("m", self.m),
+            ("iz", self.iz),
+            ("xg", self.xg),
+            ("x_du", self.x_du),
+            ("y_dv", self.y_dv),
+            ("y_dr", self.y_dr),
+            ("n_dv", self.n_dv),
+            ("n_dr", self.n_dr),
+            ("x_u", self.x_u),
+            ("x_uu", self.x_uu),
+            ("x_uuu", self.x_uuu),
+            ("y_v", self.y_v),
+            ("y_vv", self.y_vv),
+            ("y_rv", self.y_rv),
+            ("y_r", self.y_r),
+            ("y_vr", self.y_vr),
+            ("y_rr", self.y_rr),
+            ("n_v", self.n_v),
+            ("n_vv", self.n_vv),
+            ("n_rv", self.n_rv),
+            ("n_r", self.n_r),
+            ("n_vr", self.n_vr),
+            ("n_rr", self.n_rr),
+        ];
+        for (name, v) in fields {
+            check::finite(&format!("{prefix}{name}"), v)?;
+        }
+        check::positive(&format!("{prefix}m"), self.m)?;
+        check::positive(&format!("{prefix}iz"), self.iz)?;
+        if self.y_dr != self.n_dv {
+            return Err(UsvError::invalid(
+                format!("{prefix}n_dv"),
+                self.n_dv,
+                format!("M must be symmetric: n_dv must equal y_dr = {}", self.y_dr),
+            ));
+        }
+        let mm = self.mass_matrix();
+        // Sylvester's criterion on the symmetric M.
+        let d1 = mm[(0, 0)];
+        let d2 = mm[(1, 1)];
+        let det23 = mm[(1, 1)] * mm[(2, 2)] - mm[(1, 2)] * mm[(2, 1)];
+        if !(d1 > 0.0) {
+            return Err(UsvError::invalid(
+                format!("{prefix}x_du"),
+                self.x_du,
+                format!("M must be positive definite: m - x_du = {d1} <= 0"),
+            ));
+        }
+        if !(d2 > 0.0 && det23 > 0.0) {
+            return Err(UsvError::invalid(
+                format!("{prefix}n_dr"),
+                self.n_dr,
+                "M must be positive definite: the sway-yaw block (m - y_dv, m xg - y_dr; m xg - n_dv, iz - n_dr) is not",
+            ));
+        }
+        Ok(())
+    }
+
+    /// Inertia matrix `M = M_RB + M_A` (rigid body plus added mass).
+    pub fn mass_matrix(&self) -> Matrix3<f64> {
+        let m11 = self.m - self.x_du;
+        let m22 = self.m - self.y_dv;
+        let m23 = self.m * self.xg - self.y_dr;
+        let m32 = self.m * self.xg - self.n_dv;
+        let m33 = self.iz - self.n_dr;
+        Matrix3::new(m11, 0.0, 0.0, 0.0, m22, m23, 0.0, m32, m33)
+    }
+
+    /// Damping matrix `D(nu)` as printed in the paper (the printed form of D has no typo).
+    pub fn damping(&self, nu: &Vector3<f64>) -> Matrix3<f64> {
+        let (u, v, r) = (nu[0], nu[1], nu[2]);
+        let (au, av, ar) = (u.abs(), v.abs(), r.abs());
+        let d11 = -self.x_u - self.x_uu * au - self.x_uuu * u * u;
+        let d22 = -self.y_v - self.y_vv * av - self.y_rv * ar;
+        let d23 = -self.y_r - self.y_vr * av - self.y_rr * ar;
+        let d32 = -self.n_v - self.n_vv * av - self.n_rv * ar;
+        let d33 = -self.n_r - self.n_vr * av - self.n_rr * ar;
+        Matrix3::new(d11, 0.0, 0.0, 0.0, d22, d23, 0.0, d32, d33)
+    }
+
+    /// Does `nu^T D(nu) nu > 0` hold on the box `|nu_i| <= half_width_i`? Checked on a regular
+    /// grid of `n` points per axis (`n >= 2`, origin excluded). A check on a grid, not a proof.
+    pub fn dissipativity(&self, half_width: &Vector3<f64>, n: usize) -> Result<Dissipativity> {
+        check::positive3("half_width", half_width)?;
+        if !(2..=201).contains(&n) {
+            return Err(UsvError::invalid("n", n, "grid points per axis must lie in 2..=201"));
+        }
+        let mut report = Dissipativity {
+            min_ratio: f64::INFINITY,
+            argmin: Vector3::zeros(),
+            min_diag: [f64::INFINITY; 3],
+        };
+        let step = |i: usize, k: usize| -half_width[k] + 2.0 * half_width[k] * (i as f64) / ((n - 1) as f64);
+        for i in 0..n {
+            for j in 0..n {
+                for l in 0..n {
+                    let nu = Vector3::new(step(i, 0), step(j, 1), step(l, 2));
+                    let d = self.damping(&nu);
+                    for k in 0..3 {
+                        report.min_diag[k] = report.min_diag[k].min(d[(k, k)]);
+                    }
+                    let n2 = nu.norm_squared();
+                    if n2 == 0.0 {
+                        continue;
+                    }
+                    let ratio = nu.dot(&(d * nu)) / n2;
+                    if ratio < report.min_ratio {
+                        report.min_ratio = ratio;
+                        report.argmin = nu;
+                    }
+                }
+            }
+        }
+        Ok(report)
+    }
+}
+
+/// Result of [`VesselParams::dissipativity`].
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Dissipativity {
+    /// Smallest `nu^T D(nu) nu / |nu|^2` on the grid.
+    pub min_ratio: f64,
+    /// Where it is reached.
+    pub argmin: Vector3<f64>,
+    /// Smallest diagonal damping `d_ii(nu)` on the grid, per axis (negative = anti-damped).
+    pub min_diag: [f64; 3],
+}
+
+impl Dissipativity {
+    /// `true` iff `nu^T D(nu) nu > 0` at every non-zero grid point.
+    pub fn is_dissipative(&self) -> bool {
+        self.min_ratio > 0.0
+    }
+}
+
+/// A vessel ready to simulate: parameters with `M` and `M^-1` precomputed.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Vessel {
+    params: VesselParams,
+    coriolis: CoriolisForm,
+    m: Matrix3<f64>,
+    m_inv: Matrix3<f64>,
+}
+
+impl Vessel {
+    /// Validate the parameters and precompute `M^-1`.
+    pub fn new(params: VesselParams) -> Result<Self> {
+        Self::with_coriolis(params, CoriolisForm::SkewSymmetric)
+    }
+
+    /// As [`Vessel::new`], with a chosen Coriolis form.
+    pub fn with_coriolis(params: VesselParams, coriolis: CoriolisForm) -> Result<Self> {
+        params.validate("vessel.")?;
+        let m = params.mass_matrix();
+        let m_inv = m
+            .try_inverse()
+            .ok_or_else(|| UsvError::invalid("vessel.m", params.m, "mass matrix M is singular"))?;
+        Ok(Vessel {
+            params,
+            coriolis,
+            m,
+            m_inv,
+        })
+    }
+
+    pub fn params(&self) -> &VesselParams {
+        &self.params
+    }
+    pub fn coriolis_form(&self) -> CoriolisForm {
+        self.coriolis
+    }
+    /// `M`.
+    pub fn mass(&self) -> &Matrix3<f64> {
+        &self.m
+    }
+    /// `M^-1`.
+    pub fn mass_inv(&self) -> &Matrix3<f64> {
+        &self.m_inv
+    }
+
+    /// Coriolis–centripetal matrix `C(nu)` in the configured form.
+    pub fn coriolis(&self, nu: &Vector3<f64>) -> Matrix3<f64> {
+        let (u, v, r) = (nu[0], nu[1], nu[2]);
+        let m11 = self.m[(0, 0)];
+        let m22 = self.m[(1, 1)];
+        let m23 = self.m[(1, 2)];
+        let a = m22 * v + m23 * r;
+        match self.coriolis {
+            CoriolisForm::SkewSymmetric => Matrix3::new(0.0, 0.0, -a, 0.0, 0.0, m11 * u, a, -m11 * u, 0.0),
+            CoriolisForm::Printed => {
+                let p = &self.params;
+                let c13 = (-p.m - p.y_dv) * v - (p.m * p.xg - p.y_dr) * r;
+                Matrix3::new(0.0, 0.0, c13, 0.0, 0.0, m11 * u, a, m11 * u, 0.0)
+            }
+        }
+    }
+
+    /// `D(nu)`.
+    pub fn damping(&self, nu: &Vector3<f64>) -> Matrix3<f64> {
+        self.params.damping(nu)
+    }
+
+    /// `n(nu) = C(nu) nu + D(nu) nu + g(eta)` with `g = 0`: the non-inertial forces of eq. (4).
+    #[inline]
+    pub fn forces(&self, nu: &Vector3<f64>) -> Vector3<f64> {
+        self.coriolis(nu) * nu + self.damping(nu) * nu
+    }
+
+    /// `nu' = M^-1 (tau + H - C(nu) nu - D(nu) nu - g)`, eq. (5). `tau` is the force actually
+    /// applied (already saturated).
+    #[inline]
+    pub fn acceleration(&self, nu: &Vector3<f64>, tau: &Vector3<f64>, h: &Vector3<f64>) -> Vector3<f64> {
+        self.m_inv * (tau + h - self.forces(nu))
+    }
+}
