@@ -42,6 +42,8 @@
 //! The paper's hydrodynamic set is anti-damped in yaw: see
 //! [`vessel::VesselParams::cybership2_paper`].
 
+#[cfg(feature = "parallel")]
+pub mod batch;
 pub mod controller;
 pub mod disturbance;
 pub mod error;
@@ -49,6 +51,7 @@ pub mod integrator;
 pub mod reference;
 pub mod saturation;
 pub mod sim;
+pub mod spec;
 pub mod vessel;
 
 pub use error::{Result, Signal, UsvError};

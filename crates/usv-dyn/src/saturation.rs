@@ -18,7 +18,7 @@ impl Saturation {
             let v = tau_max[i];
             if v.is_nan() || v <= 0.0 {
                 return Err(UsvError::invalid(
-                    format!("tau_max[{i}]"),
+                    format!("saturation.tau_max[{i}]"),
                     v,
                     "must be > 0 (inf = unlimited)",
                 ));

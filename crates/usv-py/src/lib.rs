@@ -1,1 +1,297 @@
+//! PyO3 bindings: the private module `usvdyn._core`. Each function converts its input (a
+//! scenario as a plain dict, see `usvdyn.Scenario`), calls one core function with the GIL
+//! released, and converts back. Errors become the exceptions of `usvdyn.errors`.
 
+use std::sync::atomic::{AtomicBool, AtomicUsize, Ordering};
+use std::sync::mpsc;
+use std::time::Duration;
+
+use numpy::ndarray::{Array1, Array2};
+use numpy::IntoPyArray;
+use pyo3::exceptions::PyKeyboardInterrupt;
+use pyo3::prelude::*;
+use pyo3::types::{PyDict, PyList};
+use usv_dyn::sim::ConstraintEvent;
+use usv_dyn::spec::{ScenarioSpec, SpecRun};
+use usv_dyn::vessel::VesselParams;
+use usv_dyn::UsvError;
+
+/// How often the waiting thread checks for Ctrl-C (and reports progress).
+const POLL: Duration = Duration::from_millis(50);
+
+/// Build an instance of a `usvdyn.errors` exception class.
+fn py_error<'py, A: pyo3::call::PyCallArgs<'py>>(py: Python<'py>, class: &str, args: A) -> PyErr {
+    let made = (|| -> PyResult<PyErr> {
+        let module = py.import("usvdyn.errors")?;
+        let instance = module.getattr(class)?.call1(args)?;
+        Ok(PyErr::from_value(instance))
+    })();
+    made.unwrap_or_else(|e| e)
+}
+
+fn usv_error_to_py(py: Python<'_>, e: UsvError) -> PyErr {
+    let msg = e.to_string();
+    match e {
+        UsvError::InvalidParameter { name, value, reason } => {
+            py_error(py, "InvalidParameterError", (msg, name, value, reason))
+        }
+        UsvError::ConstraintViolated {
+            t,
+            signal,
+            value,
+            bound,
+        } => py_error(py, "ConstraintViolation", (msg, signal.to_string(), t, value, bound)),
+        UsvError::NonFinite { t, what } => py_error(py, "NonFiniteError", (msg, what, t)),
+        UsvError::Singular { t, what, .. } => py_error(py, "SingularError", (msg, what.to_string(), t)),
+        UsvError::ResourceLimit { what, needed, limit } => {
+            py_error(py, "ResourceLimitError", (msg, what, needed, limit))
+        }
+        UsvError::Cancelled { .. } => PyKeyboardInterrupt::new_err("simulation cancelled"),
+    }
+}
+
+fn parse_spec(py: Python<'_>, obj: &Bound<'_, PyAny>, what: &str) -> PyResult<ScenarioSpec> {
+    pythonize::depythonize::<ScenarioSpec>(obj).map_err(|e| {
+        py_error(
+            py,
+            "InvalidParameterError",
+            (
+                format!("invalid {what}: {e}"),
+                what.to_string(),
+                "".to_string(),
+                e.to_string(),
+            ),
+        )
+    })
+}
+
+/// Run `work` on a worker thread with the GIL released; meanwhile poll for Ctrl-C (setting the
+/// cancel flag, then waiting for the worker to stop) and call `tick` for progress.
+fn run_interruptible<T: Send>(
+    py: Python<'_>,
+    work: impl FnOnce(&AtomicBool) -> T + Send,
+    mut tick: impl FnMut(Python<'_>) + Send,
+) -> PyResult<T> {
+    let cancel = AtomicBool::new(false);
+    let mut interrupt: Option<PyErr> = None;
+    let joined = py.detach(|| {
+        std::thread::scope(|s| {
+            let (tx, rx) = mpsc::channel::<()>();
+            let cancel_ref = &cancel;
+            let handle = s.spawn(move || {
+                let out = work(cancel_ref);
+                let _ = tx.send(());
+                out
+            });
+            loop {
+                match rx.recv_timeout(POLL) {
+                    Ok(()) | Err(mpsc::RecvTimeoutError::Disconnected) => break,
+                    Err(mpsc::RecvTimeoutError::Timeout) => Python::attach(|py| {
+                        tick(py);
+                        if interrupt.is_none() {
+                            if let Err(e) = py.check_signals() {
+                                interrupt = Some(e);
+                                cancel.store(true, Ordering::Relaxed);
+                            }
+                        }
+                    }),
+                }
+            }
+            handle.join()
+        })
+    });
+    Python::attach(|py| tick(py));
+    if let Some(e) = interrupt {
+        return Err(e);
+    }
+    match joined {
+        Ok(v) => Ok(v),
+        Err(panic) => {
+            let what = panic
+                .downcast_ref::<&str>()
+                .map(|s| s.to_string())
+                .or_else(|| panic.downcast_ref::<String>().cloned())
+                .unwrap_or_else(|| "unknown panic".into());
+            Err(py_error(
+                py,
+                "InternalError",
+                (format!(
+                    "internal error in the simulation engine (please report): {what}"
+                ),),
+            ))
+        }
+    }
+}
+
+fn vec3(py: Python<'_>, v: &[f64]) -> PyResult<Py<PyAny>> {
+    Ok(PyList::new(py, v.iter().copied())?.into_any().unbind())
+}
+
+fn event_dict<'py>(py: Python<'py>, e: &ConstraintEvent) -> PyResult<Bound<'py, PyDict>> {
+    let d = PyDict::new(py);
+    d.set_item("signal", e.signal.to_string())?;
+    d.set_item("bound", e.bound)?;
+    d.set_item("first_t", e.first_t)?;
+    d.set_item("last_t", e.last_t)?;
+    d.set_item("time_outside", e.time_outside)?;
+    d.set_item("max_abs", e.max_abs)?;
+    Ok(d)
+}
+
+fn rows(py: Python<'_>, v: Vec<f64>, width: usize) -> PyResult<Py<PyAny>> {
+    let n = if width == 0 { 0 } else { v.len() / width };
+    let a = Array2::from_shape_vec((n, width), v)
+        .map_err(|e| pyo3::exceptions::PyRuntimeError::new_err(format!("recording shape: {e}")))?;
+    Ok(a.into_pyarray(py).into_any().unbind())
+}
+
+fn run_to_dict<'py>(py: Python<'py>, run: SpecRun) -> PyResult<Bound<'py, PyDict>> {
+    let d = PyDict::new(py);
+    d.set_item("t_end", run.t_end)?;
+    d.set_item("steps", run.steps)?;
+    let m = &run.metrics;
+    let metrics = PyDict::new(py);
+    metrics.set_item("max_abs_z1", vec3(py, m.max_abs_z1.as_slice())?)?;
+    metrics.set_item("max_abs_z2", vec3(py, m.max_abs_z2.as_slice())?)?;
+    metrics.set_item("rms_z1_second_half", vec3(py, m.rms_z1_second_half.as_slice())?)?;
+    metrics.set_item("rms_z2_second_half", vec3(py, m.rms_z2_second_half.as_slice())?)?;
+    metrics.set_item("saturation_fraction", vec3(py, m.saturation_fraction.as_slice())?)?;
+    metrics.set_item("thrust_integral", m.thrust_integral)?;
+    metrics.set_item("max_abs_tau_sat", vec3(py, m.max_abs_tau_sat.as_slice())?)?;
+    d.set_item("metrics", metrics)?;
+    let events = PyList::empty(py);
+    if let Some(evs) = &run.events {
+        for e in evs {
+            events.append(event_dict(py, e)?)?;
+        }
+    }
+    d.set_item("events", events)?;
+    d.set_item("final_eta", vec3(py, run.final_eta.as_slice())?)?;
+    d.set_item("final_nu", vec3(py, run.final_nu.as_slice())?)?;
+    d.set_item("final_xc", vec3(py, &run.final_xc)?)?;
+    if let Some(rec) = run.recording {
+        let arrays = PyDict::new(py);
+        arrays.set_item("t", Array1::from_vec(rec.t).into_pyarray(py))?;
+        arrays.set_item("eta", rows(py, rec.eta, 3)?)?;
+        arrays.set_item("nu", rows(py, rec.nu, 3)?)?;
+        arrays.set_item("eta_d", rows(py, rec.eta_d, 3)?)?;
+        arrays.set_item("nu_d", rows(py, rec.nu_d, 3)?)?;
+        arrays.set_item("z1", rows(py, rec.z1, 3)?)?;
+        arrays.set_item("z2", rows(py, rec.z2, 3)?)?;
+        arrays.set_item("alpha", rows(py, rec.alpha, 3)?)?;
+        arrays.set_item("tau", rows(py, rec.tau, 3)?)?;
+        arrays.set_item("tau_sat", rows(py, rec.tau_sat, 3)?)?;
+        arrays.set_item("xc", rows(py, rec.xc, rec.xc_dim)?)?;
+        d.set_item("arrays", arrays)?;
+    }
+    Ok(d)
+}
+
+/// Run one scenario (a dict in the shape of `usvdyn.Scenario._to_core()`).
+#[pyfunction]
+#[pyo3(signature = (spec, record = true))]
+fn simulate<'py>(py: Python<'py>, spec: &Bound<'py, PyAny>, record: bool) -> PyResult<Bound<'py, PyDict>> {
+    let spec = parse_spec(py, spec, "scenario")?;
+    let result = run_interruptible(py, |cancel| spec.run(record, Some(cancel)), |_| {})?;
+    match result {
+        Ok(run) => run_to_dict(py, run),
+        Err(e) => Err(usv_error_to_py(py, e)),
+    }
+}
+
+/// Run many scenarios on `threads` Rust threads (0 = one per core). Returns a list, in input
+/// order, of result dicts or exception instances (a failed run does not stop the others).
+/// `progress(done, total)` is called from the calling thread about every 50 ms.
+#[pyfunction]
+#[pyo3(signature = (specs, threads = 0, record = true, progress = None))]
+fn simulate_many<'py>(
+    py: Python<'py>,
+    specs: &Bound<'py, PyList>,
+    threads: usize,
+    record: bool,
+    progress: Option<Bound<'py, PyAny>>,
+) -> PyResult<Bound<'py, PyList>> {
+    let mut parsed = Vec::with_capacity(specs.len());
+    for (i, s) in specs.iter().enumerate() {
+        parsed.push(parse_spec(py, &s, &format!("scenarios[{i}]"))?);
+    }
+    let total = parsed.len();
+    let done = AtomicUsize::new(0);
+    let mut callback_error: Option<PyErr> = None;
+    let progress = progress.map(|p| p.unbind());
+    let results = run_interruptible(
+        py,
+        |cancel| usv_dyn::batch::run_batch(&parsed, threads, record, Some(cancel), Some(&done)),
+        |py| {
+            if let (Some(cb), None) = (&progress, &callback_error) {
+                if let Err(e) = cb.call1(py, (done.load(Ordering::Relaxed), total)) {
+                    callback_error = Some(e);
+                }
+            }
+        },
+    )?;
+    if let Some(e) = callback_error {
+        return Err(e);
+    }
+    let results = results.map_err(|e| usv_error_to_py(py, e))?;
+    let out = PyList::empty(py);
+    for r in results {
+        match r {
+            Ok(run) => out.append(run_to_dict(py, run)?)?,
+            Err(UsvError::Cancelled { .. }) => return Err(PyKeyboardInterrupt::new_err("batch cancelled")),
+            Err(e) => out.append(usv_error_to_py(py, e).into_value(py))?,
+        }
+    }
+    Ok(out)
+}
+
+/// Validate a scenario without running it (raises the same errors `simulate` would).
+#[pyfunction]
+fn validate(py: Python<'_>, spec: &Bound<'_, PyAny>) -> PyResult<()> {
+    let spec = parse_spec(py, spec, "scenario")?;
+    spec.validate().map_err(|e| usv_error_to_py(py, e))
+}
+
+/// The hydrodynamic coefficients of a preset vessel: `"paper"` or `"skjetne2004"`.
+#[pyfunction]
+fn vessel_preset<'py>(py: Python<'py>, name: &str) -> PyResult<Bound<'py, PyAny>> {
+    let p = match name {
+        "paper" => VesselParams::cybership2_paper(),
+        "skjetne2004" => VesselParams::cybership2_skjetne2004(),
+        other => {
+            return Err(py_error(
+                py,
+                "InvalidParameterError",
+                (
+                    format!("invalid parameter `vessel.preset` = {other}: must be \"paper\" or \"skjetne2004\""),
+                    "vessel.preset".to_string(),
+                    other.to_string(),
+                    "must be \"paper\" or \"skjetne2004\"".to_string(),
+                ),
+            ))
+        }
+    };
+    pythonize::pythonize(py, &p).map_err(|e| pyo3::exceptions::PyRuntimeError::new_err(e.to_string()))
+}
+
+/// The paper scenario as the core defines it (used by tests to check the Python side agrees).
+#[pyfunction]
+fn paper_spec(py: Python<'_>) -> PyResult<Bound<'_, PyAny>> {
+    pythonize::pythonize(py, &ScenarioSpec::paper())
+        .map_err(|e| pyo3::exceptions::PyRuntimeError::new_err(e.to_string()))
+}
+
+/// Raise a Rust panic inside the worker thread (tests that panics surface as exceptions).
+#[pyfunction]
+fn _panic_for_test(py: Python<'_>) -> PyResult<()> {
+    run_interruptible(py, |_| -> () { panic!("deliberate test panic") }, |_| {})
+}
+
+#[pymodule]
+mod _core {
+    #[pymodule_export]
+    use super::{_panic_for_test, paper_spec, simulate, simulate_many, validate, vessel_preset};
+
+    #[pymodule_export]
+    const VERSION: &str = env!("CARGO_PKG_VERSION");
+}

@@ -44,8 +44,6 @@ pub enum AlgebraicLoop {
 
 /// The Moore–Penrose inverse `(z2^T)^+` of the row vector `z2^T`, eq. (14).
 #[derive(Debug, Clone, Copy, PartialEq, Default)]
-#[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
-#[cfg_attr(feature = "serde", serde(rename_all = "snake_case", tag = "kind"))]
 pub enum PseudoInverse {
     /// `z2 / |z2|^2`, and exactly `0` at `z2 = 0` as (14) says. It multiplies a constant term
     /// in (15), so `|tau|` grows like `1/|z2|` near `z2 = 0` (saturation then clips it). Default.
@@ -58,8 +56,6 @@ pub enum PseudoInverse {
 
 /// Behaviour when a constrained error reaches its bound (`|z1_i| >= b1_i` or `|z2_i| >= b2_i`).
 #[derive(Debug, Clone, Copy, PartialEq, Default)]
-#[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
-#[cfg_attr(feature = "serde", serde(rename_all = "snake_case", tag = "kind"))]
 pub enum BarrierMode {
     /// Stop with [`UsvError::ConstraintViolated`] naming the signal, time, value and bound.
     /// This is the theory of the paper: the law is undefined outside the set. Default.
@@ -86,8 +82,6 @@ pub enum EpsDeltaSign {
 
 /// Options for the points the paper leaves open.
 #[derive(Debug, Clone, Copy, PartialEq, Default)]
-#[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
-#[cfg_attr(feature = "serde", serde(deny_unknown_fields, default))]
 pub struct BlfOptions {
     pub algebraic_loop: AlgebraicLoop,
     pub pseudo_inverse: PseudoInverse,
@@ -104,8 +98,6 @@ pub struct BlfOptions {
 
 /// Gains and bounds of the law, named as in the paper.
 #[derive(Debug, Clone, Copy, PartialEq)]
-#[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
-#[cfg_attr(feature = "serde", serde(deny_unknown_fields))]
 pub struct BlfGains {
     /// Diagonal of K1.
     pub k1: Vector3<f64>,
@@ -173,13 +165,13 @@ impl BlfController {
         match options.pseudo_inverse {
             PseudoInverse::Exact => {}
             PseudoInverse::Damped { rho } => {
-                check::positive("controller.options.pseudo_inverse.rho", rho)?;
+                check::positive("controller.rho", rho)?;
             }
         }
         if let BarrierMode::Guarded { margin } = options.barrier {
-            check::in_open_unit("controller.options.barrier.margin", margin)?;
+            check::in_open_unit("controller.margin", margin)?;
         }
-        check::non_negative("controller.options.leakage", options.leakage)?;
+        check::non_negative("controller.leakage", options.leakage)?;
         Ok(BlfController {
             model,
             gains,

@@ -1,0 +1,416 @@
+//! Plain-data scenario descriptions ([`ScenarioSpec`]) that build a [`Simulation`] and run it
+//! without the caller naming concrete types. This is what the Python package and the batch
+//! runner use; with the `serde` feature every type here (de)serializes, with unknown fields
+//! rejected.
+
+use nalgebra::Vector3;
+
+use crate::controller::{
+    AlgebraicLoop, BarrierMode, BlfController, BlfGains, BlfOptions, Controller, EpsDeltaSign, PseudoInverse,
+};
+use crate::disturbance::{
+    AnyDisturbance, ConstantDisturbance, Frame, GaussMarkovDisturbance, NoDisturbance, SinusoidalDisturbance,
+};
+use crate::error::{Result, UsvError};
+use crate::integrator::ControllerState;
+use crate::reference::{AnyReference, Circle, PaperReference, StraightLine};
+use crate::saturation::Saturation;
+use crate::sim::{
+    ClosedLoop, ConstraintEvent, ControlTiming, InitialState, Metrics, NoRecording, Recording, SimConfig, Simulation,
+};
+use crate::vessel::{CoriolisForm, Vessel, VesselParams};
+use std::sync::atomic::AtomicBool;
+
+/// The vessel: all coefficients, and the Coriolis form.
+#[derive(Debug, Clone, Copy, PartialEq)]
+#[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
+#[cfg_attr(feature = "serde", serde(deny_unknown_fields))]
+pub struct VesselSpec {
+    pub params: VesselParams,
+    #[cfg_attr(feature = "serde", serde(default))]
+    pub coriolis: CoriolisForm,
+}
+
+/// Reference trajectory.
+#[derive(Debug, Clone, Copy, PartialEq)]
+#[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
+#[cfg_attr(
+    feature = "serde",
+    serde(tag = "kind", rename_all = "snake_case", deny_unknown_fields)
+)]
+pub enum ReferenceSpec {
+    /// Eq. (21): `x_d = ax sin(w t)`, `y_d = ay cos(4 w t)`, `psi_d = atan(y_d'/x_d')`.
+    Paper {
+        ax: f64,
+        ay: f64,
+        w: f64,
+    },
+    Circle {
+        center: [f64; 2],
+        radius: f64,
+        omega: f64,
+        phase: f64,
+    },
+    Line {
+        start: [f64; 2],
+        heading: f64,
+        speed: f64,
+    },
+}
+
+/// Disturbance `H`.
+#[derive(Debug, Clone, Copy, PartialEq)]
+#[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
+#[cfg_attr(
+    feature = "serde",
+    serde(tag = "kind", rename_all = "snake_case", deny_unknown_fields)
+)]
+pub enum DisturbanceSpec {
+    None,
+    Constant {
+        value: [f64; 3],
+        frame: Frame,
+    },
+    Sinusoidal {
+        amplitude: [f64; 3],
+        omega: [f64; 3],
+        phase: [f64; 3],
+        frame: Frame,
+    },
+    GaussMarkov {
+        seed: u64,
+        h_m: f64,
+        sigma: [f64; 3],
+        t_corr: f64,
+        dt_knot: f64,
+    },
+}
+
+/// `(z2^T)^+` choice, flat form.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+#[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
+#[cfg_attr(feature = "serde", serde(rename_all = "snake_case"))]
+pub enum PseudoInverseKind {
+    #[default]
+    Exact,
+    Damped,
+}
+
+/// Barrier behaviour, flat form.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+#[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
+#[cfg_attr(feature = "serde", serde(rename_all = "snake_case"))]
+pub enum BarrierKind {
+    #[default]
+    Strict,
+    Guarded,
+}
+
+/// The backstepping law of the paper (BLF), or its quadratic-Lyapunov twin (QLF).
+#[derive(Debug, Clone, Copy, PartialEq)]
+#[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
+#[cfg_attr(feature = "serde", serde(deny_unknown_fields))]
+pub struct BacksteppingSpec {
+    pub k1: [f64; 3],
+    pub k2: [f64; 3],
+    pub b1: [f64; 3],
+    pub b2: [f64; 3],
+    pub gamma0: f64,
+    pub beta0: f64,
+    pub eps: f64,
+    pub delta: f64,
+    pub kappa_hat0: f64,
+    pub mu_hat0: f64,
+    pub algebraic_loop: AlgebraicLoop,
+    pub pseudo_inverse: PseudoInverseKind,
+    /// Damping of the pseudo-inverse (used when `pseudo_inverse = damped`).
+    pub rho: f64,
+    pub barrier: BarrierKind,
+    /// Guard margin (used when `barrier = guarded`).
+    pub margin: f64,
+    pub eps_delta_sign: EpsDeltaSign,
+    pub leakage: f64,
+    /// The controller's model of the vessel; `None` = the plant's own parameters.
+    #[cfg_attr(feature = "serde", serde(default))]
+    pub model: Option<VesselParams>,
+}
+
+impl BacksteppingSpec {
+    /// The paper's gains, with the paper-reproduction options (guarded barrier, margin 0.01).
+    pub fn paper() -> Self {
+        let g = BlfGains::paper();
+        BacksteppingSpec {
+            k1: g.k1.into(),
+            k2: g.k2.into(),
+            b1: g.b1.into(),
+            b2: g.b2.into(),
+            gamma0: g.gamma0,
+            beta0: g.beta0,
+            eps: g.eps,
+            delta: g.delta,
+            kappa_hat0: 0.0,
+            mu_hat0: 0.0,
+            algebraic_loop: AlgebraicLoop::ImplicitNominal,
+            pseudo_inverse: PseudoInverseKind::Exact,
+            rho: 0.0,
+            barrier: BarrierKind::Guarded,
+            margin: 0.01,
+            eps_delta_sign: EpsDeltaSign::Printed,
+            leakage: 0.0,
+            model: None,
+        }
+    }
+
+    fn build(&self, plant: &Vessel, coriolis: CoriolisForm, quadratic: bool) -> Result<BlfController> {
+        let model = match &self.model {
+            None => *plant,
+            Some(p) => {
+                Vessel::with_coriolis(*p, coriolis).map_err(|e| prefix_error(e, "vessel.", "controller.model."))?
+            }
+        };
+        let gains = BlfGains {
+            k1: self.k1.into(),
+            k2: self.k2.into(),
+            b1: self.b1.into(),
+            b2: self.b2.into(),
+            gamma0: self.gamma0,
+            beta0: self.beta0,
+            eps: self.eps,
+            delta: self.delta,
+        };
+        let options = BlfOptions {
+            algebraic_loop: self.algebraic_loop,
+            pseudo_inverse: match self.pseudo_inverse {
+                PseudoInverseKind::Exact => PseudoInverse::Exact,
+                PseudoInverseKind::Damped => PseudoInverse::Damped { rho: self.rho },
+            },
+            barrier: match self.barrier {
+                BarrierKind::Strict => BarrierMode::Strict,
+                BarrierKind::Guarded => BarrierMode::Guarded { margin: self.margin },
+            },
+            eps_delta_sign: self.eps_delta_sign,
+            leakage: self.leakage,
+            quadratic,
+        };
+        BlfController::new(model, gains, options)?.with_initial_estimates(self.kappa_hat0, self.mu_hat0)
+    }
+}
+
+fn prefix_error(e: UsvError, from: &str, to: &str) -> UsvError {
+    match e {
+        UsvError::InvalidParameter { name, value, reason } => UsvError::InvalidParameter {
+            name: name.replacen(from, to, 1),
+            value,
+            reason,
+        },
+        other => other,
+    }
+}
+
+/// The control law.
+#[derive(Debug, Clone, Copy, PartialEq)]
+#[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
+#[cfg_attr(feature = "serde", serde(tag = "kind", rename_all = "snake_case"))]
+pub enum ControllerSpec {
+    /// The paper's adaptive BLF law, eqs. (9), (10), (15), (16).
+    Blf(BacksteppingSpec),
+    /// The same design with quadratic Lyapunov functions (barrier terms removed).
+    Qlf(BacksteppingSpec),
+}
+
+/// Initial plant state.
+#[derive(Debug, Clone, Copy, PartialEq)]
+#[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
+#[cfg_attr(feature = "serde", serde(deny_unknown_fields))]
+pub struct InitialSpec {
+    pub eta: [f64; 3],
+    pub nu: [f64; 3],
+}
+
+/// Saturation limits (`inf` = unlimited axis).
+#[derive(Debug, Clone, Copy, PartialEq)]
+#[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
+#[cfg_attr(feature = "serde", serde(deny_unknown_fields))]
+pub struct SaturationSpec {
+    pub tau_max: [f64; 3],
+}
+
+/// A whole scenario.
+#[derive(Debug, Clone, PartialEq)]
+#[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
+#[cfg_attr(feature = "serde", serde(deny_unknown_fields))]
+pub struct ScenarioSpec {
+    pub name: String,
+    pub duration: f64,
+    pub dt: f64,
+    pub record_every: u64,
+    pub timing: ControlTiming,
+    pub vessel: VesselSpec,
+    pub initial: InitialSpec,
+    pub saturation: SaturationSpec,
+    pub reference: ReferenceSpec,
+    pub disturbance: DisturbanceSpec,
+    pub controller: ControllerSpec,
+}
+
+impl ScenarioSpec {
+    /// The paper's simulation section (40 s at dt = 1e-3, H = 0, guarded barrier).
+    pub fn paper() -> Self {
+        let init = InitialState::paper();
+        ScenarioSpec {
+            name: "paper".into(),
+            duration: 40.0,
+            dt: 1e-3,
+            record_every: 10,
+            timing: ControlTiming::Continuous,
+            vessel: VesselSpec {
+                params: VesselParams::cybership2_paper(),
+                coriolis: CoriolisForm::SkewSymmetric,
+            },
+            initial: InitialSpec {
+                eta: init.eta.into(),
+                nu: init.nu.into(),
+            },
+            saturation: SaturationSpec {
+                tau_max: [300.0, 350.0, 350.0],
+            },
+            reference: ReferenceSpec::Paper {
+                ax: 4.0,
+                ay: 1.4,
+                w: 0.5,
+            },
+            disturbance: DisturbanceSpec::None,
+            controller: ControllerSpec::Blf(BacksteppingSpec::paper()),
+        }
+    }
+
+    /// The simulation config this spec describes.
+    pub fn config(&self) -> SimConfig {
+        SimConfig::new(self.dt, self.duration)
+            .record_every(self.record_every)
+            .timing(self.timing)
+    }
+
+    fn parts(&self) -> Result<Parts> {
+        let vessel = Vessel::with_coriolis(self.vessel.params, self.vessel.coriolis)?;
+        let saturation = Saturation::new(self.saturation.tau_max.into())?;
+        let reference = match self.reference {
+            ReferenceSpec::Paper { ax, ay, w } => AnyReference::Paper(PaperReference::new(ax, ay, w)?),
+            ReferenceSpec::Circle {
+                center,
+                radius,
+                omega,
+                phase,
+            } => AnyReference::Circle(Circle::new(center, radius, omega, phase)?),
+            ReferenceSpec::Line { start, heading, speed } => {
+                AnyReference::Line(StraightLine::new(start, heading, speed)?)
+            }
+        };
+        let disturbance = match self.disturbance {
+            DisturbanceSpec::None => AnyDisturbance::None(NoDisturbance),
+            DisturbanceSpec::Constant { value, frame } => {
+                AnyDisturbance::Constant(ConstantDisturbance::new(value.into(), frame)?)
+            }
+            DisturbanceSpec::Sinusoidal {
+                amplitude,
+                omega,
+                phase,
+                frame,
+            } => AnyDisturbance::Sinusoidal(SinusoidalDisturbance::new(
+                amplitude.into(),
+                omega.into(),
+                phase.into(),
+                frame,
+            )?),
+            DisturbanceSpec::GaussMarkov {
+                seed,
+                h_m,
+                sigma,
+                t_corr,
+                dt_knot,
+            } => AnyDisturbance::GaussMarkov(GaussMarkovDisturbance::new(seed, h_m, sigma.into(), t_corr, dt_knot)?),
+        };
+        let initial = InitialState {
+            eta: self.initial.eta.into(),
+            nu: self.initial.nu.into(),
+        };
+        Ok(Parts {
+            vessel,
+            saturation,
+            reference,
+            disturbance,
+            initial,
+        })
+    }
+
+    /// Validate everything (including the initial barrier check) without running.
+    pub fn validate(&self) -> Result<()> {
+        let p = self.parts()?;
+        match &self.controller {
+            ControllerSpec::Blf(b) => p.simulation(b.build(&p.vessel, self.vessel.coriolis, false)?, self.config())?,
+            ControllerSpec::Qlf(b) => p.simulation(b.build(&p.vessel, self.vessel.coriolis, true)?, self.config())?,
+        };
+        Ok(())
+    }
+
+    /// Build and run. `record = false` keeps only metrics and events.
+    pub fn run(&self, record: bool, cancel: Option<&AtomicBool>) -> Result<SpecRun> {
+        let p = self.parts()?;
+        let cfg = self.config();
+        match &self.controller {
+            ControllerSpec::Blf(b) => p.run(b.build(&p.vessel, self.vessel.coriolis, false)?, cfg, record, cancel),
+            ControllerSpec::Qlf(b) => p.run(b.build(&p.vessel, self.vessel.coriolis, true)?, cfg, record, cancel),
+        }
+    }
+}
+
+struct Parts {
+    vessel: Vessel,
+    saturation: Saturation,
+    reference: AnyReference,
+    disturbance: AnyDisturbance,
+    initial: InitialState,
+}
+
+impl Parts {
+    fn simulation<C: Controller>(&self, c: C, cfg: SimConfig) -> Result<Simulation<C, AnyReference, AnyDisturbance>> {
+        let system = ClosedLoop::new(self.vessel, self.saturation, c, self.reference, self.disturbance);
+        Simulation::new(system, self.initial, cfg)
+    }
+
+    fn run<C: Controller>(&self, c: C, cfg: SimConfig, record: bool, cancel: Option<&AtomicBool>) -> Result<SpecRun> {
+        let mut sim = self.simulation(c, cfg)?;
+        let (recording, outcome) = if record {
+            let dim = sim.system.controller.initial_state().components().len();
+            let mut rec = Recording::for_config(&cfg, dim)?;
+            let out = sim.run(&mut rec, cancel)?;
+            (Some(rec), out)
+        } else {
+            (None, sim.run(&mut NoRecording, cancel)?)
+        };
+        Ok(SpecRun {
+            recording,
+            t_end: outcome.t_end,
+            steps: outcome.steps,
+            metrics: outcome.metrics,
+            events: outcome.events,
+            final_eta: outcome.final_state.eta(),
+            final_nu: outcome.final_state.nu(),
+            final_xc: outcome.final_state.xc.components().to_vec(),
+        })
+    }
+}
+
+/// The result of [`ScenarioSpec::run`], independent of the controller type.
+#[derive(Debug, Clone, PartialEq)]
+pub struct SpecRun {
+    pub recording: Option<Recording>,
+    pub t_end: f64,
+    pub steps: u64,
+    pub metrics: Metrics,
+    pub events: Option<[ConstraintEvent; 6]>,
+    pub final_eta: Vector3<f64>,
+    pub final_nu: Vector3<f64>,
+    /// Final controller state (for the backstepping laws: `[kappa_hat, mu_hat]`).
+    pub final_xc: Vec<f64>,
+}

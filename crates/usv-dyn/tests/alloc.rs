@@ -1,0 +1,141 @@
+//! A simulation step allocates nothing: counted with a wrapping global allocator.
+//!
+//! The counter is enabled per thread (the test harness runs tests on several threads), so only
+//! allocations made by the thread under test between `start()` and `stop()` are counted.
+
+use std::alloc::{GlobalAlloc, Layout, System};
+use std::cell::Cell;
+use std::sync::atomic::{AtomicUsize, Ordering};
+
+use nalgebra::Vector3;
+use usv_dyn::prelude::*;
+
+struct Counting;
+
+static ALLOCATIONS: AtomicUsize = AtomicUsize::new(0);
+
+thread_local! {
+    static ENABLED: Cell<bool> = const { Cell::new(false) };
+}
+
+#[inline]
+fn count() {
+    // `try_with`: the thread-local may already be gone during thread teardown.
+    if ENABLED.try_with(|e| e.get()).unwrap_or(false) {
+        ALLOCATIONS.fetch_add(1, Ordering::SeqCst);
+    }
+}
+
+unsafe impl GlobalAlloc for Counting {
+    unsafe fn alloc(&self, layout: Layout) -> *mut u8 {
+        count();
+        System.alloc(layout)
+    }
+    unsafe fn alloc_zeroed(&self, layout: Layout) -> *mut u8 {
+        count();
+        System.alloc_zeroed(layout)
+    }
+    unsafe fn realloc(&self, ptr: *mut u8, layout: Layout, new_size: usize) -> *mut u8 {
+        count();
+        System.realloc(ptr, layout, new_size)
+    }
+    unsafe fn dealloc(&self, ptr: *mut u8, layout: Layout) {
+        System.dealloc(ptr, layout)
+    }
+}
+
+#[global_allocator]
+static GLOBAL: Counting = Counting;
+
+/// Allocations made by this thread while `f` runs.
+fn allocations_during<T>(f: impl FnOnce() -> T) -> (usize, T) {
+    // Only one counting section at a time across the whole binary.
+    static LOCK: std::sync::Mutex<()> = std::sync::Mutex::new(());
+    let _guard = LOCK.lock().unwrap_or_else(|e| e.into_inner());
+    let before = ALLOCATIONS.load(Ordering::SeqCst);
+    ENABLED.with(|e| e.set(true));
+    let out = f();
+    ENABLED.with(|e| e.set(false));
+    (ALLOCATIONS.load(Ordering::SeqCst) - before, out)
+}
+
+type PaperSim = Simulation<BlfController, PaperReference, GaussMarkovDisturbance>;
+
+fn paper_simulation(config: SimConfig) -> PaperSim {
+    let vessel = Vessel::new(VesselParams::cybership2_paper()).unwrap();
+    let options = BlfOptions {
+        barrier: BarrierMode::Guarded { margin: 0.01 },
+        ..Default::default()
+    };
+    let controller = BlfController::new(vessel, BlfGains::paper(), options).unwrap();
+    let disturbance = GaussMarkovDisturbance::new(11, 5.0, Vector3::new(3.0, 3.0, 1.0), 1.0, 0.05).unwrap();
+    let system = ClosedLoop::new(
+        vessel,
+        Saturation::paper(),
+        controller,
+        PaperReference::paper(),
+        disturbance,
+    );
+    Simulation::new(system, InitialState::paper(), config).unwrap()
+}
+
+#[test]
+fn the_counter_counts() {
+    let (n, v) = allocations_during(|| {
+        let v: Vec<f64> = Vec::with_capacity(10);
+        std::hint::black_box(v)
+    });
+    assert_eq!(n, 1);
+    drop(v);
+    let (n, _) = allocations_during(|| {
+        let mut v: Vec<u8> = Vec::new();
+        for i in 0..100 {
+            v.push(i);
+        }
+        std::hint::black_box(v)
+    });
+    assert!(n >= 2, "growth reallocates ({n})");
+}
+
+#[test]
+fn recorded_run_allocates_nothing() {
+    for record_every in [1, 7] {
+        let config = SimConfig::new(1e-3, 12.0).record_every(record_every);
+        let mut sim = paper_simulation(config);
+        assert!(sim.steps() >= 10_000);
+        let mut rec = Recording::for_config(&config, 2).unwrap();
+        let expected = config.samples().unwrap() as usize;
+        let (n, out) = allocations_during(|| sim.run(&mut rec, None));
+        let out = out.unwrap();
+        assert_eq!(
+            n, 0,
+            "{n} allocations during a recorded run (record_every = {record_every})"
+        );
+        assert_eq!(out.steps, 12_000);
+        assert_eq!(rec.len(), expected);
+        assert_eq!(rec.eta.len(), 3 * expected);
+        assert_eq!(rec.xc.len(), 2 * expected);
+        // The buffer was filled, not reallocated.
+        assert_eq!(rec.t.capacity(), expected);
+        assert!(rec.tau.iter().all(|v| v.is_finite()));
+    }
+}
+
+#[test]
+fn metrics_only_run_allocates_nothing() {
+    let config = SimConfig::new(1e-3, 10.0);
+    let mut sim = paper_simulation(config);
+    let (n, out) = allocations_during(|| sim.run(&mut NoRecording, None));
+    let out = out.unwrap();
+    assert_eq!(n, 0, "{n} allocations during a metrics-only run");
+    assert_eq!(out.steps, 10_000);
+    assert!(out.final_state.plant.iter().all(|v| v.is_finite()));
+
+    // Zero-order hold too, and with a cancel flag that is polled but never set.
+    let config = SimConfig::new(1e-3, 10.0).timing(ControlTiming::ZeroOrderHold);
+    let mut sim = paper_simulation(config);
+    let flag = std::sync::atomic::AtomicBool::new(false);
+    let (n, out) = allocations_during(|| sim.run(&mut NoRecording, Some(&flag)));
+    out.unwrap();
+    assert_eq!(n, 0, "{n} allocations during a zero-order-hold run");
+}

@@ -1,0 +1,73 @@
+"""usvdyn: simulate and test trajectory-tracking controllers of unmanned surface vessels.
+
+The engine is the Rust crate ``usv-dyn``; this package is its typed Python front::
+
+    import usvdyn
+    run = usvdyn.simulate(usvdyn.Scenario.paper())
+    print(run.metrics().max_abs_z1)
+"""
+
+from __future__ import annotations
+
+from . import _core
+from ._sim import RunFailure, simulate, simulate_many, sweep
+from .errors import (
+    ConstraintViolation,
+    InternalError,
+    InvalidParameterError,
+    NonFiniteError,
+    NumericalError,
+    ResourceLimitError,
+    ScenarioFileError,
+    SingularError,
+    UsvError,
+)
+from .run import ConstraintEvent, Metrics, Run
+from .scenario import (
+    BacksteppingController,
+    CircleReference,
+    ConstantDisturbance,
+    GaussMarkovDisturbance,
+    Initial,
+    LineReference,
+    NoDisturbance,
+    PaperReference,
+    Saturation,
+    Scenario,
+    SinusoidalDisturbance,
+    Vessel,
+)
+
+__version__: str = _core.VERSION
+
+__all__ = [
+    "BacksteppingController",
+    "CircleReference",
+    "ConstantDisturbance",
+    "ConstraintEvent",
+    "ConstraintViolation",
+    "GaussMarkovDisturbance",
+    "Initial",
+    "InternalError",
+    "InvalidParameterError",
+    "LineReference",
+    "Metrics",
+    "NoDisturbance",
+    "NonFiniteError",
+    "NumericalError",
+    "PaperReference",
+    "ResourceLimitError",
+    "Run",
+    "RunFailure",
+    "Saturation",
+    "Scenario",
+    "ScenarioFileError",
+    "SingularError",
+    "SinusoidalDisturbance",
+    "UsvError",
+    "Vessel",
+    "__version__",
+    "simulate",
+    "simulate_many",
+    "sweep",
+]

@@ -1,0 +1,164 @@
+"""Field coercion and validation shared by every scenario section (private).
+
+Each section is a frozen dataclass whose fields carry a ``kind`` in their metadata; the base class
+normalises values on construction (lists to tuples of floats, ints to floats), checks types, lengths
+and finiteness, and raises :class:`~usvdyn.errors.InvalidParameterError` naming the full path.
+Value ranges (positivity, barrier set, ...) are checked by the Rust core, which names fields the same
+way.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+import numbers
+from collections.abc import Iterable, Mapping
+from typing import Any, ClassVar, TypeVar
+
+from .errors import InvalidParameterError, ScenarioFileError
+
+T = TypeVar("T", bound="Section")
+
+
+def bad(path: str, value: object, reason: str) -> InvalidParameterError:
+    return InvalidParameterError(
+        f"invalid parameter `{path}` = {value!r}: {reason}", field=path, value=repr(value), reason=reason
+    )
+
+
+def as_float(path: str, v: object, *, allow_inf: bool = False) -> float:
+    if isinstance(v, bool) or not isinstance(v, numbers.Real):
+        raise bad(path, v, "must be a number")
+    x = float(v)
+    if math.isnan(x):
+        raise bad(path, v, "must be a finite number, not NaN")
+    if math.isinf(x) and not allow_inf:
+        raise bad(path, v, "must be a finite number")
+    return x
+
+
+def as_int(path: str, v: object, *, minimum: int = 0, maximum: int = 2**64 - 1) -> int:
+    if isinstance(v, bool) or not isinstance(v, numbers.Integral):
+        raise bad(path, v, "must be an integer")
+    i = int(v)
+    if i < minimum or i > maximum:
+        raise bad(path, v, f"must lie in [{minimum}, {maximum}]")
+    return i
+
+
+def as_vec(path: str, v: object, n: int, *, allow_inf: bool = False) -> tuple[float, ...]:
+    if isinstance(v, (str, bytes, Mapping)) or not isinstance(v, Iterable):
+        raise bad(path, v, f"must be a list of {n} numbers")
+    items = list(v)
+    if len(items) != n:
+        raise bad(path, v, f"must have {n} components, got {len(items)}")
+    return tuple(as_float(f"{path}[{i}]", x, allow_inf=allow_inf) for i, x in enumerate(items))
+
+
+def as_choice(path: str, v: object, choices: tuple[str, ...]) -> str:
+    if not isinstance(v, str) or v not in choices:
+        raise bad(path, v, "must be one of " + ", ".join(repr(c) for c in choices))
+    return v
+
+
+def as_str(path: str, v: object) -> str:
+    if not isinstance(v, str):
+        raise bad(path, v, "must be a string")
+    return v
+
+
+def num(default: float, doc: str = "", *, allow_inf: bool = False) -> Any:
+    return dataclasses.field(default=default, metadata={"kind": "float", "allow_inf": allow_inf, "doc": doc})
+
+
+def integer(default: int, doc: str = "", *, minimum: int = 0) -> Any:
+    return dataclasses.field(default=default, metadata={"kind": "int", "minimum": minimum, "doc": doc})
+
+
+def vec(default: tuple[float, ...], doc: str = "", *, allow_inf: bool = False) -> Any:
+    return dataclasses.field(
+        default=default, metadata={"kind": "vec", "n": len(default), "allow_inf": allow_inf, "doc": doc}
+    )
+
+
+def choice(default: str, choices: tuple[str, ...], doc: str = "") -> Any:
+    return dataclasses.field(default=default, metadata={"kind": "choice", "choices": choices, "doc": doc})
+
+
+def text(default: str, doc: str = "") -> Any:
+    return dataclasses.field(default=default, metadata={"kind": "str", "doc": doc})
+
+
+def coerce(path: str, f: dataclasses.Field[Any], v: object) -> object:
+    kind = f.metadata.get("kind")
+    if kind == "float":
+        return as_float(path, v, allow_inf=f.metadata["allow_inf"])
+    if kind == "int":
+        return as_int(path, v, minimum=f.metadata["minimum"])
+    if kind == "vec":
+        return as_vec(path, v, f.metadata["n"], allow_inf=f.metadata["allow_inf"])
+    if kind == "choice":
+        return as_choice(path, v, f.metadata["choices"])
+    if kind == "str":
+        return as_str(path, v)
+    return v
+
+
+class Section:
+    """Base of the scenario sections: normalises its fields, converts to and from plain dicts."""
+
+    section: ClassVar[str] = ""
+    kind: ClassVar[str] = ""
+
+    def _path(self, name: str) -> str:
+        return f"{self.section}.{name}" if self.section else name
+
+    def __post_init__(self) -> None:
+        for f in dataclasses.fields(self):  # type: ignore[arg-type]
+            if "kind" in f.metadata:
+                object.__setattr__(self, f.name, coerce(self._path(f.name), f, getattr(self, f.name)))
+
+    def to_dict(self) -> dict[str, Any]:
+        out: dict[str, Any] = {}
+        if self.kind:
+            out["kind"] = self.kind
+        for f in dataclasses.fields(self):  # type: ignore[arg-type]
+            if "kind" in f.metadata:
+                v = getattr(self, f.name)
+                out[f.name] = list(v) if isinstance(v, tuple) else v
+        return out
+
+    @classmethod
+    def field_names(cls) -> list[str]:
+        return [f.name for f in dataclasses.fields(cls) if "kind" in f.metadata]  # type: ignore[arg-type]
+
+    @classmethod
+    def from_dict(cls: type[T], d: Mapping[str, Any], path: str) -> T:
+        """Build from a plain dict; every key is required and unknown keys are an error."""
+        names = cls.field_names()
+        check_keys(d, path, required=[*names, *(["kind"] if cls.kind else [])], optional=[])
+        return cls(**{n: d[n] for n in names})
+
+
+def check_keys(d: object, path: str, required: Iterable[str], optional: Iterable[str]) -> None:
+    """Raise :class:`ScenarioFileError` for a non-table, unknown keys or missing keys."""
+    where = path or "the top level"
+    if not isinstance(d, Mapping):
+        raise ScenarioFileError(
+            f"`{where}` must be a table, got {type(d).__name__}", field=path, value=repr(d), reason="must be a table"
+        )
+    req = list(required)
+    allowed = set(req) | set(optional)
+    for k in d:
+        if k not in allowed:
+            full = f"{path}.{k}" if path else str(k)
+            raise ScenarioFileError(
+                f"unknown key `{full}` (allowed in {where}: {', '.join(sorted(allowed))})",
+                field=full,
+                value=repr(d[k]),
+                reason="unknown key",
+            )
+    for k in req:
+        if k not in d:
+            full = f"{path}.{k}" if path else k
+            raise ScenarioFileError(f"missing key `{full}`", field=full, reason="missing key")

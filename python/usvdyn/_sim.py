@@ -1,0 +1,141 @@
+"""Running scenarios: one (:func:`simulate`), many in parallel (:func:`simulate_many`), and
+cartesian sweeps over named fields (:func:`sweep`)."""
+
+from __future__ import annotations
+
+import itertools
+import sys
+import time
+from collections.abc import Callable, Iterable, Mapping, Sequence
+from typing import Any, Literal
+
+from . import _core
+from ._fields import as_int, bad
+from .errors import UsvError
+from .run import Run
+from .scenario import Scenario
+
+__all__ = ["RunFailure", "simulate", "simulate_many", "sweep"]
+
+Progress = Callable[[int, int], None]
+
+
+def simulate(scenario: Scenario) -> Run:
+    """Run one scenario in the Rust core with the GIL released; Ctrl-C stops it
+    (``KeyboardInterrupt``). Raises :class:`~usvdyn.ConstraintViolation` on a strict-mode barrier
+    exit and :class:`~usvdyn.NonFiniteError` if the state stops being finite."""
+    if not isinstance(scenario, Scenario):
+        raise bad("scenario", scenario, "must be a usvdyn.Scenario")
+    t0 = time.perf_counter()
+    raw = _core.simulate(scenario._to_core(), True)
+    return Run(scenario, raw, time.perf_counter() - t0)
+
+
+class RunFailure:
+    """A batch slot whose run failed; ``error`` is the exception :func:`simulate` would raise."""
+
+    def __init__(self, scenario: Scenario, error: UsvError) -> None:
+        self.scenario = scenario
+        self.error = error
+
+    def __repr__(self) -> str:
+        return f"RunFailure({self.scenario.name!r}, {self.error!r})"
+
+
+class _TextBar:
+    """A minimal progress bar on stderr (used when no callback is given and stderr is a terminal)."""
+
+    def __init__(self, total: int) -> None:
+        self.total = total
+        self.t0 = time.perf_counter()
+
+    def __call__(self, done: int, total: int) -> None:
+        width = 30
+        filled = width * done // max(total, 1)
+        rate = done / max(time.perf_counter() - self.t0, 1e-9)
+        sys.stderr.write(f"\rusvdyn [{'#' * filled}{'.' * (width - filled)}] {done}/{total} runs ({rate:.0f}/s)")
+        if done >= total:
+            sys.stderr.write("\n")
+        sys.stderr.flush()
+
+
+def simulate_many(
+    scenarios: Iterable[Scenario],
+    threads: int | None = None,
+    record: Literal["full", "metrics"] = "full",
+    progress: bool | Progress | None = None,
+) -> list[Run | RunFailure]:
+    """Run many scenarios on Rust threads (rayon) with the GIL released.
+
+    Results come back in input order and are bit-identical whatever ``threads`` is (``None`` = one
+    per core). ``record="metrics"`` keeps only metrics and events (arrays are empty), so very
+    large sweeps need little memory. A run that fails (strict-mode barrier exit, non-finite state)
+    becomes a :class:`RunFailure` in its slot and the others complete. ``progress``: ``None`` = a
+    bar on stderr when it is a terminal and the batch is long, ``False`` = none, ``True`` = always,
+    or a callable ``progress(done, total)``. Ctrl-C stops the batch (``KeyboardInterrupt``).
+    """
+    items = list(scenarios)
+    for i, s in enumerate(items):
+        if not isinstance(s, Scenario):
+            raise bad(f"scenarios[{i}]", s, "must be a usvdyn.Scenario")
+    n_threads = 0 if threads is None else as_int("threads", threads, minimum=1, maximum=4096)
+    if record not in ("full", "metrics"):
+        raise bad("record", record, "must be 'full' or 'metrics'")
+    callback: Progress | None
+    if progress is None:
+        callback = _TextBar(len(items)) if (sys.stderr.isatty() and len(items) >= 50) else None
+    elif progress is True:
+        callback = _TextBar(len(items))
+    elif progress is False:
+        callback = None
+    elif callable(progress):
+        callback = progress
+    else:
+        raise bad("progress", progress, "must be None, a bool or a callable(done, total)")
+    t0 = time.perf_counter()
+    raw = _core.simulate_many([s._to_core() for s in items], n_threads, record == "full", callback)
+    wall = time.perf_counter() - t0
+    out: list[Run | RunFailure] = []
+    for s, r in zip(items, raw):
+        if isinstance(r, BaseException):
+            if not isinstance(r, UsvError):  # pragma: no cover - the core only returns UsvErrors
+                raise r
+            out.append(RunFailure(s, r))
+        else:
+            out.append(Run(s, r, wall / max(len(items), 1)))
+    return out
+
+
+def sweep(
+    base: Scenario,
+    grid: Mapping[str, Iterable[Any]],
+    threads: int | None = None,
+    progress: bool | Progress | None = None,
+) -> list[dict[str, Any]]:
+    """Run the cartesian product of ``grid`` (field path -> values) over ``base``.
+
+    Returns a list of records (plain dicts, one per run, in product order): the varied values
+    under their paths, then ``ok`` (bool), ``error`` (message or ``None``), the metrics
+    (``max_abs_z1``, ``rms_z1_second_half``, ..., as 3-tuples), ``violated`` (signals that
+    left their bound) and ``kappa_hat_final``/``mu_hat_final``. Pass the list to
+    ``pandas.DataFrame`` if you want a frame.
+    """
+    if not isinstance(base, Scenario):
+        raise bad("base", base, "must be a usvdyn.Scenario")
+    keys = list(grid)
+    values: list[Sequence[Any]] = [list(grid[k]) for k in keys]
+    combos = list(itertools.product(*values))
+    scenarios = [base.with_values(dict(zip(keys, c))) for c in combos]
+    runs = simulate_many(scenarios, threads=threads, record="metrics", progress=progress)
+    table: list[dict[str, Any]] = []
+    for combo, r in zip(combos, runs):
+        rec: dict[str, Any] = dict(zip(keys, combo))
+        if isinstance(r, RunFailure):
+            rec.update(ok=False, error=str(r.error))
+        else:
+            m = r.metrics()
+            rec.update(ok=True, error=None)
+            rec.update({k: v for k, v in m.to_dict().items() if k != "violations"})
+            rec["violated"] = [e.signal for e in m.violations]
+        table.append(rec)
+    return table

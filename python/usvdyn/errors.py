@@ -1,0 +1,87 @@
+"""The exceptions of usvdyn. Everything raised on purpose derives from :class:`UsvError`.
+
+Bad input raises a subclass of :class:`ValueError` whose ``field`` names the offending field by its
+full path (``controller.k1[2]``, ``vessel.x_du``, ``dt``); numerical failures and constraint exits
+raise project exceptions that carry their data as attributes.
+"""
+
+from __future__ import annotations
+
+__all__ = [
+    "ConstraintViolation",
+    "InternalError",
+    "InvalidParameterError",
+    "NonFiniteError",
+    "NumericalError",
+    "ResourceLimitError",
+    "ScenarioFileError",
+    "SingularError",
+    "UsvError",
+]
+
+
+class UsvError(Exception):
+    """Base class of every exception usvdyn raises on purpose."""
+
+
+class InvalidParameterError(UsvError, ValueError):
+    """A field of a scenario (or an argument) is invalid.
+
+    Attributes: ``field`` (full path, e.g. ``controller.k1[2]``), ``value`` (as text), ``reason``.
+    """
+
+    def __init__(self, message: str, field: str, value: str = "", reason: str = "") -> None:
+        super().__init__(message)
+        self.field = field
+        self.value = value
+        self.reason = reason
+
+
+class ScenarioFileError(InvalidParameterError):
+    """A scenario file is unreadable, is not TOML, or has unknown/missing keys."""
+
+
+class ResourceLimitError(UsvError, ValueError):
+    """The run would exceed a documented limit (steps, recording memory)."""
+
+    def __init__(self, message: str, what: str, needed: int, limit: int) -> None:
+        super().__init__(message)
+        self.field = what
+        self.what = what
+        self.needed = needed
+        self.limit = limit
+
+
+class ConstraintViolation(UsvError):
+    """Strict barrier mode: a constrained error reached its bound.
+
+    Attributes: ``signal`` (``"z1[2]"``), ``t`` (s), ``value``, ``bound``.
+    """
+
+    def __init__(self, message: str, signal: str, t: float, value: float, bound: float) -> None:
+        super().__init__(message)
+        self.signal = signal
+        self.t = t
+        self.value = value
+        self.bound = bound
+
+
+class NumericalError(UsvError, ArithmeticError):
+    """The integration failed numerically. Attributes: ``what``, ``t`` (s)."""
+
+    def __init__(self, message: str, what: str, t: float) -> None:
+        super().__init__(message)
+        self.what = what
+        self.t = t
+
+
+class NonFiniteError(NumericalError):
+    """A state or signal became NaN or infinite."""
+
+
+class SingularError(NumericalError):
+    """A linear solve inside the control law was singular."""
+
+
+class InternalError(UsvError, RuntimeError):
+    """A bug in the engine (a Rust panic); please report it."""

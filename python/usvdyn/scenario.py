@@ -1,0 +1,480 @@
+"""Scenarios: everything one simulation needs, as frozen, validated dataclasses.
+
+A :class:`Scenario` is made of sections that mirror its TOML file one to one::
+
+    name, duration, dt, record_every, timing      (top level)
+    [initial]      eta, nu
+    [saturation]   tau_max
+    [vessel]       preset, coriolis, and any coefficient overriding the preset
+    [reference]    kind = "paper" | "circle" | "line", and its fields
+    [disturbance]  kind = "none" | "constant" | "sinusoidal" | "gauss_markov", and its fields
+    [controller]   kind = "blf" | "qlf", gains, bounds and the paper's open options
+
+Field paths (``controller.k1[2]``) are the same in errors, in TOML and in :func:`usvdyn.sweep`.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import os
+import sys
+from collections.abc import Mapping
+from dataclasses import dataclass, field
+from typing import Any, ClassVar, Union
+
+from . import _core
+from ._fields import Section, as_choice, as_float, bad, check_keys, choice, integer, num, text, vec
+from .errors import ScenarioFileError
+
+if sys.version_info >= (3, 11):
+    import tomllib
+else:  # pragma: no cover
+    import tomli as tomllib
+
+__all__ = [
+    "BacksteppingController",
+    "CircleReference",
+    "ConstantDisturbance",
+    "Controller",
+    "Disturbance",
+    "GaussMarkovDisturbance",
+    "Initial",
+    "LineReference",
+    "NoDisturbance",
+    "PaperReference",
+    "Reference",
+    "Saturation",
+    "Scenario",
+    "SinusoidalDisturbance",
+    "Vessel",
+]
+
+VESSEL_COEFFICIENTS: tuple[str, ...] = (
+    "m", "iz", "xg", "x_du", "y_dv", "y_dr", "n_dv", "n_dr", "x_u", "x_uu", "x_uuu",
+    "y_v", "y_vv", "y_rv", "y_r", "y_vr", "y_rr", "n_v", "n_vv", "n_rv", "n_r", "n_vr", "n_rr",
+)  # fmt: skip
+VESSEL_PRESETS = ("paper", "skjetne2004", "custom")
+
+
+# ----------------------------------------------------------------------------------------- vessel
+@dataclass(frozen=True)
+class Vessel:
+    """A 3-DOF vessel: a preset's hydrodynamic coefficients, with optional overrides.
+
+    ``preset``: ``"paper"`` (CyberShip II as printed in the paper; anti-damped in yaw),
+    ``"skjetne2004"`` (the published CyberShip II model of Skjetne, Smogeli and Fossen, 2004), or
+    ``"custom"`` (then ``overrides`` must give all 23 coefficients).
+    ``coriolis``: ``"skew_symmetric"`` (default, physical) or ``"printed"`` (the paper's typo'd C).
+    """
+
+    preset: str = "paper"
+    coriolis: str = "skew_symmetric"
+    overrides: Mapping[str, float] = field(default_factory=dict)
+    section: ClassVar[str] = "vessel"
+
+    def __post_init__(self) -> None:
+        s = self.section
+        as_choice(f"{s}.preset", self.preset, VESSEL_PRESETS)
+        as_choice(f"{s}.coriolis", self.coriolis, ("skew_symmetric", "printed"))
+        if not isinstance(self.overrides, Mapping):
+            raise bad(f"{s}.overrides", self.overrides, "must be a mapping of coefficient names to numbers")
+        clean: dict[str, float] = {}
+        for k, v in self.overrides.items():
+            if k not in VESSEL_COEFFICIENTS:
+                raise bad(f"{s}.{k}", v, "unknown vessel coefficient (known: " + ", ".join(VESSEL_COEFFICIENTS) + ")")
+            clean[k] = as_float(f"{s}.{k}", v)
+        if self.preset == "custom":
+            missing = [k for k in VESSEL_COEFFICIENTS if k not in clean]
+            if missing:
+                raise ScenarioFileError(
+                    f"missing key `{s}.{missing[0]}`: preset \"custom\" needs every coefficient",
+                    field=f"{s}.{missing[0]}",
+                    reason="missing key",
+                )
+        object.__setattr__(self, "overrides", clean)
+
+    @classmethod
+    def paper(cls) -> Vessel:
+        return cls("paper")
+
+    @classmethod
+    def skjetne2004(cls) -> Vessel:
+        return cls("skjetne2004")
+
+    def params(self) -> dict[str, float]:
+        """All 23 coefficients (preset merged with overrides)."""
+        base: dict[str, float] = {} if self.preset == "custom" else dict(_core.vessel_preset(self.preset))
+        base.update(self.overrides)
+        return base
+
+    def to_dict(self) -> dict[str, Any]:
+        return {"preset": self.preset, "coriolis": self.coriolis, **self.overrides}
+
+    @classmethod
+    def from_dict(cls, d: Mapping[str, Any], path: str) -> Vessel:
+        check_keys(d, path, required=["preset", "coriolis"], optional=VESSEL_COEFFICIENTS)
+        overrides = {k: v for k, v in d.items() if k in VESSEL_COEFFICIENTS}
+        return cls(preset=d["preset"], coriolis=d["coriolis"], overrides=overrides)
+
+
+# -------------------------------------------------------------------------------------- reference
+@dataclass(frozen=True)
+class PaperReference(Section):
+    """Eq. (21): ``x_d = ax sin(w t)``, ``y_d = ay cos(4 w t)``, ``psi_d = atan(y_d'/x_d')``."""
+
+    ax: float = num(4.0, "x amplitude (m)")
+    ay: float = num(1.4, "y amplitude (m)")
+    w: float = num(0.5, "base frequency (rad/s); y has 4 w")
+    section: ClassVar[str] = "reference"
+    kind: ClassVar[str] = "paper"
+
+
+@dataclass(frozen=True)
+class CircleReference(Section):
+    """A circle, heading tangent to it; ``omega`` > 0 counter-clockwise."""
+
+    center: tuple[float, float] = vec((0.0, 0.0), "centre (m)")
+    radius: float = num(2.0, "radius (m)")
+    omega: float = num(0.2, "angular rate (rad/s)")
+    phase: float = num(0.0, "initial angle (rad)")
+    section: ClassVar[str] = "reference"
+    kind: ClassVar[str] = "circle"
+
+
+@dataclass(frozen=True)
+class LineReference(Section):
+    """A straight line at constant speed."""
+
+    start: tuple[float, float] = vec((0.0, 0.0), "start (m)")
+    heading: float = num(0.0, "heading (rad)")
+    speed: float = num(0.5, "speed (m/s)")
+    section: ClassVar[str] = "reference"
+    kind: ClassVar[str] = "line"
+
+
+Reference = Union[PaperReference, CircleReference, LineReference]
+_REFERENCES: dict[str, type[Section]] = {c.kind: c for c in (PaperReference, CircleReference, LineReference)}
+
+
+# ------------------------------------------------------------------------------------ disturbance
+FRAMES = ("body", "earth")
+
+
+@dataclass(frozen=True)
+class NoDisturbance(Section):
+    """``H = 0``."""
+
+    section: ClassVar[str] = "disturbance"
+    kind: ClassVar[str] = "none"
+
+
+@dataclass(frozen=True)
+class ConstantDisturbance(Section):
+    """A constant force/moment ``[X (N), Y (N), N (N m)]`` in the body or earth frame."""
+
+    value: tuple[float, float, float] = vec((1.0, 1.0, 0.1), "force (N, N, N m)")
+    frame: str = choice("body", FRAMES, "frame of `value`")
+    section: ClassVar[str] = "disturbance"
+    kind: ClassVar[str] = "constant"
+
+
+@dataclass(frozen=True)
+class SinusoidalDisturbance(Section):
+    """``H_i = amplitude_i sin(omega_i t + phase_i)``."""
+
+    amplitude: tuple[float, float, float] = vec((1.0, 1.0, 0.1), "amplitude (N, N, N m)")
+    omega: tuple[float, float, float] = vec((0.5, 0.5, 0.5), "angular frequency (rad/s)")
+    phase: tuple[float, float, float] = vec((0.0, 0.0, 0.0), "phase (rad)")
+    frame: str = choice("body", FRAMES, "frame of the force")
+    section: ClassVar[str] = "disturbance"
+    kind: ClassVar[str] = "sinusoidal"
+
+
+@dataclass(frozen=True)
+class GaussMarkovDisturbance(Section):
+    """Seeded first-order Gauss-Markov force on knots ``dt_knot`` apart, projected onto
+    ``|H| <= h_m`` and interpolated linearly; reproducible bit for bit from ``seed``."""
+
+    seed: int = integer(0, "random seed")
+    h_m: float = num(5.0, "bound on |H| (Assumption 3)")
+    sigma: tuple[float, float, float] = vec((3.0, 3.0, 0.5), "per-axis standard deviation before projection")
+    t_corr: float = num(2.0, "correlation time (s)")
+    dt_knot: float = num(0.05, "knot spacing (s)")
+    section: ClassVar[str] = "disturbance"
+    kind: ClassVar[str] = "gauss_markov"
+
+
+Disturbance = Union[NoDisturbance, ConstantDisturbance, SinusoidalDisturbance, GaussMarkovDisturbance]
+_DISTURBANCES: dict[str, type[Section]] = {
+    c.kind: c for c in (NoDisturbance, ConstantDisturbance, SinusoidalDisturbance, GaussMarkovDisturbance)
+}
+
+
+# ------------------------------------------------------------------------------------- controller
+@dataclass(frozen=True)
+class BacksteppingController(Section):
+    """The paper's adaptive backstepping law, eqs. (9), (10), (15), (16).
+
+    ``law="blf"`` is the barrier-Lyapunov law of the paper; ``law="qlf"`` the same design with
+    quadratic Lyapunov functions (every barrier term removed), the usual control group.
+    Defaults are the paper's gains and the options of :meth:`Scenario.paper`. The options resolve
+    the points the paper leaves open (see the README, "Choices"):
+
+    - ``algebraic_loop``: ``"implicit_nominal"`` (solve (15) with the nominal-model acceleration,
+      closed form) or ``"previous_step"`` (backward difference of the measured velocity).
+    - ``pseudo_inverse``: ``"exact"`` (``z2/|z2|^2``, 0 at 0, eq. 14) or ``"damped"``
+      (``z2/(|z2|^2 + rho^2)``).
+    - ``barrier``: ``"strict"`` (stop with :class:`~usvdyn.ConstraintViolation`) or ``"guarded"``
+      (barrier terms evaluated at the error clamped to ``(1 - margin) b``).
+    - ``eps_delta_sign``: ``"printed"`` (as in (15)) or ``"corrected"`` (the sign the proof needs).
+    - ``leakage``: sigma-modification of the adaptive laws (0 = the paper).
+    """
+
+    law: str = choice("blf", ("blf", "qlf"), "blf = barrier Lyapunov (paper); qlf = quadratic")
+    k1: tuple[float, float, float] = vec((1.0, 10.0, 0.1), "diagonal of K1")
+    k2: tuple[float, float, float] = vec((0.4, 40.0, 0.001), "diagonal of K2")
+    b1: tuple[float, float, float] = vec((4.6, 0.57, 0.14), "bounds on |z1|")
+    b2: tuple[float, float, float] = vec((5.8, 5.0, 8.0), "bounds on |z2|")
+    gamma0: float = num(0.1, "adaptation gain of kappa_hat")
+    beta0: float = num(2.5, "adaptation gain of mu_hat")
+    eps: float = num(0.5, "epsilon of (15)-(16)")
+    delta: float = num(0.5, "delta of (15)-(16)")
+    kappa_hat0: float = num(0.0, "kappa_hat(0) (not stated in the paper)")
+    mu_hat0: float = num(0.0, "mu_hat(0) (not stated in the paper)")
+    algebraic_loop: str = choice("implicit_nominal", ("implicit_nominal", "previous_step"))
+    pseudo_inverse: str = choice("exact", ("exact", "damped"))
+    rho: float = num(0.1, "damping of the pseudo-inverse (pseudo_inverse = damped)")
+    barrier: str = choice("guarded", ("strict", "guarded"))
+    margin: float = num(0.01, "guard margin g (barrier = guarded)")
+    eps_delta_sign: str = choice("printed", ("printed", "corrected"))
+    leakage: float = num(0.0, "sigma-modification of (16); 0 = paper")
+    section: ClassVar[str] = "controller"
+    kind: ClassVar[str] = "backstepping"
+
+    def to_dict(self) -> dict[str, Any]:
+        d = super().to_dict()
+        d["kind"] = self.law
+        del d["law"]
+        return d
+
+    @classmethod
+    def from_dict(cls, d: Mapping[str, Any], path: str) -> BacksteppingController:
+        names = [n for n in cls.field_names() if n != "law"]
+        check_keys(d, path, required=["kind", *names], optional=[])
+        return cls(law=d["kind"], **{n: d[n] for n in names})
+
+    def _to_core(self) -> dict[str, Any]:
+        d = self.to_dict()
+        kind = d.pop("kind")
+        d["model"] = None
+        return {"kind": kind, **d}
+
+
+Controller = BacksteppingController
+_CONTROLLERS: dict[str, type[BacksteppingController]] = {"blf": BacksteppingController, "qlf": BacksteppingController}
+
+
+# ------------------------------------------------------------------------------- initial/saturation
+@dataclass(frozen=True)
+class Initial(Section):
+    """Initial state: ``eta(0) = [x, y, psi]`` (m, m, rad), ``nu(0) = [u, v, r]`` (m/s, m/s, rad/s)."""
+
+    eta: tuple[float, float, float] = vec((0.01, 1.0, -0.012), "eta(0)")
+    nu: tuple[float, float, float] = vec((0.08, 0.08, -0.1), "nu(0)")
+    section: ClassVar[str] = "initial"
+
+
+@dataclass(frozen=True)
+class Saturation(Section):
+    """Thrust limits ``[X (N), Y (N), N (N m)]``, eq. (1); ``inf`` means unlimited."""
+
+    tau_max: tuple[float, float, float] = vec((300.0, 350.0, 350.0), "limits", allow_inf=True)
+    section: ClassVar[str] = "saturation"
+
+
+# --------------------------------------------------------------------------------------- scenario
+def _section_from(table: Mapping[str, Any], path: str, registry: Mapping[str, type[Any]]) -> Any:
+    check_keys(table, path, required=["kind"], optional=[*table.keys()])
+    kind = table["kind"]
+    if kind not in registry:
+        raise ScenarioFileError(
+            f"invalid parameter `{path}.kind` = {kind!r}: must be one of " + ", ".join(repr(k) for k in registry),
+            field=f"{path}.kind",
+            value=repr(kind),
+            reason="unknown kind",
+        )
+    return registry[kind].from_dict(table, path)
+
+
+@dataclass(frozen=True)
+class Scenario:
+    """One simulation: vessel, reference, disturbance, controller, limits, initial state and time grid.
+
+    Construction validates every field (the Rust core checks ranges, e.g. positive gains, and, in
+    strict barrier mode, that the initial errors lie inside the constraint set) and raises
+    :class:`~usvdyn.InvalidParameterError` naming the field.
+    """
+
+    name: str = text("custom")
+    duration: float = num(40.0, "simulated time (s)")
+    dt: float = num(1e-3, "RK4 step (s)")
+    record_every: int = integer(10, "record every k-th step", minimum=1)
+    timing: str = choice("continuous", ("continuous", "zoh"), "control law at every RK4 stage, or zero-order hold")
+    vessel: Vessel = field(default_factory=Vessel)
+    initial: Initial = field(default_factory=Initial)
+    saturation: Saturation = field(default_factory=Saturation)
+    reference: Reference = field(default_factory=PaperReference)
+    disturbance: Disturbance = field(default_factory=NoDisturbance)
+    controller: Controller = field(default_factory=BacksteppingController)
+
+    _TOP: ClassVar[tuple[str, ...]] = ("name", "duration", "dt", "record_every", "timing")
+    _SECTIONS: ClassVar[tuple[str, ...]] = (
+        "vessel", "initial", "saturation", "reference", "disturbance", "controller",
+    )  # fmt: skip
+
+    def __post_init__(self) -> None:
+        Section.__post_init__(self)  # type: ignore[arg-type]
+        expected = {
+            "vessel": (Vessel,),
+            "initial": (Initial,),
+            "saturation": (Saturation,),
+            "reference": tuple(_REFERENCES.values()),
+            "disturbance": tuple(_DISTURBANCES.values()),
+            "controller": (BacksteppingController,),
+        }
+        for name, types in expected.items():
+            v = getattr(self, name)
+            if not isinstance(v, types):
+                raise bad(name, v, "must be one of " + ", ".join(t.__name__ for t in types))
+        _core.validate(self._to_core())
+
+    def _path(self, name: str) -> str:
+        return name
+
+    # ---- constructors
+    @classmethod
+    def paper(cls, **changes: Any) -> Scenario:
+        """The paper's simulation section.
+
+        CyberShip II as printed, reference (21)-(22), ``eta(0) = [0.01, 1, -0.012]``,
+        ``nu(0) = [0.08, 0.08, -0.1]``, the paper's gains, bounds and limits, ``H = 0`` and
+        ``kappa_hat(0) = mu_hat(0) = 0`` (neither stated), 40 s at ``dt = 1e-3`` with RK4 (neither
+        stated), the printed eps/delta sign, and the guarded barrier (margin 0.01) so that the run
+        completes: the paper's own run leaves and re-enters the constraint set on z1[2].
+        Keyword arguments replace top-level fields or sections (e.g. ``duration=10``).
+        """
+        base = cls(name="paper")
+        return dataclasses.replace(base, **changes) if changes else base
+
+    # ---- dict / TOML
+    def to_dict(self) -> dict[str, Any]:
+        """The TOML-shaped plain dict (complete: every key present)."""
+        d: dict[str, Any] = {k: getattr(self, k) for k in self._TOP}
+        for s in self._SECTIONS:
+            d[s] = getattr(self, s).to_dict()
+        return d
+
+    @classmethod
+    def from_dict(cls, d: Mapping[str, Any]) -> Scenario:
+        """Inverse of :meth:`to_dict`. Unknown and missing keys are errors naming their path."""
+        check_keys(d, "", required=[*cls._TOP, *cls._SECTIONS], optional=[])
+        return cls(
+            **{k: d[k] for k in cls._TOP},
+            vessel=Vessel.from_dict(d["vessel"], "vessel"),
+            initial=Initial.from_dict(d["initial"], "initial"),
+            saturation=Saturation.from_dict(d["saturation"], "saturation"),
+            reference=_section_from(d["reference"], "reference", _REFERENCES),
+            disturbance=_section_from(d["disturbance"], "disturbance", _DISTURBANCES),
+            controller=_section_from(d["controller"], "controller", _CONTROLLERS),
+        )
+
+    def to_toml(self) -> str:
+        import tomli_w
+
+        return tomli_w.dumps(self.to_dict())
+
+    @classmethod
+    def from_toml_str(cls, source: str, origin: str = "<string>") -> Scenario:
+        try:
+            d = tomllib.loads(source)
+        except tomllib.TOMLDecodeError as e:
+            raise ScenarioFileError(f"{origin} is not valid TOML: {e}", field=origin, reason=str(e)) from None
+        return cls.from_dict(d)
+
+    @classmethod
+    def from_toml(cls, path: str | os.PathLike[str]) -> Scenario:
+        """Load a scenario file (every key is required; see :meth:`to_toml` for a complete one)."""
+        p = os.fspath(path)
+        try:
+            with open(p, "rb") as fh:
+                raw = fh.read()
+        except FileNotFoundError:
+            raise ScenarioFileError(f"scenario file {p!r} does not exist", field=p, reason="no such file") from None
+        except OSError as e:
+            raise ScenarioFileError(f"cannot read scenario file {p!r}: {e.strerror}", field=p, reason=str(e)) from None
+        try:
+            text_ = raw.decode("utf-8")
+        except UnicodeDecodeError:
+            raise ScenarioFileError(f"{p!r} is not UTF-8 text", field=p, reason="not UTF-8") from None
+        return cls.from_toml_str(text_, origin=repr(p))
+
+    def save_toml(self, path: str | os.PathLike[str]) -> None:
+        with open(path, "w", encoding="utf-8") as fh:
+            fh.write(self.to_toml())
+
+    # ---- paths
+    def with_values(self, values: Mapping[str, Any]) -> Scenario:
+        """A copy with fields replaced by dotted path, e.g. ``{"controller.k2": [1, 40, 0.01],
+        "disturbance.seed": 3, "initial.eta[2]": 0.1}``. Paths name TOML keys."""
+        d = self.to_dict()
+        for path, value in values.items():
+            _set_path(d, path, value)
+        return Scenario.from_dict(d)
+
+    # ---- core
+    def _to_core(self) -> dict[str, Any]:
+        """The dict the Rust core deserializes (``usv_dyn::spec::ScenarioSpec``)."""
+        ref = self.reference.to_dict()
+        dist = self.disturbance.to_dict()
+        return {
+            "name": self.name,
+            "duration": self.duration,
+            "dt": self.dt,
+            "record_every": self.record_every,
+            "timing": "zero_order_hold" if self.timing == "zoh" else "continuous",
+            "vessel": {"params": self.vessel.params(), "coriolis": self.vessel.coriolis},
+            "initial": {"eta": list(self.initial.eta), "nu": list(self.initial.nu)},
+            "saturation": {"tau_max": list(self.saturation.tau_max)},
+            "reference": ref,
+            "disturbance": dist,
+            "controller": self.controller._to_core(),
+        }
+
+
+def _set_path(d: dict[str, Any], path: str, value: Any) -> None:
+    if not isinstance(path, str) or not path:
+        raise bad("path", path, "must be a dotted field path such as 'controller.k2'")
+    parts = path.split(".")
+    node: Any = d
+    for i, p in enumerate(parts):
+        index: int | None = None
+        if p.endswith("]") and "[" in p:
+            p, idx = p[:-1].split("[", 1)
+            try:
+                index = int(idx)
+            except ValueError:
+                raise bad(path, value, f"bad index [{idx}]") from None
+        last = i == len(parts) - 1
+        if not isinstance(node, dict) or (p not in node and not (last and node is d.get("vessel"))):
+            raise ScenarioFileError(f"unknown field path `{path}`", field=path, value=repr(value), reason="unknown field")
+        if last:
+            if index is None:
+                node[p] = value
+            else:
+                seq = list(node[p])
+                if not -len(seq) <= index < len(seq):
+                    raise bad(path, value, f"index {index} out of range")
+                seq[index] = value
+                node[p] = seq
+        else:
+            node = node[p]
