@@ -1,0 +1,148 @@
+"""The ``usvdyn`` command line.
+
+``usvdyn reproduce --out DIR`` runs the paper's simulation section; ``usvdyn run FILE.toml --out
+DIR`` runs any scenario file; ``usvdyn scenario paper`` prints a complete scenario file to start
+from. Outputs are written under temporary names and renamed into place only when everything
+succeeded; existing results are never overwritten without ``--force``.
+
+Exit codes: 0 success, 1 the simulation failed (strict-mode constraint exit, non-finite state),
+2 a usage or input error, 130 interrupted (Ctrl-C).
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import shutil
+import sys
+import tempfile
+from collections.abc import Sequence
+
+from .errors import ConstraintViolation, NumericalError, UsvError
+from .run import Run
+from .scenario import Scenario
+
+OUTPUTS = ("fig1.png", "fig2.png", "fig3.png", "fig4.png", "fig5.png", "path.png",
+           "run.npz", "run.csv", "summary.json", "scenario.toml")  # fmt: skip
+
+
+class UsageError(Exception):
+    """A mistake of the user's (printed as one line, exit code 2)."""
+
+
+def _parser() -> argparse.ArgumentParser:
+    p = argparse.ArgumentParser(
+        prog="usvdyn",
+        description="Simulate trajectory-tracking controllers of unmanned surface vessels (usv-dyn).",
+    )
+    sub = p.add_subparsers(dest="command", required=True, metavar="COMMAND")
+    rep = sub.add_parser("reproduce", help="run the paper's simulation and write its figures and summary")
+    rep.add_argument("--out", required=True, help="output directory (created if missing)")
+    rep.add_argument("--duration", type=float, default=None, help="simulated time in s (default 40)")
+    rep.add_argument("--dt", type=float, default=None, help="RK4 step in s (default 1e-3)")
+    rep.add_argument("--force", action="store_true", help="overwrite existing results in --out")
+    run = sub.add_parser("run", help="run a scenario file and write figures and summary")
+    run.add_argument("scenario", help="scenario TOML file (see `usvdyn scenario paper`)")
+    run.add_argument("--out", required=True, help="output directory (created if missing)")
+    run.add_argument("--force", action="store_true", help="overwrite existing results in --out")
+    sc = sub.add_parser("scenario", help="print a complete scenario file to start from")
+    sc.add_argument("name", choices=["paper"], help="which built-in scenario")
+    return p
+
+
+def _prepare_out(out: str, force: bool) -> None:
+    if os.path.exists(out) and not os.path.isdir(out):
+        raise UsageError(f"--out {out!r} exists and is not a directory")
+    existing = [f for f in OUTPUTS if os.path.exists(os.path.join(out, f))]
+    if existing and not force:
+        raise UsageError(
+            f"{out!r} already holds results ({', '.join(existing)}); refusing to overwrite them (use --force)"
+        )
+    try:
+        os.makedirs(out, exist_ok=True)
+    except OSError as e:
+        raise UsageError(f"cannot create output directory {out!r}: {e.strerror}") from None
+    if not os.access(out, os.W_OK):
+        raise UsageError(f"output directory {out!r} is not writable")
+
+
+def _write_outputs(run: Run, out: str) -> None:
+    """Write everything into a staging directory inside ``out``, then rename each file into place."""
+    from . import plot
+
+    staging = tempfile.mkdtemp(prefix=".usvdyn-staging-", dir=out)
+    try:
+        plot.save_all(run, staging)
+        run.save(os.path.join(staging, "run.npz"))
+        run.save(os.path.join(staging, "run.csv"))
+        with open(os.path.join(staging, "scenario.toml"), "w", encoding="utf-8") as fh:
+            fh.write(run.scenario.to_toml())
+        with open(os.path.join(staging, "summary.json"), "w", encoding="utf-8") as fh:
+            json.dump(run.summary(), fh, indent=2)
+            fh.write("\n")
+        # summary.json last: its presence means the set is complete.
+        for name in sorted(OUTPUTS, key=lambda n: n == "summary.json"):
+            os.replace(os.path.join(staging, name), os.path.join(out, name))
+    finally:
+        shutil.rmtree(staging, ignore_errors=True)
+
+
+def _print_summary(run: Run, out: str) -> None:
+    s = run.summary()
+    print(f"usvdyn: scenario {s['scenario']!r}: {s['duration']:g} s at dt = {s['dt']:g} s "
+          f"({run.steps} RK4 steps, {s['wall_time_s']:.3f} s wall)")  # fmt: skip
+    if s["violations"]:
+        for v in s["violations"]:
+            print(
+                f"  constraint {v['signal']} (bound {v['bound']:g}) left at t = {v['first_t']:.3f} s, "
+                f"last outside at t = {v['last_t']:.3f} s, max |value| = {v['max_abs']:.4g}"
+            )
+    else:
+        print("  no constraint left")
+    fmt = lambda xs: "[" + ", ".join(f"{x:.3g}" for x in xs) + "]"  # noqa: E731
+    print(f"  max |z1| = {fmt(s['max_abs']['z1'])}   max |z2| = {fmt(s['max_abs']['z2'])}")
+    rms = s["rms_second_half"]
+    print(f"  RMS over the second half: z1 = {fmt(rms['z1'])}   z2 = {fmt(rms['z2'])}")
+    print(f"  saturation fraction = {fmt(s['saturation_fraction'])}   "
+          f"kappa_hat = {s['kappa_hat_final']:.4g}, mu_hat = {s['mu_hat_final']:.4g}")  # fmt: skip
+    print(f"  wrote {', '.join(OUTPUTS)} to {out}")
+
+
+def _execute(args: argparse.Namespace) -> int:
+    from ._sim import simulate
+
+    if args.command == "scenario":
+        sys.stdout.write(Scenario.paper().to_toml())
+        return 0
+    if args.command == "reproduce":
+        changes = {}
+        if args.duration is not None:
+            changes["duration"] = args.duration
+        if args.dt is not None:
+            changes["dt"] = args.dt
+        scenario = Scenario.paper(**changes)
+    else:
+        scenario = Scenario.from_toml(args.scenario)
+    _prepare_out(args.out, args.force)
+    run = simulate(scenario)
+    _write_outputs(run, args.out)
+    _print_summary(run, args.out)
+    return 0
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    args = _parser().parse_args(argv)
+    try:
+        return _execute(args)
+    except KeyboardInterrupt:
+        print("usvdyn: interrupted; no results were written", file=sys.stderr)
+        return 130
+    except (UsageError, UsvError) as e:
+        code = 1 if isinstance(e, (NumericalError, ConstraintViolation)) else 2
+        print(f"usvdyn: error: {e}", file=sys.stderr)
+        return code
+
+
+if __name__ == "__main__":  # pragma: no cover
+    sys.exit(main())
