@@ -96,7 +96,7 @@ def simulate_many(
     raw = _core.simulate_many([s._to_core() for s in items], n_threads, record == "full", callback)
     wall = time.perf_counter() - t0
     out: list[Run | RunFailure] = []
-    for s, r in zip(items, raw):
+    for s, r in zip(items, raw, strict=True):
         if isinstance(r, BaseException):
             if not isinstance(r, UsvError):  # pragma: no cover - the core only returns UsvErrors
                 raise r
@@ -125,11 +125,11 @@ def sweep(
     keys = list(grid)
     values: list[Sequence[Any]] = [list(grid[k]) for k in keys]
     combos = list(itertools.product(*values))
-    scenarios = [base.with_values(dict(zip(keys, c))) for c in combos]
+    scenarios = [base.with_values(dict(zip(keys, c, strict=True))) for c in combos]
     runs = simulate_many(scenarios, threads=threads, record="metrics", progress=progress)
     table: list[dict[str, Any]] = []
-    for combo, r in zip(combos, runs):
-        rec: dict[str, Any] = dict(zip(keys, combo))
+    for combo, r in zip(combos, runs, strict=True):
+        rec: dict[str, Any] = dict(zip(keys, combo, strict=True))
         if isinstance(r, RunFailure):
             rec.update(ok=False, error=str(r.error))
         else:

@@ -88,6 +88,10 @@ def _write_outputs(run: Run, out: str) -> None:
         shutil.rmtree(staging, ignore_errors=True)
 
 
+def fmt(xs: Sequence[float]) -> str:
+    return "[" + ", ".join(f"{x:.3g}" for x in xs) + "]"
+
+
 def _print_summary(run: Run, out: str) -> None:
     s = run.summary()
     print(f"usvdyn: scenario {s['scenario']!r}: {s['duration']:g} s at dt = {s['dt']:g} s "
@@ -100,7 +104,6 @@ def _print_summary(run: Run, out: str) -> None:
             )
     else:
         print("  no constraint left")
-    fmt = lambda xs: "[" + ", ".join(f"{x:.3g}" for x in xs) + "]"  # noqa: E731
     print(f"  max |z1| = {fmt(s['max_abs']['z1'])}   max |z2| = {fmt(s['max_abs']['z2'])}")
     rms = s["rms_second_half"]
     print(f"  RMS over the second half: z1 = {fmt(rms['z1'])}   z2 = {fmt(rms['z2'])}")

@@ -67,7 +67,7 @@ def fig2(run: Run) -> Figure:
 def _bounded(run: Run, z: np.ndarray, bound: Sequence[float], labels: Any, title: str, sym: str) -> Figure:
     fig, axes = _figure(3, title)
     for i, ax in enumerate(axes):
-        name, unit = labels[i]
+        _, unit = labels[i]
         b = bound[i]
         ax.axhspan(-b, b, color="tab:green", alpha=0.08, label="constraint set")
         ax.axhline(b, color="tab:green", lw=1.0, ls="--", label=f"$\\pm b = \\pm{b:g}$")

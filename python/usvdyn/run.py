@@ -231,14 +231,9 @@ class Run:
                 json.dump(self.summary(), fh, indent=2)
                 fh.write("\n")
         else:
-            from .errors import InvalidParameterError
+            from ._fields import bad
 
-            raise InvalidParameterError(
-                f"cannot save to {p!r}: the name must end in .npz, .csv or .json",
-                field="path",
-                value=p,
-                reason="unknown file type",
-            )
+            raise bad("path", p, "the file name must end in .npz, .csv or .json")
 
 
 @contextmanager
@@ -247,7 +242,8 @@ def atomic_write(path: str, mode: str = "w") -> Iterator[IO[Any]]:
     directory = os.path.dirname(os.path.abspath(path))
     fd, tmp = tempfile.mkstemp(prefix=".usvdyn-", suffix=".tmp", dir=directory)
     try:
-        with os.fdopen(fd, mode, **({} if "b" in mode else {"encoding": "utf-8", "newline": ""})) as fh:
+        fh: IO[Any] = os.fdopen(fd, mode) if "b" in mode else os.fdopen(fd, mode, encoding="utf-8", newline="")
+        with fh:
             yield fh
         os.replace(tmp, path)
     except BaseException:

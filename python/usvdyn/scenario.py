@@ -87,7 +87,7 @@ class Vessel:
             missing = [k for k in VESSEL_COEFFICIENTS if k not in clean]
             if missing:
                 raise ScenarioFileError(
-                    f"missing key `{s}.{missing[0]}`: preset \"custom\" needs every coefficient",
+                    f'missing key `{s}.{missing[0]}`: preset "custom" needs every coefficient',
                     field=f"{s}.{missing[0]}",
                     reason="missing key",
                 )
@@ -152,7 +152,7 @@ class LineReference(Section):
     kind: ClassVar[str] = "line"
 
 
-Reference = Union[PaperReference, CircleReference, LineReference]
+Reference = Union[PaperReference, CircleReference, LineReference]  # noqa: UP007 (runtime alias on 3.10)
 _REFERENCES: dict[str, type[Section]] = {c.kind: c for c in (PaperReference, CircleReference, LineReference)}
 
 
@@ -204,7 +204,7 @@ class GaussMarkovDisturbance(Section):
     kind: ClassVar[str] = "gauss_markov"
 
 
-Disturbance = Union[NoDisturbance, ConstantDisturbance, SinusoidalDisturbance, GaussMarkovDisturbance]
+Disturbance = Union[NoDisturbance, ConstantDisturbance, SinusoidalDisturbance, GaussMarkovDisturbance]  # noqa: UP007
 _DISTURBANCES: dict[str, type[Section]] = {
     c.kind: c for c in (NoDisturbance, ConstantDisturbance, SinusoidalDisturbance, GaussMarkovDisturbance)
 }
@@ -456,6 +456,7 @@ def _set_path(d: dict[str, Any], path: str, value: Any) -> None:
         raise bad("path", path, "must be a dotted field path such as 'controller.k2'")
     parts = path.split(".")
     node: Any = d
+    vessel_table: Any = d.get("vessel")
     for i, p in enumerate(parts):
         index: int | None = None
         if p.endswith("]") and "[" in p:
@@ -465,8 +466,10 @@ def _set_path(d: dict[str, Any], path: str, value: Any) -> None:
             except ValueError:
                 raise bad(path, value, f"bad index [{idx}]") from None
         last = i == len(parts) - 1
-        if not isinstance(node, dict) or (p not in node and not (last and node is d.get("vessel"))):
-            raise ScenarioFileError(f"unknown field path `{path}`", field=path, value=repr(value), reason="unknown field")
+        if not isinstance(node, dict) or (p not in node and not (last and node is vessel_table)):
+            raise ScenarioFileError(
+                f"unknown field path `{path}`", field=path, value=repr(value), reason="unknown field"
+            )
         if last:
             if index is None:
                 node[p] = value

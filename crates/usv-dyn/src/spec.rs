@@ -152,7 +152,7 @@ impl BacksteppingSpec {
             mu_hat0: 0.0,
             algebraic_loop: AlgebraicLoop::ImplicitNominal,
             pseudo_inverse: PseudoInverseKind::Exact,
-            rho: 0.0,
+            rho: 0.1,
             barrier: BarrierKind::Guarded,
             margin: 0.01,
             eps_delta_sign: EpsDeltaSign::Printed,
