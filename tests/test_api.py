@@ -71,8 +71,13 @@ def test_disturbance_changes_the_run() -> None:
 
 ALL_SECTIONS = [
     short(),
-    short(reference=usvdyn.CircleReference(radius=3.0, omega=0.3), initial=usvdyn.Initial((3.0, 0.0, 1.6), (0, 0.9, 0.3))),
-    short(reference=usvdyn.LineReference(start=(0, 1), heading=0.0, speed=1.0), initial=usvdyn.Initial((0, 1, 0), (1, 0, 0))),
+    short(
+        reference=usvdyn.CircleReference(radius=3.0, omega=0.3), initial=usvdyn.Initial((3.0, 0.0, 1.6), (0, 0.9, 0.3))
+    ),
+    short(
+        reference=usvdyn.LineReference(start=(0, 1), heading=0.0, speed=1.0),
+        initial=usvdyn.Initial((0, 1, 0), (1, 0, 0)),
+    ),
     short(disturbance=usvdyn.ConstantDisturbance((2.0, -1.0, 0.3), frame="earth")),
     short(disturbance=usvdyn.SinusoidalDisturbance((1, 2, 0.1), (0.5, 1.0, 2.0), (0, 1, 2))),
     short(disturbance=usvdyn.GaussMarkovDisturbance(seed=3)),
@@ -112,7 +117,7 @@ def test_with_values_by_path() -> None:
     assert s.initial.eta == (0.01, 1.0, 0.05)
     assert s.vessel.params()["x_u"] == -1.5
     assert s.dt == 2e-3
-    with pytest.raises(usvdyn.ScenarioFileError, match="controller.k9"):
+    with pytest.raises(usvdyn.ScenarioFileError, match=r"controller\.k9"):
         usvdyn.Scenario.paper().with_values({"controller.k9": 1.0})
 
 

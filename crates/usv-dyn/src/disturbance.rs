@@ -16,8 +16,8 @@ pub trait Disturbance {
     fn force(&mut self, t: f64, eta: &Vector3<f64>, nu: &Vector3<f64>) -> Vector3<f64>;
     /// A bound `h_m` with `|H| <= h_m` for all t (Assumption 3).
     fn bound(&self) -> f64;
-    /// Forget any cached state (called before a run).
-    fn reset(&mut self) {}
+    /// Forget any cached state; the run starts at `t0` (called by the simulator before a run).
+    fn reset(&mut self, _t0: f64) {}
 }
 
 /// Which frame a force vector is given in. Earth-frame forces are rotated into the body frame
@@ -139,7 +139,8 @@ pub fn counter_normal(seed: u64, stream: u64, index: u64) -> f64 {
 /// A seeded, bounded random disturbance: on knots `t_k = k dt_knot` each axis follows a
 /// first-order Gauss–Markov process
 /// `x_{k+1} = a x_k + sqrt(1 - a^2) sigma w_k`, `a = exp(-dt_knot / t_corr)`, `w_k ~ N(0, 1)`,
-/// started from its stationary law; the knot vector is projected radially onto the ball
+/// started from its stationary law at the knot of the run's start time `t0` (set by
+/// [`Disturbance::reset`]; 0 until then); the knot vector is projected radially onto the ball
 /// `|H| <= h_m`, and `H(t)` interpolates linearly between knots (so it stays inside the ball and
 /// is continuous, which RK4 needs). Reproducible bit for bit from `seed`; no allocation.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -150,15 +151,17 @@ pub struct GaussMarkovDisturbance {
     t_corr: f64,
     dt_knot: f64,
     a: f64,
+    // First knot of the run (the process starts there in its stationary law).
+    k0: i64,
     // Cache: raw process value at knot `k`, and the projected knots k and k + 1.
-    k: u64,
+    k: i64,
     x_k: Vector3<f64>,
     p_k: Vector3<f64>,
     p_k1: Vector3<f64>,
     x_k1: Vector3<f64>,
 }
 
-/// Largest knot index (about 10^15): keeps `t / dt_knot` exactly representable.
+/// Largest knot index magnitude (about 10^15): keeps `t / dt_knot` exactly representable.
 const MAX_KNOT: f64 = 1.0e15;
 
 impl GaussMarkovDisturbance {
@@ -176,6 +179,7 @@ impl GaussMarkovDisturbance {
             t_corr,
             dt_knot,
             a: (-dt_knot / t_corr).exp(),
+            k0: 0,
             k: 0,
             x_k: Vector3::zeros(),
             p_k: Vector3::zeros(),
@@ -191,8 +195,9 @@ impl GaussMarkovDisturbance {
     }
 
     #[inline]
-    fn noise(&self, k: u64) -> Vector3<f64> {
-        Vector3::from_fn(|i, _| counter_normal(self.seed, i as u64, k))
+    fn noise(&self, k: i64) -> Vector3<f64> {
+        // Knot indices map to counter indices by two's complement (a bijection).
+        Vector3::from_fn(|i, _| counter_normal(self.seed, i as u64, k as u64))
     }
 
     #[inline]
@@ -210,15 +215,15 @@ impl GaussMarkovDisturbance {
     }
 
     #[inline]
-    fn next(&self, x: &Vector3<f64>, k: u64) -> Vector3<f64> {
+    fn next(&self, x: &Vector3<f64>, k: i64) -> Vector3<f64> {
         let b = (1.0 - self.a * self.a).sqrt();
         x * self.a + self.noise(k + 1).component_mul(&self.sigma) * b
     }
 
     fn rewind(&mut self) {
-        self.k = 0;
-        self.x_k = self.noise(0).component_mul(&self.sigma);
-        self.x_k1 = self.next(&self.x_k, 0);
+        self.k = self.k0;
+        self.x_k = self.noise(self.k0).component_mul(&self.sigma);
+        self.x_k1 = self.next(&self.x_k, self.k0);
         self.p_k = self.project(self.x_k);
         self.p_k1 = self.project(self.x_k1);
     }
@@ -233,12 +238,15 @@ impl GaussMarkovDisturbance {
 }
 
 impl Disturbance for GaussMarkovDisturbance {
+    /// Cost: the knot cache only moves forward, so a run costs `O(duration / dt_knot)` in all;
+    /// asking for a time before the cached knot replays from the start knot. Times before the
+    /// start are given the start value; a non-finite `t` gives zero.
     fn force(&mut self, t: f64, _eta: &Vector3<f64>, _nu: &Vector3<f64>) -> Vector3<f64> {
-        let s = (t.max(0.0) / self.dt_knot).min(MAX_KNOT);
-        if !s.is_finite() {
+        if !t.is_finite() {
             return Vector3::zeros();
         }
-        let j = s.floor() as u64;
+        let s = (t / self.dt_knot).clamp(self.k0 as f64, MAX_KNOT);
+        let j = s.floor() as i64;
         if j < self.k {
             self.rewind();
         }
@@ -251,7 +259,12 @@ impl Disturbance for GaussMarkovDisturbance {
     fn bound(&self) -> f64 {
         self.h_m
     }
-    fn reset(&mut self) {
+    fn reset(&mut self, t0: f64) {
+        self.k0 = if t0.is_finite() {
+            (t0 / self.dt_knot).clamp(-MAX_KNOT, MAX_KNOT).floor() as i64
+        } else {
+            0
+        };
         self.rewind();
     }
 }
@@ -283,12 +296,12 @@ impl Disturbance for AnyDisturbance {
             AnyDisturbance::GaussMarkov(d) => d.bound(),
         }
     }
-    fn reset(&mut self) {
+    fn reset(&mut self, t0: f64) {
         match self {
-            AnyDisturbance::None(d) => d.reset(),
-            AnyDisturbance::Constant(d) => d.reset(),
-            AnyDisturbance::Sinusoidal(d) => d.reset(),
-            AnyDisturbance::GaussMarkov(d) => d.reset(),
+            AnyDisturbance::None(d) => d.reset(t0),
+            AnyDisturbance::Constant(d) => d.reset(t0),
+            AnyDisturbance::Sinusoidal(d) => d.reset(t0),
+            AnyDisturbance::GaussMarkov(d) => d.reset(t0),
         }
     }
 }

@@ -56,6 +56,11 @@ pub mod vessel;
 
 pub use error::{Result, Signal, UsvError};
 
+/// The README's Rust example runs as a doc test.
+#[cfg(doctest)]
+#[doc = include_str!("../../../README.md")]
+pub struct ReadmeDoctests;
+
 /// The types most programs need.
 pub mod prelude {
     pub use crate::controller::{

@@ -21,6 +21,8 @@ use crate::vessel::{rotation, Vessel};
 pub const MAX_STEPS: u64 = 1_000_000_000;
 /// Default limit on the memory a [`Recording`] may reserve (1 GiB).
 pub const DEFAULT_MAX_RECORD_BYTES: u64 = 1 << 30;
+/// Largest `|t0|` (s): beyond it `t + dt` loses the step size to rounding.
+pub const MAX_T0: f64 = 1.0e9;
 /// How many steps run between two checks of the cancel flag.
 const CANCEL_CHECK_EVERY: u64 = 4096;
 
@@ -80,6 +82,13 @@ impl SimConfig {
         check::positive("dt", self.dt)?;
         check::positive("duration", self.duration)?;
         check::finite("t0", self.t0)?;
+        if self.t0.abs() > MAX_T0 {
+            return Err(UsvError::invalid(
+                "t0",
+                self.t0,
+                format!("|t0| must not exceed {MAX_T0:e} s"),
+            ));
+        }
         if self.dt > self.duration {
             return Err(UsvError::invalid(
                 "dt",
@@ -568,7 +577,7 @@ impl<C: Controller, R: Reference, D: Disturbance> Simulation<C, R, D> {
         sys.timing = cfg.timing;
         sys.held = None;
         sys.controller.reset();
-        sys.disturbance.reset();
+        sys.disturbance.reset(cfg.t0);
         let mut x = ClosedLoopState {
             plant: Vector6::new(
                 self.initial.eta[0],

@@ -196,7 +196,7 @@ impl VesselParams {
         let d1 = mm[(0, 0)];
         let d2 = mm[(1, 1)];
         let det23 = mm[(1, 1)] * mm[(2, 2)] - mm[(1, 2)] * mm[(2, 1)];
-        if !(d1 > 0.0) {
+        if d1.is_nan() || d1 <= 0.0 {
             return Err(UsvError::invalid(
                 format!("{prefix}x_du"),
                 self.x_du,

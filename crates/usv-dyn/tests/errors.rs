@@ -1,7 +1,7 @@
 //! Typed errors: constructors reject bad input naming the field; runs fail loudly, never with a
 //! silent NaN.
 
-use nalgebra::{Vector1, Vector2, Vector3};
+use nalgebra::{Vector1, Vector3};
 use usv_dyn::controller::{ControlOutput, Controller};
 use usv_dyn::prelude::*;
 use usv_dyn::sim::{DEFAULT_MAX_RECORD_BYTES, MAX_STEPS};
@@ -549,5 +549,4 @@ fn error_messages_name_the_problem() {
         bound: 0.14,
     };
     assert!(e.to_string().contains("z1[2]"));
-    let _ = Vector2::<f64>::zeros();
 }

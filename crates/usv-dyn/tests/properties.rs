@@ -315,8 +315,8 @@ proptest! {
         prop_assert!((out.dxc - dxc).norm() <= 1e-12 * dxc.norm().max(1.0));
     }
 
-    /// PreviousStep with no history uses `a = 0`: `tau = base - p w2^T (0 - alpha')`, which
-    /// also solves the implicit-nominal equation's left side when `w2 -> 0` (QLF: identical).
+    /// QLF variant: `w2 = 0`, so the BLF sum with the acceleration vanishes and both
+    /// algebraic-loop options give the same tau.
     #[test]
     fn quadratic_variant_has_no_algebraic_loop(case in law_case()) {
         let q = |al| blf(case.which, BlfOptions { quadratic: true, algebraic_loop: al, ..Default::default() });
@@ -430,6 +430,25 @@ fn same_seed_same_run_bit_for_bit() {
     for (x, y) in [(&a.eta, &b.eta), (&a.nu, &b.nu), (&a.tau, &b.tau), (&a.xc, &b.xc)] {
         assert_eq!(bits(x), bits(y));
     }
+    // Running the same simulation object twice resets the disturbance (and the controller).
+    let vessel = Vessel::new(VesselParams::cybership2_paper()).unwrap();
+    let options = BlfOptions {
+        barrier: BarrierMode::Guarded { margin: 0.01 },
+        ..Default::default()
+    };
+    let ctrl = BlfController::new(vessel, BlfGains::paper(), options).unwrap();
+    let system = ClosedLoop::new(
+        vessel,
+        Saturation::paper(),
+        ctrl,
+        PaperReference::paper(),
+        gauss_markov(42),
+    );
+    let mut sim = Simulation::new(system, InitialState::paper(), SimConfig::new(1e-3, 2.0)).unwrap();
+    let first = sim.run_recorded().unwrap().0;
+    let second = sim.run_recorded().unwrap().0;
+    assert_eq!(bits(&first.nu), bits(&a.nu));
+    assert_eq!(bits(&second.nu), bits(&a.nu));
     let c = disturbed_run(43);
     assert_ne!(a.nu, c.nu, "a different seed must give a different run");
     assert_eq!(a.t, c.t);
@@ -457,7 +476,7 @@ fn reset_restarts_the_gauss_markov_process() {
     let mut d = gauss_markov(7);
     let z = Vector3::zeros();
     let first: Vec<_> = (0..100).map(|k| d.force(k as f64 * 0.037, &z, &z)).collect();
-    d.reset();
+    d.reset(0.0);
     let again: Vec<_> = (0..100).map(|k| d.force(k as f64 * 0.037, &z, &z)).collect();
     assert_eq!(first, again);
 }
@@ -528,6 +547,56 @@ fn gauss_markov_is_continuous_and_not_trivial() {
     );
 }
 
+/// `force` at a non-finite time returns (zero) at once, and a run that starts late does not replay
+/// the process from t = 0 (the knot cache starts at the run's `t0`). Runs on a helper thread so
+/// that a hang fails the test after 5 s instead of blocking.
+#[test]
+fn gauss_markov_at_infinite_or_late_time_returns_promptly() {
+    let (tx, rx) = std::sync::mpsc::channel();
+    std::thread::spawn(move || {
+        let mut d = gauss_markov(1);
+        let z = Vector3::zeros();
+        let at_inf = d.force(f64::INFINITY, &z, &z);
+        let at_nan = d.force(f64::NAN, &z, &z);
+        d.reset(1.0e8);
+        let late = d.force(1.0e8 + 1.0, &z, &z);
+        let _ = tx.send((at_inf, at_nan, late));
+    });
+    match rx.recv_timeout(std::time::Duration::from_secs(5)) {
+        Ok((a, b, c)) => {
+            assert_eq!(a, Vector3::zeros());
+            assert_eq!(b, Vector3::zeros());
+            assert!(c.iter().all(|v| v.is_finite()) && c.norm() > 0.0, "H = {c:?}");
+        }
+        Err(_) => panic!("GaussMarkovDisturbance::force did not return within 5 s"),
+    }
+}
+
+// ---------------------------------------------------------------------------------------------
+// References.
+
+#[test]
+fn circle_and_line_references_are_consistent() {
+    let circle = Circle::new([1.0, -2.0], 3.0, -0.4, 0.3).unwrap();
+    let line = StraightLine::new([0.5, 0.5], 0.7, 1.5).unwrap();
+    for k in 0..200 {
+        let t = -10.0 + 0.137 * k as f64;
+        for r in [AnyReference::Circle(circle), AnyReference::Line(line)] {
+            let s = r.sample(t);
+            let fd = central(|t| r.sample(t).pos, t);
+            let fdd = central(|t| r.sample(t).vel, t);
+            assert!((fd - s.vel).norm() < 1e-6 * s.vel.norm().max(1.0), "{r:?} at {t}");
+            assert!((fdd - s.acc).norm() < 1e-6 * s.acc.norm().max(1.0), "{r:?} at {t}");
+            // The heading points along the velocity (tangent), so nu_d has no sway and u_d > 0.
+            let nu_d = rotation(s.pos[2]).transpose() * s.vel;
+            assert!(nu_d[1].abs() < 1e-12 && nu_d[0] > 0.0, "{r:?} at {t}: nu_d = {nu_d:?}");
+        }
+        let s = circle.sample(t);
+        let radius = ((s.pos[0] - 1.0).powi(2) + (s.pos[1] + 2.0).powi(2)).sqrt();
+        assert!((radius - 3.0).abs() < 1e-12);
+    }
+}
+
 // ---------------------------------------------------------------------------------------------
 // The paper's reference (21).
 
@@ -546,10 +615,10 @@ fn paper_reference_is_smooth_at_the_singular_points() {
         for v in [s.pos, s.vel, s.acc] {
             assert!(v.iter().all(|x| x.is_finite()), "t = {t}: {s:?}");
         }
-        // x_d' = 0 there, and the limit of y_d'/x_d' is -5.6 sin(t/2) cos t = 5.6 (sin = 1 for
-        // even k, -1 for odd k: sin(t/2) = (-1)^k, cos t = -1).
+        // x_d' = 0 there, and the limit of y_d'/x_d' is -5.6 sin(t/2) cos t = 5.6 (-1)^k
+        // (sin(t/2) = (-1)^k, cos t = -1).
         assert!(s.vel[0].abs() < 1e-12);
-        let limit = (5.6 * (if k % 2 == 0 { 1.0 } else { -1.0 }) as f64).atan();
+        let limit = (5.6_f64 * if k % 2 == 0 { 1.0 } else { -1.0 }).atan();
         assert!((s.pos[2] - limit).abs() < 1e-12, "psi_d({t}) = {} vs {limit}", s.pos[2]);
         // Continuity of psi_d, psi_d', psi_d'' across the point.
         let h = 1e-6;

@@ -100,7 +100,7 @@ fn run_interruptible<T: Send>(
             handle.join()
         })
     });
-    Python::attach(|py| tick(py));
+    Python::attach(tick);
     if let Some(e) = interrupt {
         return Err(e);
     }
@@ -139,7 +139,7 @@ fn event_dict<'py>(py: Python<'py>, e: &ConstraintEvent) -> PyResult<Bound<'py, 
 }
 
 fn rows(py: Python<'_>, v: Vec<f64>, width: usize) -> PyResult<Py<PyAny>> {
-    let n = if width == 0 { 0 } else { v.len() / width };
+    let n = v.len().checked_div(width).unwrap_or(0);
     let a = Array2::from_shape_vec((n, width), v)
         .map_err(|e| pyo3::exceptions::PyRuntimeError::new_err(format!("recording shape: {e}")))?;
     Ok(a.into_pyarray(py).into_any().unbind())

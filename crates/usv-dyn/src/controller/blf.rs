@@ -217,8 +217,7 @@ impl BlfController {
         for i in 0..3 {
             match self.options.barrier {
                 BarrierMode::Strict => {
-                    // `!(a < b)` also catches NaN.
-                    if !(z[i].abs() < b[i]) {
+                    if z[i].is_nan() || z[i].abs() >= b[i] {
                         if !z[i].is_finite() {
                             return Err(UsvError::NonFinite {
                                 t,
@@ -337,7 +336,7 @@ impl Controller for BlfController {
                 let q = self.model.mass_inv().transpose() * w2;
                 let rhs = base + p * (q.dot(&n_forces) + w2.dot(&alpha_dot));
                 let denom = 1.0 + q.dot(&p);
-                if !(denom.abs() >= MIN_SM_DENOMINATOR) {
+                if denom.is_nan() || denom.abs() < MIN_SM_DENOMINATOR {
                     return Err(UsvError::Singular {
                         t,
                         what: "algebraic-loop solve (1 + q^T p)",
