@@ -16,7 +16,8 @@ pub struct RefSample {
 
 /// A desired trajectory in the earth frame.
 pub trait Reference {
-    /// `x_d(t), x_d'(t), x_d''(t)`. Must be finite for every finite `t`.
+    /// `x_d(t), x_d'(t), x_d''(t)`. Must be a pure function of `t` (the simulator caches it),
+    /// finite for every finite `t`.
     fn sample(&self, t: f64) -> RefSample;
 }
 
@@ -58,9 +59,10 @@ impl PaperReference {
 impl Reference for PaperReference {
     fn sample(&self, t: f64) -> RefSample {
         let (ax, ay, w) = (self.ax, self.ay, self.w);
+        // One sin_cos; the 2wt and 4wt terms by the double-angle formulas (exact to rounding).
         let (s1, c1) = (w * t).sin_cos();
-        let (s4, c4) = (4.0 * w * t).sin_cos();
-        let (s2, c2) = (2.0 * w * t).sin_cos();
+        let (s2, c2) = (2.0 * s1 * c1, (c1 - s1) * (c1 + s1));
+        let (s4, c4) = (2.0 * s2 * c2, (c2 - s2) * (c2 + s2));
         // Position and its derivatives, eq. (21).
         let (x, xd, xdd) = (ax * s1, ax * w * c1, -ax * w * w * s1);
         let (y, yd, ydd) = (ay * c4, -4.0 * ay * w * s4, -16.0 * ay * w * w * c4);

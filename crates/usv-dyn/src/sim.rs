@@ -440,6 +440,9 @@ pub struct ClosedLoop<C: Controller, R, D> {
     pub disturbance: D,
     timing: ControlTiming,
     held: Option<ControlOutput<C::State>>,
+    /// The last reference sample and its time: RK4 asks twice at `t + h/2`, and the next step
+    /// starts at the previous `t + h`, so this halves the reference evaluations.
+    ref_cache: (f64, RefSample),
 }
 
 impl<C: Controller, R: Reference, D: Disturbance> ClosedLoop<C, R, D> {
@@ -452,7 +455,17 @@ impl<C: Controller, R: Reference, D: Disturbance> ClosedLoop<C, R, D> {
             disturbance,
             timing: ControlTiming::Continuous,
             held: None,
+            ref_cache: (f64::NAN, RefSample::default()),
         }
+    }
+
+    /// `x_d(t), x_d'(t), x_d''(t)`, from the one-entry cache when `t` repeats exactly.
+    #[inline]
+    fn reference_at(&mut self, t: f64) -> RefSample {
+        if self.ref_cache.0.to_bits() != t.to_bits() {
+            self.ref_cache = (t, self.reference.sample(t));
+        }
+        self.ref_cache.1
     }
 
     /// The plant and adaptive-state derivative for a given control output.
@@ -488,7 +501,7 @@ impl<C: Controller, R: Reference, D: Disturbance> System for ClosedLoop<C, R, D>
         let out = match (self.timing, self.held) {
             (ControlTiming::ZeroOrderHold, Some(held)) => held,
             _ => {
-                let rf = self.reference.sample(t);
+                let rf = self.reference_at(t);
                 self.controller.control(t, &x.eta(), &x.nu(), &x.xc, &rf)?
             }
         };
@@ -576,6 +589,7 @@ impl<C: Controller, R: Reference, D: Disturbance> Simulation<C, R, D> {
         let sys = &mut self.system;
         sys.timing = cfg.timing;
         sys.held = None;
+        sys.ref_cache.0 = f64::NAN;
         sys.controller.reset();
         sys.disturbance.reset(cfg.t0);
         let mut x = ClosedLoopState {
@@ -602,7 +616,7 @@ impl<C: Controller, R: Reference, D: Disturbance> Simulation<C, R, D> {
             let t = cfg.t0 + (step as f64) * cfg.dt;
             let eta = x.eta();
             let nu = x.nu();
-            let rf = sys.reference.sample(t);
+            let rf = sys.reference_at(t);
             let out = sys.controller.control(t, &eta, &nu, &x.xc, &rf)?;
             let tau_sat = sys.saturation.apply(&out.tau);
             let last = step == n;

@@ -360,7 +360,7 @@ impl Vessel {
     /// `n(nu) = C(nu) nu + D(nu) nu + g(eta)` with `g = 0`: the non-inertial forces of eq. (4).
     #[inline]
     pub fn forces(&self, nu: &Vector3<f64>) -> Vector3<f64> {
-        self.coriolis(nu) * nu + self.damping(nu) * nu
+        (self.coriolis(nu) + self.damping(nu)) * nu
     }
 
     /// `nu' = M^-1 (tau + H - C(nu) nu - D(nu) nu - g)`, eq. (5). `tau` is the force actually

@@ -24,7 +24,7 @@ use nalgebra::{Vector2, Vector3};
 use super::{ControlOutput, Controller};
 use crate::error::{check, Result, UsvError};
 use crate::reference::RefSample;
-use crate::vessel::{rotation, skew_z, Vessel};
+use crate::vessel::{rotation, Vessel};
 
 /// How the acceleration `a = nu'` inside the second sum of (15) is obtained. A causal
 /// controller cannot read the true `a` (it depends on `sat(tau)` and on the unknown `H`).
@@ -291,7 +291,9 @@ impl Controller for BlfController {
         let v_ref = rf.vel - q1;
         let alpha = jt * v_ref; // (9)
                                 // alpha' = (J')^T (x_d' - Q1) + J^T (x_d'' - Q1'),  J' = r J S.
-        let alpha_dot = (skew_z().transpose() * (jt * v_ref)) * r + jt * (rf.acc - q1_dot);
+        let jv = jt * v_ref;
+        let st_jv = Vector3::new(jv[1], -jv[0], 0.0); // S^T (J^T v), S = [[0,-1,0],[1,0,0],[0,0,0]]
+        let alpha_dot = st_jv * r + jt * (rf.acc - q1_dot);
 
         // Step 2: velocity error.
         let z2 = nu - alpha;
