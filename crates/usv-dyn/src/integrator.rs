@@ -84,12 +84,21 @@ impl<S: OdeState> Rk4<S> {
     /// Advance `x` from `t` to `t + h` in place.
     pub fn step<Sys: System<State = S>>(&mut self, sys: &mut Sys, t: f64, h: f64, x: &mut S) -> Result<()> {
         sys.deriv(t, x, &mut self.k1)?;
-        self.step_with_k1(sys, t, h, x)
+        self.step_with_k1(sys, t, h, t + h, x)
     }
 
     /// As [`Rk4::step`], with `k1 = f(t, x)` already stored by [`Rk4::set_k1`] (saves one
-    /// evaluation when the caller needed it anyway, e.g. for recording).
-    pub fn step_with_k1<Sys: System<State = S>>(&mut self, sys: &mut Sys, t: f64, h: f64, x: &mut S) -> Result<()> {
+    /// evaluation when the caller needed it anyway, e.g. for recording). The last stage is
+    /// evaluated at `t_end`, which the caller passes as its own `t + h` (e.g. `t0 + (n + 1) h`,
+    /// free of accumulated rounding) so that the next step starts at bit-for-bit the same time.
+    pub fn step_with_k1<Sys: System<State = S>>(
+        &mut self,
+        sys: &mut Sys,
+        t: f64,
+        h: f64,
+        t_end: f64,
+        x: &mut S,
+    ) -> Result<()> {
         let h2 = 0.5 * h;
         self.tmp = *x;
         self.tmp.axpy(h2, &self.k1);
@@ -99,7 +108,7 @@ impl<S: OdeState> Rk4<S> {
         sys.deriv(t + h2, &self.tmp, &mut self.k3)?;
         self.tmp = *x;
         self.tmp.axpy(h, &self.k3);
-        sys.deriv(t + h, &self.tmp, &mut self.k4)?;
+        sys.deriv(t_end, &self.tmp, &mut self.k4)?;
         let h6 = h / 6.0;
         x.axpy(h6, &self.k1);
         x.axpy(2.0 * h6, &self.k2);

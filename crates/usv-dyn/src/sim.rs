@@ -655,9 +655,9 @@ impl<C: Controller, R: Reference, D: Disturbance> Simulation<C, R, D> {
             sys.held = Some(out);
             sys.deriv_with(t, &x, &out, &mut k1)?;
             rk4.set_k1(k1);
-            rk4.step_with_k1(sys, t, cfg.dt, &mut x)?;
+            let t_next = cfg.t0 + ((step + 1) as f64) * cfg.dt;
+            rk4.step_with_k1(sys, t, cfg.dt, t_next, &mut x)?;
             step += 1;
-            let t_next = cfg.t0 + (step as f64) * cfg.dt;
             if !x.plant.iter().all(|v| v.is_finite()) {
                 return Err(UsvError::NonFinite {
                     t: t_next,

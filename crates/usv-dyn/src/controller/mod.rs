@@ -36,7 +36,7 @@ pub trait Controller {
     fn initial_state(&self) -> Self::State;
 
     /// Evaluate the law. Must not mutate anything the next evaluation depends on: memory
-    /// changes only in [`Controller::end_step`], so RK4 stages are consistent.
+    /// changes only in [`Controller::observe`], so RK4 stages are consistent.
     fn control(
         &self,
         t: f64,
@@ -47,8 +47,8 @@ pub trait Controller {
     ) -> Result<ControlOutput<Self::State>>;
 
     /// Called by the simulator once at the start of a run and once after each accepted step,
-    /// with the time, the measured state and the (saturated) force applied over the last step
-    /// (zero at the start). The only place a controller may update its memory. Default: nothing.
+    /// with the time, the measured state and the saturated force of the law at the start of the
+    /// last step (zero at the start; with `ControlTiming::ZeroOrderHold` it is the force applied). The only place a controller may update its memory. Default: nothing.
     fn observe(&mut self, _t: f64, _eta: &Vector3<f64>, _nu: &Vector3<f64>, _applied: &Vector3<f64>) {}
 
     /// Forget memory (called before a run).
