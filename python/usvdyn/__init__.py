@@ -11,6 +11,7 @@ from __future__ import annotations
 
 from . import _core
 from ._sim import RunFailure, simulate, simulate_many, sweep
+from .comparison import compare
 from .errors import (
     ConstraintViolation,
     InternalError,
@@ -32,6 +33,7 @@ from .scenario import (
     LineReference,
     NoDisturbance,
     PaperReference,
+    PidController,
     Saturation,
     Scenario,
     SinusoidalDisturbance,
@@ -56,6 +58,7 @@ __all__ = [
     "NonFiniteError",
     "NumericalError",
     "PaperReference",
+    "PidController",
     "ResourceLimitError",
     "Run",
     "RunFailure",
@@ -67,6 +70,7 @@ __all__ = [
     "UsvError",
     "Vessel",
     "__version__",
+    "compare",
     "simulate",
     "simulate_many",
     "sweep",

@@ -101,6 +101,10 @@ def coerce(path: str, f: dataclasses.Field[Any], v: object) -> object:
         return as_choice(path, v, f.metadata["choices"])
     if kind == "str":
         return as_str(path, v)
+    if kind == "bool":
+        if not isinstance(v, bool):
+            raise bad(path, v, "must be true or false")
+        return v
     return v
 
 

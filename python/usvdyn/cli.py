@@ -17,6 +17,7 @@ import os
 import shutil
 import sys
 import tempfile
+import time
 from collections.abc import Sequence
 
 from .errors import ConstraintViolation, NumericalError, UsvError
@@ -46,15 +47,24 @@ def _parser() -> argparse.ArgumentParser:
     run.add_argument("scenario", help="scenario TOML file (see `usvdyn scenario paper`)")
     run.add_argument("--out", required=True, help="output directory (created if missing)")
     run.add_argument("--force", action="store_true", help="overwrite existing results in --out")
+    cmp = sub.add_parser("compare", help="compare the BLF law with its baselines; write comparison.md/.csv and figures")
+    cmp.add_argument("--out", required=True, help="output directory (created if missing)")
+    cmp.add_argument("--seeds", type=int, default=10, help="random-disturbance seeds per case (default 10)")
+    cmp.add_argument("--duration", type=float, default=40.0, help="simulated time in s (default 40)")
+    cmp.add_argument("--threads", type=int, default=None, help="worker threads (default: one per core)")
+    cmp.add_argument("--force", action="store_true", help="overwrite an existing comparison in --out")
     sc = sub.add_parser("scenario", help="print a complete scenario file to start from")
     sc.add_argument("name", choices=["paper"], help="which built-in scenario")
     return p
 
 
-def _prepare_out(out: str, force: bool) -> None:
+COMPARE_OUTPUTS = ("comparison.md", "comparison.csv", "z1_overlay.png", "tau_overlay.png")
+
+
+def _prepare_out(out: str, force: bool, outputs: Sequence[str] = OUTPUTS) -> None:
     if os.path.exists(out) and not os.path.isdir(out):
         raise UsageError(f"--out {out!r} exists and is not a directory")
-    existing = [f for f in OUTPUTS if os.path.exists(os.path.join(out, f))]
+    existing = [f for f in outputs if os.path.exists(os.path.join(out, f))]
     if existing and not force:
         raise UsageError(
             f"{out!r} already holds results ({', '.join(existing)}); refusing to overwrite them (use --force)"
@@ -118,6 +128,8 @@ def _execute(args: argparse.Namespace) -> int:
     if args.command == "scenario":
         sys.stdout.write(Scenario.paper().to_toml())
         return 0
+    if args.command == "compare":
+        return _compare(args)
     if args.command == "reproduce":
         changes = {}
         if args.duration is not None:
@@ -131,6 +143,37 @@ def _execute(args: argparse.Namespace) -> int:
     run = simulate(scenario)
     _write_outputs(run, args.out)
     _print_summary(run, args.out)
+    return 0
+
+
+def _compare(args: argparse.Namespace) -> int:
+    from . import comparison
+
+    if args.seeds < 0:
+        raise UsageError(f"--seeds must be >= 0, got {args.seeds}")
+    Scenario.paper(duration=args.duration)  # validates --duration before any work
+    _prepare_out(args.out, args.force, COMPARE_OUTPUTS)
+    t0 = time.perf_counter()
+    table = comparison.compare(seeds=args.seeds, duration=args.duration, threads=args.threads)
+    staging = tempfile.mkdtemp(prefix=".usvdyn-staging-", dir=args.out)
+    try:
+        comparison.write_report(table, staging, args.seeds, args.duration)
+        for name in sorted(COMPARE_OUTPUTS, key=lambda n: n == "comparison.md"):
+            os.replace(os.path.join(staging, name), os.path.join(args.out, name))
+    finally:
+        shutil.rmtree(staging, ignore_errors=True)
+    runs = sum(r["runs"] for r in table)
+    print(f"usvdyn: compared {len(comparison.CONTROLLERS)} controllers on {len(table)} cases ({runs} runs) "
+          f"in {time.perf_counter() - t0:.1f} s")  # fmt: skip
+    for r in table:
+        if r["disturbance"] == "none":
+            print(
+                f"  {r['controller']:34s} {r['vessel']:12s} max|z1|/b1 = "
+                + fmt([r[f"max_z1_over_b1[{i}]"] for i in range(3)])
+                + f"  time outside psi = {r['time_outside_z1[2]']:.3f} s"
+                + (f"  FAILED {r['failed']}/{r['runs']}" if r["failed"] else "")
+            )
+    print(f"  wrote {', '.join(COMPARE_OUTPUTS)} to {args.out}")
     return 0
 
 

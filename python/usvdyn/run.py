@@ -14,7 +14,7 @@ from typing import IO, Any
 import numpy as np
 import numpy.typing as npt
 
-from .scenario import Scenario
+from .scenario import BacksteppingController, Scenario
 
 __all__ = ["ConstraintEvent", "Metrics", "Run", "atomic_write"]
 
@@ -116,8 +116,13 @@ class Run:
             for name in self.ARRAYS[1:]:
                 setattr(self, name, np.empty((0, 3)))
             xc = np.empty((0, len(final_xc)))
-        self.kappa_hat = xc[:, 0].copy() if xc.shape[1] > 0 else np.full(len(self.t), np.nan)
-        self.mu_hat = xc[:, 1].copy() if xc.shape[1] > 1 else np.full(len(self.t), np.nan)
+        #: The controller's own state, (n, k): ``[kappa_hat, mu_hat]`` for the backstepping laws,
+        #: the integrators ``xi`` for PID.
+        self.controller_state = xc
+        adaptive = isinstance(scenario.controller, BacksteppingController)
+        self.kappa_hat = xc[:, 0].copy() if adaptive else np.full(len(self.t), np.nan)
+        self.mu_hat = xc[:, 1].copy() if adaptive else np.full(len(self.t), np.nan)
+        self._adaptive = adaptive
 
     def __len__(self) -> int:
         return len(self.t)
@@ -152,14 +157,14 @@ class Run:
             saturation_fraction=_vec3(m["saturation_fraction"]),
             thrust_integral=float(m["thrust_integral"]),
             max_abs_tau_sat=_vec3(m["max_abs_tau_sat"]),
-            kappa_hat_final=float(xc[0]) if len(xc) > 0 else math.nan,
-            mu_hat_final=float(xc[1]) if len(xc) > 1 else math.nan,
+            kappa_hat_final=float(xc[0]) if self._adaptive else math.nan,
+            mu_hat_final=float(xc[1]) if self._adaptive else math.nan,
             violations=self.violations,
         )
 
     def finite(self) -> bool:
         """Every recorded array is finite (a run that went non-finite raises instead)."""
-        return all(bool(np.isfinite(getattr(self, n)).all()) for n in (*self.ARRAYS, "kappa_hat", "mu_hat"))
+        return all(bool(np.isfinite(getattr(self, n)).all()) for n in (*self.ARRAYS, "controller_state"))
 
     def summary(self) -> dict[str, Any]:
         """The content of ``summary.json`` written by the command line."""
@@ -182,8 +187,8 @@ class Run:
             "max_abs": {"z1": list(m.max_abs_z1), "z2": list(m.max_abs_z2)},
             "rms_second_half": {"z1": list(m.rms_z1_second_half), "z2": list(m.rms_z2_second_half)},
             "saturation_fraction": list(m.saturation_fraction),
-            "kappa_hat_final": m.kappa_hat_final,
-            "mu_hat_final": m.mu_hat_final,
+            "kappa_hat_final": _json_number(m.kappa_hat_final),
+            "mu_hat_final": _json_number(m.mu_hat_final),
             "wall_time_s": self.wall_time_s,
         }
 
@@ -234,6 +239,11 @@ class Run:
             from ._fields import bad
 
             raise bad("path", p, "the file name must end in .npz, .csv or .json")
+
+
+def _json_number(x: float) -> float | None:
+    """NaN (e.g. kappa_hat of a controller without adaptation) is ``null`` in JSON."""
+    return None if math.isnan(x) else x
 
 
 @contextmanager

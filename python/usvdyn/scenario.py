@@ -42,6 +42,7 @@ __all__ = [
     "LineReference",
     "NoDisturbance",
     "PaperReference",
+    "PidController",
     "Reference",
     "Saturation",
     "Scenario",
@@ -270,8 +271,47 @@ class BacksteppingController(Section):
         return {"kind": kind, **d}
 
 
-Controller = BacksteppingController
-_CONTROLLERS: dict[str, type[BacksteppingController]] = {"blf": BacksteppingController, "qlf": BacksteppingController}
+@dataclass(frozen=True)
+class PidController(Section):
+    """PID on body-frame errors with model feed-forward and anti-windup (a practitioner's baseline).
+
+    ``tau = tau_ff - Kp e - Kd ev - Ki xi`` with ``e = J^T (eta - x_d)``, ``ev = nu - J^T x_d'``,
+    ``xi' = e``; ``tau_ff = M nu_d' + C(nu_d) nu_d + D(nu_d) nu_d`` when ``feedforward``;
+    ``anti_windup = "clamping"`` stops integrating on a saturated axis when that would push deeper.
+    Defaults: critically damped per axis at ``omega_n = 5 rad/s`` on the CyberShip II inertia
+    ``m = (25.8, 33.8, 2.76)``: ``Kp = m omega_n^2``, ``Kd = 2 m omega_n``, ``Ki = Kp omega_n / 10``
+    (see :meth:`tuned`). ``b1``, ``b2`` are only monitored (events), so constraint exits compare
+    with the BLF law's.
+    """
+
+    kp: tuple[float, float, float] = vec((645.0, 845.0, 69.0), "proportional gains")
+    ki: tuple[float, float, float] = vec((322.5, 422.5, 34.5), "integral gains")
+    kd: tuple[float, float, float] = vec((258.0, 338.0, 27.6), "derivative gains")
+    feedforward: bool = dataclasses.field(default=True, metadata={"kind": "bool"})
+    anti_windup: str = choice("clamping", ("clamping", "none"))
+    b1: tuple[float, float, float] = vec((4.6, 0.57, 0.14), "monitored bounds on |z1|")
+    b2: tuple[float, float, float] = vec((5.8, 5.0, 8.0), "monitored bounds on |z2|")
+    section: ClassVar[str] = "controller"
+    kind: ClassVar[str] = "pid"
+
+    @classmethod
+    def tuned(cls, omega_n: float, **changes: Any) -> PidController:
+        """Critically damped per axis at natural frequency ``omega_n`` (rad/s) on CyberShip II's inertia."""
+        w = as_float("controller.omega_n", omega_n)
+        m = (25.8, 33.8, 2.76)
+        kp = tuple(mi * w * w for mi in m)
+        return cls(kp=kp, kd=tuple(2.0 * mi * w for mi in m), ki=tuple(k * w / 10.0 for k in kp), **changes)
+
+    def _to_core(self) -> dict[str, Any]:
+        return {**self.to_dict(), "model": None}
+
+
+Controller = Union[BacksteppingController, PidController]  # noqa: UP007
+_CONTROLLERS: dict[str, type[Section]] = {
+    "blf": BacksteppingController,
+    "qlf": BacksteppingController,
+    "pid": PidController,
+}
 
 
 # ------------------------------------------------------------------------------- initial/saturation
@@ -340,7 +380,7 @@ class Scenario:
             "saturation": (Saturation,),
             "reference": tuple(_REFERENCES.values()),
             "disturbance": tuple(_DISTURBANCES.values()),
-            "controller": (BacksteppingController,),
+            "controller": (BacksteppingController, PidController),
         }
         for name, types in expected.items():
             v = getattr(self, name)

@@ -6,7 +6,8 @@
 use nalgebra::Vector3;
 
 use crate::controller::{
-    AlgebraicLoop, BarrierMode, BlfController, BlfGains, BlfOptions, Controller, EpsDeltaSign, PseudoInverse,
+    AlgebraicLoop, AntiWindup, BarrierMode, BlfController, BlfGains, BlfOptions, Controller, EpsDeltaSign,
+    PidController, PidGains, PseudoInverse,
 };
 use crate::disturbance::{
     AnyDisturbance, ConstantDisturbance, Frame, GaussMarkovDisturbance, NoDisturbance, SinusoidalDisturbance,
@@ -207,6 +208,42 @@ fn prefix_error(e: UsvError, from: &str, to: &str) -> UsvError {
     }
 }
 
+/// The PID baseline ([`PidController`]).
+#[derive(Debug, Clone, Copy, PartialEq)]
+#[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
+#[cfg_attr(feature = "serde", serde(deny_unknown_fields))]
+pub struct PidSpec {
+    pub kp: [f64; 3],
+    pub ki: [f64; 3],
+    pub kd: [f64; 3],
+    pub feedforward: bool,
+    pub anti_windup: AntiWindup,
+    /// Bounds monitored for events (the paper's `b1`, `b2` by default).
+    pub b1: [f64; 3],
+    pub b2: [f64; 3],
+    /// The controller's model of the vessel (feed-forward); `None` = the plant's own parameters.
+    #[cfg_attr(feature = "serde", serde(default))]
+    pub model: Option<VesselParams>,
+}
+
+impl PidSpec {
+    fn build(&self, plant: &Vessel, coriolis: CoriolisForm, saturation: Saturation) -> Result<PidController> {
+        let model = match &self.model {
+            None => *plant,
+            Some(p) => {
+                Vessel::with_coriolis(*p, coriolis).map_err(|e| prefix_error(e, "vessel.", "controller.model."))?
+            }
+        };
+        let gains = PidGains {
+            kp: self.kp.into(),
+            ki: self.ki.into(),
+            kd: self.kd.into(),
+        };
+        PidController::new(model, gains, saturation, self.feedforward, self.anti_windup)?
+            .with_monitor_bounds(self.b1.into(), self.b2.into())
+    }
+}
+
 /// The control law.
 #[derive(Debug, Clone, Copy, PartialEq)]
 #[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
@@ -216,6 +253,8 @@ pub enum ControllerSpec {
     Blf(BacksteppingSpec),
     /// The same design with quadratic Lyapunov functions (barrier terms removed).
     Qlf(BacksteppingSpec),
+    /// PID on body-frame errors with feed-forward and anti-windup.
+    Pid(PidSpec),
 }
 
 /// Initial plant state.
@@ -346,9 +385,13 @@ impl ScenarioSpec {
     /// Validate everything (including the initial barrier check) without running.
     pub fn validate(&self) -> Result<()> {
         let p = self.parts()?;
+        let c = self.vessel.coriolis;
         match &self.controller {
-            ControllerSpec::Blf(b) => p.simulation(b.build(&p.vessel, self.vessel.coriolis, false)?, self.config())?,
-            ControllerSpec::Qlf(b) => p.simulation(b.build(&p.vessel, self.vessel.coriolis, true)?, self.config())?,
+            ControllerSpec::Blf(b) => p.simulation(b.build(&p.vessel, c, false)?, self.config()).map(drop)?,
+            ControllerSpec::Qlf(b) => p.simulation(b.build(&p.vessel, c, true)?, self.config()).map(drop)?,
+            ControllerSpec::Pid(b) => p
+                .simulation(b.build(&p.vessel, c, p.saturation)?, self.config())
+                .map(drop)?,
         };
         Ok(())
     }
@@ -357,9 +400,11 @@ impl ScenarioSpec {
     pub fn run(&self, record: bool, cancel: Option<&AtomicBool>) -> Result<SpecRun> {
         let p = self.parts()?;
         let cfg = self.config();
+        let c = self.vessel.coriolis;
         match &self.controller {
-            ControllerSpec::Blf(b) => p.run(b.build(&p.vessel, self.vessel.coriolis, false)?, cfg, record, cancel),
-            ControllerSpec::Qlf(b) => p.run(b.build(&p.vessel, self.vessel.coriolis, true)?, cfg, record, cancel),
+            ControllerSpec::Blf(b) => p.run(b.build(&p.vessel, c, false)?, cfg, record, cancel),
+            ControllerSpec::Qlf(b) => p.run(b.build(&p.vessel, c, true)?, cfg, record, cancel),
+            ControllerSpec::Pid(b) => p.run(b.build(&p.vessel, c, p.saturation)?, cfg, record, cancel),
         }
     }
 }
@@ -411,6 +456,6 @@ pub struct SpecRun {
     pub events: Option<[ConstraintEvent; 6]>,
     pub final_eta: Vector3<f64>,
     pub final_nu: Vector3<f64>,
-    /// Final controller state (for the backstepping laws: `[kappa_hat, mu_hat]`).
+    /// Final controller state (backstepping laws: `[kappa_hat, mu_hat]`; PID: the integrators).
     pub final_xc: Vec<f64>,
 }

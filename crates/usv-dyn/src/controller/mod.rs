@@ -9,8 +9,10 @@ use crate::integrator::ControllerState;
 use crate::reference::RefSample;
 
 pub mod blf;
+pub mod pid;
 
 pub use blf::{AlgebraicLoop, BarrierMode, BlfController, BlfGains, BlfOptions, EpsDeltaSign, PseudoInverse};
+pub use pid::{AntiWindup, PidController, PidGains};
 
 /// What a control law computes at one instant.
 #[derive(Debug, Clone, Copy, PartialEq)]

@@ -1,0 +1,266 @@
+"""What the barrier function and the adaptive terms buy: the BLF law against its baselines.
+
+:func:`compare` runs the paper scenario (and the same with the published Skjetne 2004 vessel)
+under each controller of :data:`CONTROLLERS`, with ``H = 0`` and with the bounded random
+disturbance over ``seeds`` seeds, through :func:`usvdyn.simulate_many`, and returns one row per
+(controller, vessel, disturbance) case. :func:`write_report` writes ``comparison.md``,
+``comparison.csv`` and overlaid figures; ``usvdyn compare --out DIR`` does both.
+"""
+
+from __future__ import annotations
+
+import csv
+import dataclasses
+import io
+import math
+import os
+from collections.abc import Mapping, Sequence
+from typing import Any
+
+import numpy as np
+
+from ._sim import RunFailure, simulate_many
+from .run import Run, atomic_write
+from .scenario import (
+    BacksteppingController,
+    Controller,
+    Disturbance,
+    GaussMarkovDisturbance,
+    NoDisturbance,
+    PidController,
+    Scenario,
+    Vessel,
+)
+
+__all__ = ["CONTROLLERS", "COLUMNS", "DISTURBANCE", "compare", "scenarios", "write_report"]
+
+#: The laws compared, by name. Each is documented in its class.
+CONTROLLERS: dict[str, Controller] = {
+    "BLF (paper, printed sign)": BacksteppingController(),
+    "BLF, corrected sign": BacksteppingController(eps_delta_sign="corrected"),
+    "BLF + leakage (sigma = 0.05)": BacksteppingController(leakage=0.05),
+    "QLF (no barrier terms)": BacksteppingController(law="qlf"),
+    "PID + feed-forward (omega_n = 5)": PidController(),
+}
+
+VESSELS: dict[str, Vessel] = {"paper": Vessel.paper(), "skjetne2004": Vessel.skjetne2004()}
+
+#: The random disturbance of the "random" case (seed replaced per run): |H| <= 15 N (N m).
+DISTURBANCE = GaussMarkovDisturbance(seed=0, h_m=15.0, sigma=(10.0, 10.0, 1.0), t_corr=2.0, dt_knot=0.05)
+
+SIGNALS = ("z1[0]", "z1[1]", "z1[2]", "z2[0]", "z2[1]", "z2[2]")
+
+#: Metric columns (each has ``_mean`` and ``_std`` over the runs of a case in the CSV).
+COLUMNS = (
+    *(f"max_z1_over_b1[{i}]" for i in range(3)),
+    *(f"time_outside_{s}" for s in SIGNALS),
+    *(f"rms_z1[{i}]" for i in range(3)),
+    *(f"rms_z2[{i}]" for i in range(3)),
+    "thrust_integral",
+    *(f"saturation_fraction[{i}]" for i in range(3)),
+    "kappa_hat_final",
+    "mu_hat_final",
+)
+
+
+def scenarios(
+    seeds: int = 10, duration: float = 40.0, controllers: Mapping[str, Controller] | None = None
+) -> list[tuple[dict[str, Any], Scenario]]:
+    """Every (case, scenario) pair of the comparison, in report order."""
+    ctrls = CONTROLLERS if controllers is None else controllers
+    out: list[tuple[dict[str, Any], Scenario]] = []
+    for vessel_name, vessel in VESSELS.items():
+        for cname, ctrl in ctrls.items():
+            disturbances: list[tuple[str, Disturbance, int | None]] = [("none", NoDisturbance(), None)]
+            disturbances += [("random", dataclasses.replace(DISTURBANCE, seed=s), s) for s in range(seeds)]
+            for dname, dist, seed in disturbances:
+                case = {"controller": cname, "vessel": vessel_name, "disturbance": dname, "seed": seed}
+                sc = Scenario.paper(
+                    name=f"{cname} | {vessel_name} | {dname}",
+                    vessel=vessel,
+                    controller=ctrl,
+                    disturbance=dist,
+                    duration=duration,
+                )
+                out.append((case, sc))
+    return out
+
+
+def _metrics_row(run: Run) -> dict[str, float]:
+    m = run.metrics()
+    b1 = run.event("z1[0]").bound, run.event("z1[1]").bound, run.event("z1[2]").bound
+    row: dict[str, float] = {}
+    for i in range(3):
+        row[f"max_z1_over_b1[{i}]"] = m.max_abs_z1[i] / b1[i]
+    for s in SIGNALS:
+        row[f"time_outside_{s}"] = run.event(s).time_outside
+    for i in range(3):
+        row[f"rms_z1[{i}]"] = m.rms_z1_second_half[i]
+        row[f"rms_z2[{i}]"] = m.rms_z2_second_half[i]
+        row[f"saturation_fraction[{i}]"] = m.saturation_fraction[i]
+    row["thrust_integral"] = m.thrust_integral
+    row["kappa_hat_final"] = m.kappa_hat_final
+    row["mu_hat_final"] = m.mu_hat_final
+    return row
+
+
+def compare(
+    seeds: int = 10,
+    duration: float = 40.0,
+    threads: int | None = None,
+    progress: bool | None = None,
+    controllers: Mapping[str, Controller] | None = None,
+) -> list[dict[str, Any]]:
+    """Run the comparison and return one row per (controller, vessel, disturbance) case.
+
+    Each row has ``controller``, ``vessel``, ``disturbance`` (``"none"`` or ``"random"``),
+    ``runs``, ``failed`` (runs that ended in an error, e.g. a diverging state; their message in
+    ``errors``), and for every metric of :data:`COLUMNS` its mean (``name``) and standard
+    deviation over the seeds (``name_std``; 0 for the deterministic case; NaN if no run completed).
+    """
+    pairs = scenarios(seeds, duration, controllers)
+    runs = simulate_many([sc for _, sc in pairs], threads=threads, record="metrics", progress=progress)
+    groups: dict[tuple[str, str, str], list[Run | RunFailure]] = {}
+    for (case, _), r in zip(pairs, runs, strict=True):
+        groups.setdefault((case["controller"], case["vessel"], case["disturbance"]), []).append(r)
+    table: list[dict[str, Any]] = []
+    for (cname, vname, dname), rs in groups.items():
+        done = [r for r in rs if isinstance(r, Run)]
+        failed = [r for r in rs if isinstance(r, RunFailure)]
+        row: dict[str, Any] = {
+            "controller": cname,
+            "vessel": vname,
+            "disturbance": dname,
+            "runs": len(rs),
+            "failed": len(failed),
+            "errors": sorted({str(f.error) for f in failed}),
+        }
+        values = [_metrics_row(r) for r in done]
+        for col in COLUMNS:
+            xs = np.array([v[col] for v in values], dtype=float)
+            ok = bool(len(xs)) and not bool(np.all(np.isnan(xs)))
+            row[col] = float(np.nanmean(xs)) if ok else math.nan
+            row[f"{col}_std"] = float(np.nanstd(xs)) if ok else math.nan
+        table.append(row)
+    return table
+
+
+def _fmt(x: float, spec: str = ".3g") -> str:
+    return "—" if x is None or (isinstance(x, float) and math.isnan(x)) else format(x, spec)
+
+
+def _pm(row: Mapping[str, Any], col: str, spec: str = ".3g") -> str:
+    m, s = row[col], row[f"{col}_std"]
+    if isinstance(m, float) and math.isnan(m):
+        return "—"
+    return _fmt(m, spec) if row["disturbance"] == "none" or s == 0 else f"{_fmt(m, spec)} ± {_fmt(s, '.2g')}"
+
+
+def markdown(table: Sequence[Mapping[str, Any]], seeds: int, duration: float) -> str:
+    d = DISTURBANCE
+    lines = [
+        "# Controller comparison",
+        "",
+        f"The paper scenario (`Scenario.paper()`, {duration:g} s, dt = 1e-3, RK4; the paper's gains, bounds",
+        "`b1 = [4.6, 0.57, 0.14]`, `b2 = [5.8, 5, 8]` and limits `[300, 350, 350]`) on the vessel as printed in",
+        "the paper (`paper`, anti-damped in yaw) and as published by Skjetne et al. 2004 (`skjetne2004`), with",
+        f"`H = 0` (`none`) and with a seeded Gauss–Markov force, |H| <= {d.h_m:g}, sigma = {list(d.sigma)},",
+        f"correlation time {d.t_corr:g} s, over {seeds} seeds (`random`, mean ± standard deviation).",
+        "Made by `usvdyn compare --out DIR"
+        + (f" --seeds {seeds}" if seeds != 10 else "")
+        + (f" --duration {duration:g}" if duration != 40.0 else "")
+        + "`; every number is in `comparison.csv`.",
+        "",
+        "Columns: `max|z1|/b1` is the largest tracking error over the run relative to its bound (> 1 means the",
+        "constraint was left); `t out` the time `|z1_3|` (heading) spent on or outside `b1_3 = 0.14 rad`;",
+        "`RMS y` and `RMS psi` the second-half RMS of `z1_2` (m) and `z1_3` (rad); `∫|sat τ|` the integral of",
+        "the applied thrust norm (N s); `sat` the largest per-axis fraction of steps with the command beyond",
+        "its limit; `kh`, `mh` the final adaptive estimates (BLF/QLF only).",
+        "",
+        "| controller | vessel | H | max\\|z1\\|/b1 (x, y, psi) | t out psi (s) | RMS y (m) | RMS psi (rad) "
+        "| ∫\\|sat τ\\| (N s) | sat | kh | mh | failed |",
+        "|---|---|---|---|---|---|---|---|---|---|---|---|",
+    ]
+    for r in table:
+        sat = max(r[f"saturation_fraction[{i}]"] for i in range(3))
+        maxes = ", ".join(_fmt(r[f"max_z1_over_b1[{i}]"], ".2f") for i in range(3))
+        lines.append(
+            f"| {r['controller']} | {r['vessel']} | {r['disturbance']} | {maxes} "
+            f"| {_pm(r, 'time_outside_z1[2]', '.3f')} | {_pm(r, 'rms_z1[1]', '.2e')} | {_pm(r, 'rms_z1[2]', '.2e')} "
+            f"| {_pm(r, 'thrust_integral', '.4g')} | {_fmt(sat, '.3f')} | {_pm(r, 'kappa_hat_final', '.3g')} "
+            f"| {_pm(r, 'mu_hat_final', '.3g')} | {r['failed']}/{r['runs']} |"
+        )
+    failed = [r for r in table if r["failed"]]
+    if failed:
+        lines += ["", "Failed runs (the others of the case are averaged):", ""]
+        for r in failed:
+            lines.append(f"- {r['controller']} / {r['vessel']} / {r['disturbance']}: {'; '.join(r['errors'])}")
+    lines += [
+        "",
+        "Figures: `z1_overlay.png` (z1 of every controller with the bounds) and `tau_overlay.png` (applied",
+        "thrust), paper vessel, `H = 0`.",
+        "",
+    ]
+    return "\n".join(lines)
+
+
+def to_csv(table: Sequence[Mapping[str, Any]]) -> str:
+    buf = io.StringIO()
+    cols = ["controller", "vessel", "disturbance", "runs", "failed"]
+    for c in COLUMNS:
+        cols += [c, f"{c}_std"]
+    w = csv.writer(buf, lineterminator="\n")
+    w.writerow(cols)
+    for r in table:
+        w.writerow([r[c] if not isinstance(r[c], float) else repr(r[c]) for c in cols])
+    return buf.getvalue()
+
+
+def overlay_figures(duration: float, directory: str, controllers: Mapping[str, Controller] | None = None) -> None:
+    """z1 and sat(tau) of every controller on the paper vessel with H = 0, overlaid."""
+    from matplotlib.figure import Figure
+
+    ctrls = CONTROLLERS if controllers is None else controllers
+    scs = [Scenario.paper(name=n, controller=c, duration=duration) for n, c in ctrls.items()]
+    runs = simulate_many(scs, progress=False)
+    labels = (("x", "m"), ("y", "m"), (r"\psi", "rad"))
+    for name, arr, title in (
+        ("z1_overlay.png", "z1", r"Tracking error $z_1$ of each controller (paper vessel, $H = 0$)"),
+        ("tau_overlay.png", "tau_sat", r"Applied thrust sat$(\tau)$ of each controller (paper vessel, $H = 0$)"),
+    ):
+        fig = Figure(figsize=(9.0, 8.0), layout="constrained")
+        axes = fig.subplots(3, 1, sharex=True)
+        fig.suptitle(title)
+        for i, ax in enumerate(axes):
+            if arr == "z1":
+                b = scs[0].controller.b1[i]
+                ax.axhline(b, color="k", ls="--", lw=0.9, label="bound $\\pm b_1$")
+                ax.axhline(-b, color="k", ls="--", lw=0.9)
+                ax.set_ylabel(f"$z_{{1{i + 1}}}$: ${labels[i][0]}$ error ({labels[i][1]})")
+            else:
+                lim = scs[0].saturation.tau_max[i]
+                ax.axhline(lim, color="k", ls="--", lw=0.9, label="limit")
+                ax.axhline(-lim, color="k", ls="--", lw=0.9)
+                ax.set_ylabel(r"sat$(\tau_{%d})$ (%s)" % (i + 1, "N m" if i == 2 else "N"))
+            for sc, r in zip(scs, runs, strict=True):
+                if isinstance(r, Run):
+                    ax.plot(r.t, getattr(r, arr)[:, i], lw=1.0, label=sc.name)
+            ax.grid(True, alpha=0.3)
+        axes[0].legend(fontsize=7, loc="upper right")
+        axes[-1].set_xlabel("t (s)")
+        if arr == "z1":
+            for i, ax in enumerate(axes):
+                b = scs[0].controller.b1[i]
+                ax.set_ylim(-2.5 * b if i == 2 else -1.2 * b, 2.5 * b if i == 2 else 1.2 * b)
+        with atomic_write(os.path.join(directory, name), "wb") as fh:
+            fig.savefig(fh, format="png", dpi=120)
+
+
+def write_report(table: Sequence[Mapping[str, Any]], directory: str, seeds: int, duration: float) -> list[str]:
+    """Write ``comparison.md``, ``comparison.csv`` and the two overlay figures into ``directory``."""
+    with atomic_write(os.path.join(directory, "comparison.csv"), "w") as fh:
+        fh.write(to_csv(table))
+    overlay_figures(duration, directory)
+    with atomic_write(os.path.join(directory, "comparison.md"), "w") as fh:
+        fh.write(markdown(table, seeds, duration))
+    return ["comparison.md", "comparison.csv", "z1_overlay.png", "tau_overlay.png"]
