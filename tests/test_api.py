@@ -85,6 +85,8 @@ ALL_SECTIONS = [
     short(saturation=usvdyn.Saturation((math.inf, math.inf, math.inf))),
     short(controller=usvdyn.BacksteppingController(law="qlf", pseudo_inverse="damped", rho=0.2)),
     short(controller=usvdyn.BacksteppingController(algebraic_loop="previous_step", leakage=0.01)),
+    short(controller=usvdyn.PidController()),
+    short(controller=usvdyn.PidController.tuned(3.0, feedforward=False, anti_windup="none")),
 ]
 
 

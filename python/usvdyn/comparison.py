@@ -32,7 +32,7 @@ from .scenario import (
     Vessel,
 )
 
-__all__ = ["CONTROLLERS", "COLUMNS", "DISTURBANCE", "compare", "scenarios", "write_report"]
+__all__ = ["COLUMNS", "CONTROLLERS", "DISTURBANCE", "compare", "scenarios", "write_report"]
 
 #: The laws compared, by name. Each is documented in its class.
 CONTROLLERS: dict[str, Controller] = {
@@ -164,7 +164,7 @@ def markdown(table: Sequence[Mapping[str, Any]], seeds: int, duration: float) ->
         f"The paper scenario (`Scenario.paper()`, {duration:g} s, dt = 1e-3, RK4; the paper's gains, bounds",
         "`b1 = [4.6, 0.57, 0.14]`, `b2 = [5.8, 5, 8]` and limits `[300, 350, 350]`) on the vessel as printed in",
         "the paper (`paper`, anti-damped in yaw) and as published by Skjetne et al. 2004 (`skjetne2004`), with",
-        f"`H = 0` (`none`) and with a seeded Gauss–Markov force, |H| <= {d.h_m:g}, sigma = {list(d.sigma)},",
+        f"`H = 0` (`none`) and with a seeded Gauss-Markov force, |H| <= {d.h_m:g}, sigma = {list(d.sigma)},",
         f"correlation time {d.t_corr:g} s, over {seeds} seeds (`random`, mean ± standard deviation).",
         "Made by `usvdyn compare --out DIR"
         + (f" --seeds {seeds}" if seeds != 10 else "")
@@ -241,7 +241,8 @@ def overlay_figures(duration: float, directory: str, controllers: Mapping[str, C
                 lim = scs[0].saturation.tau_max[i]
                 ax.axhline(lim, color="k", ls="--", lw=0.9, label="limit")
                 ax.axhline(-lim, color="k", ls="--", lw=0.9)
-                ax.set_ylabel(r"sat$(\tau_{%d})$ (%s)" % (i + 1, "N m" if i == 2 else "N"))
+                unit = "N m" if i == 2 else "N"
+                ax.set_ylabel(f"sat$(\\tau_{{{i + 1}}})$ ({unit})")
             for sc, r in zip(scs, runs, strict=True):
                 if isinstance(r, Run):
                     ax.plot(r.t, getattr(r, arr)[:, i], lw=1.0, label=sc.name)

@@ -299,8 +299,10 @@ class PidController(Section):
         """Critically damped per axis at natural frequency ``omega_n`` (rad/s) on CyberShip II's inertia."""
         w = as_float("controller.omega_n", omega_n)
         m = (25.8, 33.8, 2.76)
-        kp = tuple(mi * w * w for mi in m)
-        return cls(kp=kp, kd=tuple(2.0 * mi * w for mi in m), ki=tuple(k * w / 10.0 for k in kp), **changes)
+        kp = (m[0] * w * w, m[1] * w * w, m[2] * w * w)
+        kd = (2.0 * m[0] * w, 2.0 * m[1] * w, 2.0 * m[2] * w)
+        ki = (kp[0] * w / 10.0, kp[1] * w / 10.0, kp[2] * w / 10.0)
+        return cls(kp=kp, kd=kd, ki=ki, **changes)
 
     def _to_core(self) -> dict[str, Any]:
         return {**self.to_dict(), "model": None}
