@@ -36,6 +36,7 @@ __all__ = [
     "CircleReference",
     "ConstantDisturbance",
     "Controller",
+    "Current",
     "Disturbance",
     "GaussMarkovDisturbance",
     "Initial",
@@ -46,8 +47,10 @@ __all__ = [
     "Reference",
     "Saturation",
     "Scenario",
+    "SeaDisturbance",
     "SinusoidalDisturbance",
     "Vessel",
+    "Waves",
 ]
 
 VESSEL_COEFFICIENTS: tuple[str, ...] = (
@@ -205,9 +208,86 @@ class GaussMarkovDisturbance(Section):
     kind: ClassVar[str] = "gauss_markov"
 
 
-Disturbance = Union[NoDisturbance, ConstantDisturbance, SinusoidalDisturbance, GaussMarkovDisturbance]  # noqa: UP007
+@dataclass(frozen=True)
+class Current(Section):
+    """Irrotational ocean current ``V_c(t) = velocity (1 + amplitude sin(2 pi t / period))`` in the
+    earth frame; it enters the plant through the relative velocity ``nu_r = nu - J^T V_c``."""
+
+    velocity: tuple[float, float] = vec((0.1, 0.05), "earth-frame velocity (m/s)")
+    amplitude: float = num(0.0, "relative slow variation in [0, 1); 0 = constant")
+    period: float = num(60.0, "period of the variation (s)")
+    section: ClassVar[str] = "disturbance.current"
+
+
+@dataclass(frozen=True)
+class Waves(Section):
+    """First-order wave forces from a JONSWAP or Pierson-Moskowitz spectrum, as a seeded sum of
+    ``components`` harmonics over ``omega_range``; force ``= gain * [cos, sin, sin](direction - psi) * zeta``.
+    Defaults: a moderate sea at CyberShip II scale (1:70): ``Hs = 0.05 m``, ``Tp = 1.2 s``."""
+
+    spectrum: str = choice("jonswap", ("jonswap", "pierson_moskowitz"))
+    gamma: float = num(3.3, "JONSWAP peak enhancement")
+    hs: float = num(0.05, "significant wave height (m)")
+    tp: float = num(1.2, "peak period (s)")
+    direction: float = num(0.0, "direction the waves travel towards (rad, earth frame)")
+    gain: tuple[float, float, float] = vec((200.0, 400.0, 40.0), "force per metre of elevation (N/m, N/m, N m/m)")
+    components: int = integer(64, "number of harmonics (1..256)", minimum=1)
+    omega_range: tuple[float, float] = vec((2.0, 16.0), "frequency range (rad/s)")
+    seed: int = integer(0, "random seed (phases and frequencies)")
+    section: ClassVar[str] = "disturbance.waves"
+
+
+@dataclass(frozen=True)
+class SeaDisturbance(Section):
+    """The sea: any of an ocean current, waves and a bounded random force, together."""
+
+    current: Current | None = None
+    waves: Waves | None = None
+    random: GaussMarkovDisturbance | None = None
+    section: ClassVar[str] = "disturbance"
+    kind: ClassVar[str] = "sea"
+
+    def __post_init__(self) -> None:
+        for name, t in (("current", Current), ("waves", Waves), ("random", GaussMarkovDisturbance)):
+            v = getattr(self, name)
+            if v is not None and not isinstance(v, t):
+                raise bad(f"disturbance.{name}", v, f"must be a usvdyn.{t.__name__} or None")
+
+    def to_dict(self) -> dict[str, Any]:
+        d: dict[str, Any] = {"kind": self.kind}
+        for name in ("current", "waves", "random"):
+            v = getattr(self, name)
+            if v is not None:
+                part = v.to_dict()
+                part.pop("kind", None)
+                d[name] = part
+        return d
+
+    @classmethod
+    def from_dict(cls, d: Mapping[str, Any], path: str) -> SeaDisturbance:
+        check_keys(d, path, required=["kind"], optional=["current", "waves", "random"])
+        random = None
+        if "random" in d:
+            if not isinstance(d["random"], Mapping):
+                raise bad(f"{path}.random", d["random"], "must be a table")
+            random = GaussMarkovDisturbance.from_dict({"kind": "gauss_markov", **d["random"]}, f"{path}.random")
+        return cls(
+            current=Current.from_dict(d["current"], f"{path}.current") if "current" in d else None,
+            waves=Waves.from_dict(d["waves"], f"{path}.waves") if "waves" in d else None,
+            random=random,
+        )
+
+    def _to_core(self) -> dict[str, Any]:
+        d = self.to_dict()
+        return {"kind": "sea", "current": d.get("current"), "waves": d.get("waves"), "random": d.get("random")}
+
+
+Disturbance = Union[  # noqa: UP007
+    NoDisturbance, ConstantDisturbance, SinusoidalDisturbance, GaussMarkovDisturbance, SeaDisturbance
+]
 _DISTURBANCES: dict[str, type[Section]] = {
-    c.kind: c for c in (NoDisturbance, ConstantDisturbance, SinusoidalDisturbance, GaussMarkovDisturbance)
+    c.kind: c
+    for c in (NoDisturbance, ConstantDisturbance, SinusoidalDisturbance, GaussMarkovDisturbance, SeaDisturbance)
 }
 
 
@@ -477,7 +557,9 @@ class Scenario:
     def _to_core(self) -> dict[str, Any]:
         """The dict the Rust core deserializes (``usv_dyn::spec::ScenarioSpec``)."""
         ref = self.reference.to_dict()
-        dist = self.disturbance.to_dict()
+        dist = (
+            self.disturbance._to_core() if isinstance(self.disturbance, SeaDisturbance) else self.disturbance.to_dict()
+        )
         return {
             "name": self.name,
             "duration": self.duration,

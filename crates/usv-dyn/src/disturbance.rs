@@ -4,6 +4,7 @@
 use nalgebra::Vector3;
 
 use crate::error::{check, Result};
+use crate::sea::{Current, CurrentSample, Waves};
 use crate::vessel::rotation;
 
 /// A disturbance force `H(t, eta, nu)` in the body frame.
@@ -18,6 +19,11 @@ pub trait Disturbance {
     fn bound(&self) -> f64;
     /// Forget any cached state; the run starts at `t0` (called by the simulator before a run).
     fn reset(&mut self, _t0: f64) {}
+    /// The ocean current at `t` (earth frame), which enters the plant through the relative
+    /// velocity (see [`crate::sea`]). Default: none.
+    fn current(&mut self, _t: f64) -> CurrentSample {
+        CurrentSample::default()
+    }
 }
 
 /// Which frame a force vector is given in. Earth-frame forces are rotated into the body frame
@@ -124,6 +130,14 @@ fn splitmix64(mut z: u64) -> u64 {
 #[inline]
 fn unit_open(bits: u64) -> f64 {
     ((bits >> 11) as f64 + 0.5) * (1.0 / (1u64 << 53) as f64)
+}
+
+/// A uniform number in (0, 1) that is a pure function of `(seed, stream, index)`.
+#[inline]
+pub fn counter_uniform(seed: u64, stream: u64, index: u64) -> f64 {
+    unit_open(splitmix64(
+        seed ^ splitmix64(stream.wrapping_mul(0xD1B5_4A32_D192_ED03) ^ index),
+    ))
 }
 
 /// A standard normal that is a pure function of `(seed, stream, index)` (counter-based, so any
@@ -269,13 +283,49 @@ impl Disturbance for GaussMarkovDisturbance {
     }
 }
 
+/// The sea: any of an ocean current, first-order wave forces and a bounded random force,
+/// acting together (see [`crate::sea`]).
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct SeaDisturbance {
+    pub current: Option<Current>,
+    pub waves: Option<Waves>,
+    pub random: Option<GaussMarkovDisturbance>,
+}
+
+impl Disturbance for SeaDisturbance {
+    #[inline]
+    fn force(&mut self, t: f64, eta: &Vector3<f64>, nu: &Vector3<f64>) -> Vector3<f64> {
+        let mut f = Vector3::zeros();
+        if let Some(w) = &self.waves {
+            f += w.force(t, eta);
+        }
+        if let Some(r) = self.random.as_mut() {
+            f += r.force(t, eta, nu);
+        }
+        f
+    }
+    fn bound(&self) -> f64 {
+        self.waves.map_or(0.0, |w| w.bound()) + self.random.map_or(0.0, |r| r.bound())
+    }
+    fn reset(&mut self, t0: f64) {
+        if let Some(r) = self.random.as_mut() {
+            r.reset(t0);
+        }
+    }
+    #[inline]
+    fn current(&mut self, t: f64) -> CurrentSample {
+        self.current.map_or_else(CurrentSample::default, |c| c.sample(t))
+    }
+}
+
 /// Any built-in disturbance (static dispatch by `match`).
-#[derive(Debug, Clone, Copy, PartialEq)]
+#[derive(Debug, Clone, PartialEq)]
 pub enum AnyDisturbance {
     None(NoDisturbance),
     Constant(ConstantDisturbance),
     Sinusoidal(SinusoidalDisturbance),
     GaussMarkov(GaussMarkovDisturbance),
+    Sea(Box<SeaDisturbance>),
 }
 
 impl Disturbance for AnyDisturbance {
@@ -286,6 +336,7 @@ impl Disturbance for AnyDisturbance {
             AnyDisturbance::Constant(d) => d.force(t, eta, nu),
             AnyDisturbance::Sinusoidal(d) => d.force(t, eta, nu),
             AnyDisturbance::GaussMarkov(d) => d.force(t, eta, nu),
+            AnyDisturbance::Sea(d) => d.force(t, eta, nu),
         }
     }
     fn bound(&self) -> f64 {
@@ -294,6 +345,7 @@ impl Disturbance for AnyDisturbance {
             AnyDisturbance::Constant(d) => d.bound(),
             AnyDisturbance::Sinusoidal(d) => d.bound(),
             AnyDisturbance::GaussMarkov(d) => d.bound(),
+            AnyDisturbance::Sea(d) => d.bound(),
         }
     }
     fn reset(&mut self, t0: f64) {
@@ -302,6 +354,14 @@ impl Disturbance for AnyDisturbance {
             AnyDisturbance::Constant(d) => d.reset(t0),
             AnyDisturbance::Sinusoidal(d) => d.reset(t0),
             AnyDisturbance::GaussMarkov(d) => d.reset(t0),
+            AnyDisturbance::Sea(d) => d.reset(t0),
+        }
+    }
+    #[inline]
+    fn current(&mut self, t: f64) -> CurrentSample {
+        match self {
+            AnyDisturbance::Sea(d) => d.current(t),
+            _ => CurrentSample::default(),
         }
     }
 }

@@ -50,6 +50,7 @@ pub mod error;
 pub mod integrator;
 pub mod reference;
 pub mod saturation;
+pub mod sea;
 pub mod sim;
 pub mod spec;
 pub mod vessel;
@@ -68,13 +69,14 @@ pub mod prelude {
         PseudoInverse,
     };
     pub use crate::disturbance::{
-        AnyDisturbance, ConstantDisturbance, Disturbance, Frame, GaussMarkovDisturbance, NoDisturbance,
+        AnyDisturbance, ConstantDisturbance, Disturbance, Frame, GaussMarkovDisturbance, NoDisturbance, SeaDisturbance,
         SinusoidalDisturbance,
     };
     pub use crate::error::{Result, Signal, UsvError};
     pub use crate::integrator::{OdeState, Rk4, System};
     pub use crate::reference::{AnyReference, Circle, PaperReference, RefSample, Reference, StraightLine};
     pub use crate::saturation::Saturation;
+    pub use crate::sea::{Current, Spectrum, Waves};
     pub use crate::sim::{
         ClosedLoop, ClosedLoopState, ConstraintEvent, ControlTiming, InitialState, Metrics, NoRecording, Observer,
         Outcome, Recording, SimConfig, Simulation,

@@ -484,8 +484,17 @@ impl<C: Controller, R: Reference, D: Disturbance> ClosedLoop<C, R, D> {
         let nu = x.nu();
         let tau_sat = self.saturation.apply(&out.tau);
         let h = self.disturbance.force(t, &eta, &nu);
-        let eta_dot = rotation(eta[2]) * nu; // eq. (4), kinematics
-        let nu_dot = self.vessel.acceleration(&nu, &tau_sat, &h); // eq. (5)
+        let j = rotation(eta[2]);
+        let eta_dot = j * nu; // eq. (4), kinematics
+                              // Current (crate::sea): the kinetics act on nu_r = nu - nu_c, nu_c = J^T V_c.
+        let vc = self.disturbance.current(t);
+        let jt = j.transpose();
+        let nu_c = jt * Vector3::new(vc.vel[0], vc.vel[1], 0.0);
+        let nu_r = nu - nu_c;
+        let nu_r_dot = self.vessel.acceleration(&nu_r, &tau_sat, &h); // eq. (5) in nu_r
+                                                                      // nu_c' = r S^T nu_c + J^T V_c',  S^T w = [w_1, -w_0, 0].
+        let nu_c_dot = Vector3::new(nu_c[1], -nu_c[0], 0.0) * nu[2] + jt * Vector3::new(vc.acc[0], vc.acc[1], 0.0);
+        let nu_dot = nu_r_dot + nu_c_dot;
         dx.plant.fixed_rows_mut::<3>(0).copy_from(&eta_dot);
         dx.plant.fixed_rows_mut::<3>(3).copy_from(&nu_dot);
         dx.xc = out.dxc;

@@ -10,12 +10,14 @@ use crate::controller::{
     PidController, PidGains, PseudoInverse,
 };
 use crate::disturbance::{
-    AnyDisturbance, ConstantDisturbance, Frame, GaussMarkovDisturbance, NoDisturbance, SinusoidalDisturbance,
+    AnyDisturbance, ConstantDisturbance, Frame, GaussMarkovDisturbance, NoDisturbance, SeaDisturbance,
+    SinusoidalDisturbance,
 };
 use crate::error::{Result, UsvError};
 use crate::integrator::ControllerState;
 use crate::reference::{AnyReference, Circle, PaperReference, StraightLine};
 use crate::saturation::Saturation;
+use crate::sea::{Current, Spectrum, Waves};
 use crate::sim::{
     ClosedLoop, ConstraintEvent, ControlTiming, InitialState, Metrics, NoRecording, Recording, SimConfig, Simulation,
 };
@@ -78,13 +80,89 @@ pub enum DisturbanceSpec {
         phase: [f64; 3],
         frame: Frame,
     },
-    GaussMarkov {
-        seed: u64,
-        h_m: f64,
-        sigma: [f64; 3],
-        t_corr: f64,
-        dt_knot: f64,
+    GaussMarkov(GaussMarkovSpec),
+    /// Current, waves and a random force together; each part optional.
+    Sea {
+        #[cfg_attr(feature = "serde", serde(default))]
+        current: Option<CurrentSpec>,
+        #[cfg_attr(feature = "serde", serde(default))]
+        waves: Option<WavesSpec>,
+        #[cfg_attr(feature = "serde", serde(default))]
+        random: Option<GaussMarkovSpec>,
     },
+}
+
+/// [`GaussMarkovDisturbance`] parameters.
+#[derive(Debug, Clone, Copy, PartialEq)]
+#[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
+#[cfg_attr(feature = "serde", serde(deny_unknown_fields))]
+pub struct GaussMarkovSpec {
+    pub seed: u64,
+    pub h_m: f64,
+    pub sigma: [f64; 3],
+    pub t_corr: f64,
+    pub dt_knot: f64,
+}
+
+impl GaussMarkovSpec {
+    fn build(&self) -> Result<GaussMarkovDisturbance> {
+        GaussMarkovDisturbance::new(self.seed, self.h_m, self.sigma.into(), self.t_corr, self.dt_knot)
+    }
+}
+
+/// [`Current`] parameters.
+#[derive(Debug, Clone, Copy, PartialEq)]
+#[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
+#[cfg_attr(feature = "serde", serde(deny_unknown_fields))]
+pub struct CurrentSpec {
+    pub velocity: [f64; 2],
+    pub amplitude: f64,
+    pub period: f64,
+}
+
+/// Wave spectrum choice, flat form.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+#[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
+#[cfg_attr(feature = "serde", serde(rename_all = "snake_case"))]
+pub enum SpectrumKind {
+    PiersonMoskowitz,
+    Jonswap,
+}
+
+/// [`Waves`] parameters.
+#[derive(Debug, Clone, Copy, PartialEq)]
+#[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
+#[cfg_attr(feature = "serde", serde(deny_unknown_fields))]
+pub struct WavesSpec {
+    pub spectrum: SpectrumKind,
+    /// JONSWAP peak enhancement (ignored for Pierson–Moskowitz).
+    pub gamma: f64,
+    pub hs: f64,
+    pub tp: f64,
+    pub direction: f64,
+    pub gain: [f64; 3],
+    pub components: usize,
+    pub omega_range: [f64; 2],
+    pub seed: u64,
+}
+
+impl WavesSpec {
+    fn build(&self) -> Result<Waves> {
+        let spectrum = match self.spectrum {
+            SpectrumKind::PiersonMoskowitz => Spectrum::PiersonMoskowitz,
+            SpectrumKind::Jonswap => Spectrum::Jonswap { gamma: self.gamma },
+        };
+        Waves::new(
+            spectrum,
+            self.hs,
+            self.tp,
+            self.direction,
+            self.gain.into(),
+            self.components,
+            self.omega_range,
+            self.seed,
+        )
+    }
 }
 
 /// `(z2^T)^+` choice, flat form.
@@ -361,13 +439,17 @@ impl ScenarioSpec {
                 phase.into(),
                 frame,
             )?),
-            DisturbanceSpec::GaussMarkov {
-                seed,
-                h_m,
-                sigma,
-                t_corr,
-                dt_knot,
-            } => AnyDisturbance::GaussMarkov(GaussMarkovDisturbance::new(seed, h_m, sigma.into(), t_corr, dt_knot)?),
+            DisturbanceSpec::GaussMarkov(g) => AnyDisturbance::GaussMarkov(g.build()?),
+            DisturbanceSpec::Sea { current, waves, random } => AnyDisturbance::Sea(Box::new(SeaDisturbance {
+                current: current
+                    .map(|c| Current::new(c.velocity, c.amplitude, c.period))
+                    .transpose()?,
+                waves: waves.map(|w| w.build()).transpose()?,
+                random: random
+                    .map(|r| r.build())
+                    .transpose()
+                    .map_err(|e| prefix_error(e, "disturbance.", "disturbance.random."))?,
+            })),
         };
         let initial = InitialState {
             eta: self.initial.eta.into(),
@@ -419,7 +501,13 @@ struct Parts {
 
 impl Parts {
     fn simulation<C: Controller>(&self, c: C, cfg: SimConfig) -> Result<Simulation<C, AnyReference, AnyDisturbance>> {
-        let system = ClosedLoop::new(self.vessel, self.saturation, c, self.reference, self.disturbance);
+        let system = ClosedLoop::new(
+            self.vessel,
+            self.saturation,
+            c,
+            self.reference,
+            self.disturbance.clone(),
+        );
         Simulation::new(system, self.initial, cfg)
     }
 
