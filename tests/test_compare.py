@@ -91,3 +91,16 @@ def test_compare_command_writes_the_report(tmp_path: Path) -> None:
     for png in ("z1_overlay.png", "tau_overlay.png"):
         assert (tmp_path / png).stat().st_size > 20_000
     assert main(["compare", "--out", str(tmp_path), "--seeds", "1", "--duration", "3"]) == 2  # no overwrite
+
+
+def test_sea_state_case_is_added_on_request() -> None:
+    table = usvdyn.compare(seeds=1, duration=2.0, sea=True, controllers={"BLF": usvdyn.BacksteppingController()})
+    assert [(r["vessel"], r["disturbance"]) for r in table] == [
+        ("paper", "none"),
+        ("paper", "random"),
+        ("paper", "sea"),
+        ("skjetne2004", "none"),
+        ("skjetne2004", "random"),
+        ("skjetne2004", "sea"),
+    ]
+    assert all(r["failed"] == 0 for r in table)

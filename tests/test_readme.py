@@ -34,7 +34,7 @@ def test_readme_starts_with_the_two_commands() -> None:
     lines = first.group(1).strip().splitlines()
     assert lines == [
         "pip install . && usvdyn reproduce --out out",
-        'pip install ".[test]" && cargo test && python -m pytest',
+        'pip install ".[test,dask]" && cargo test && python -m pytest',
     ]
     ci = (README.parent / ".ci" / "run").read_text(encoding="utf-8")
     assert "README.md" in ci  # .ci/run takes its test command from the README

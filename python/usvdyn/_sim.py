@@ -3,6 +3,7 @@ cartesian sweeps over named fields (:func:`sweep`)."""
 
 from __future__ import annotations
 
+import concurrent.futures
 import itertools
 import sys
 import time
@@ -15,7 +16,7 @@ from .errors import UsvError
 from .run import Run
 from .scenario import Scenario
 
-__all__ = ["RunFailure", "simulate", "simulate_many", "sweep"]
+__all__ = ["RunFailure", "run_chunk", "simulate", "simulate_many", "sweep"]
 
 Progress = Callable[[int, int], None]
 
@@ -59,11 +60,58 @@ class _TextBar:
         sys.stderr.flush()
 
 
+def run_chunk(specs: list[dict[str, Any]], record: bool) -> list[Any]:
+    """Run a chunk of core scenario dicts in this process (one thread): the task that
+    :func:`simulate_many` sends to an executor. Returns raw results or exception instances."""
+    return list(_core.simulate_many(specs, 1, record, None))
+
+
+def _progress_callback(progress: bool | Progress | None, total: int) -> Progress | None:
+    if progress is None:
+        return _TextBar(total) if (sys.stderr.isatty() and total >= 50) else None
+    if progress is True:
+        return _TextBar(total)
+    if progress is False:
+        return None
+    if callable(progress):
+        return progress
+    raise bad("progress", progress, "must be None, a bool or a callable(done, total)")
+
+
+def _run_on_executor(
+    executor: concurrent.futures.Executor,
+    specs: list[dict[str, Any]],
+    record: bool,
+    chunk_size: int | None,
+    callback: Progress | None,
+) -> list[Any]:
+    n = len(specs)
+    size = chunk_size if chunk_size is not None else max(1, min(64, n // 16 or 1))
+    chunks = [(i, specs[i : i + size]) for i in range(0, n, size)]
+    futures = {executor.submit(run_chunk, chunk, record): (start, len(chunk)) for start, chunk in chunks}
+    results: list[Any] = [None] * n
+    done = 0
+    try:
+        for fut in concurrent.futures.as_completed(futures):
+            start, count = futures[fut]
+            results[start : start + count] = fut.result()
+            done += count
+            if callback is not None:
+                callback(done, n)
+    except BaseException:
+        for fut in futures:
+            fut.cancel()
+        raise
+    return results
+
+
 def simulate_many(
     scenarios: Iterable[Scenario],
     threads: int | None = None,
     record: Literal["full", "metrics"] = "full",
     progress: bool | Progress | None = None,
+    executor: concurrent.futures.Executor | None = None,
+    chunk_size: int | None = None,
 ) -> list[Run | RunFailure]:
     """Run many scenarios on Rust threads (rayon) with the GIL released.
 
@@ -73,6 +121,12 @@ def simulate_many(
     becomes a :class:`RunFailure` in its slot and the others complete. ``progress``: ``None`` = a
     bar on stderr when it is a terminal and the batch is long, ``False`` = none, ``True`` = always,
     or a callable ``progress(done, total)``. Ctrl-C stops the batch (``KeyboardInterrupt``).
+
+    ``executor``: any :class:`concurrent.futures.Executor` (a process pool, or a Dask
+    ``distributed.Client(...).get_executor()``): the scenarios are sent to it in chunks of
+    ``chunk_size`` (default: about 16 chunks, at most 64 scenarios each), each chunk runs on one
+    thread of a worker, and the results are merged in input order; they are identical to the
+    in-process run. ``threads`` is ignored then.
     """
     items = list(scenarios)
     for i, s in enumerate(items):
@@ -81,19 +135,17 @@ def simulate_many(
     n_threads = 0 if threads is None else as_int("threads", threads, minimum=1, maximum=4096)
     if record not in ("full", "metrics"):
         raise bad("record", record, "must be 'full' or 'metrics'")
-    callback: Progress | None
-    if progress is None:
-        callback = _TextBar(len(items)) if (sys.stderr.isatty() and len(items) >= 50) else None
-    elif progress is True:
-        callback = _TextBar(len(items))
-    elif progress is False:
-        callback = None
-    elif callable(progress):
-        callback = progress
-    else:
-        raise bad("progress", progress, "must be None, a bool or a callable(done, total)")
+    if chunk_size is not None:
+        as_int("chunk_size", chunk_size, minimum=1)
+    if executor is not None and not isinstance(executor, concurrent.futures.Executor):
+        raise bad("executor", executor, "must be a concurrent.futures.Executor (or None for in-process threads)")
+    callback = _progress_callback(progress, len(items))
+    specs = [s._to_core() for s in items]
     t0 = time.perf_counter()
-    raw = _core.simulate_many([s._to_core() for s in items], n_threads, record == "full", callback)
+    if executor is None:
+        raw = _core.simulate_many(specs, n_threads, record == "full", callback)
+    else:
+        raw = _run_on_executor(executor, specs, record == "full", chunk_size, callback)
     wall = time.perf_counter() - t0
     out: list[Run | RunFailure] = []
     for s, r in zip(items, raw, strict=True):
@@ -111,6 +163,7 @@ def sweep(
     grid: Mapping[str, Iterable[Any]],
     threads: int | None = None,
     progress: bool | Progress | None = None,
+    executor: concurrent.futures.Executor | None = None,
 ) -> list[dict[str, Any]]:
     """Run the cartesian product of ``grid`` (field path -> values) over ``base``.
 
@@ -118,7 +171,7 @@ def sweep(
     under their paths, then ``ok`` (bool), ``error`` (message or ``None``), the metrics
     (``max_abs_z1``, ``rms_z1_second_half``, ..., as 3-tuples), ``violated`` (signals that
     left their bound) and ``kappa_hat_final``/``mu_hat_final``. Pass the list to
-    ``pandas.DataFrame`` if you want a frame.
+    ``pandas.DataFrame`` if you want a frame. ``executor``: as in :func:`simulate_many`.
     """
     if not isinstance(base, Scenario):
         raise bad("base", base, "must be a usvdyn.Scenario")
@@ -126,7 +179,7 @@ def sweep(
     values: list[Sequence[Any]] = [list(grid[k]) for k in keys]
     combos = list(itertools.product(*values))
     scenarios = [base.with_values(dict(zip(keys, c, strict=True))) for c in combos]
-    runs = simulate_many(scenarios, threads=threads, record="metrics", progress=progress)
+    runs = simulate_many(scenarios, threads=threads, record="metrics", progress=progress, executor=executor)
     table: list[dict[str, Any]] = []
     for combo, r in zip(combos, runs, strict=True):
         rec: dict[str, Any] = dict(zip(keys, combo, strict=True))

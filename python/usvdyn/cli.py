@@ -52,6 +52,7 @@ def _parser() -> argparse.ArgumentParser:
     cmp.add_argument("--seeds", type=int, default=10, help="random-disturbance seeds per case (default 10)")
     cmp.add_argument("--duration", type=float, default=40.0, help="simulated time in s (default 40)")
     cmp.add_argument("--threads", type=int, default=None, help="worker threads (default: one per core)")
+    cmp.add_argument("--sea", action="store_true", help="add a sea-state case (current and JONSWAP waves)")
     cmp.add_argument("--force", action="store_true", help="overwrite an existing comparison in --out")
     sc = sub.add_parser("scenario", help="print a complete scenario file to start from")
     sc.add_argument("name", choices=["paper"], help="which built-in scenario")
@@ -154,7 +155,7 @@ def _compare(args: argparse.Namespace) -> int:
     Scenario.paper(duration=args.duration)  # validates --duration before any work
     _prepare_out(args.out, args.force, COMPARE_OUTPUTS)
     t0 = time.perf_counter()
-    table = comparison.compare(seeds=args.seeds, duration=args.duration, threads=args.threads)
+    table = comparison.compare(seeds=args.seeds, duration=args.duration, threads=args.threads, sea=args.sea)
     staging = tempfile.mkdtemp(prefix=".usvdyn-staging-", dir=args.out)
     try:
         comparison.write_report(table, staging, args.seeds, args.duration)

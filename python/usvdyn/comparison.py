@@ -24,12 +24,15 @@ from .run import Run, atomic_write
 from .scenario import (
     BacksteppingController,
     Controller,
+    Current,
     Disturbance,
     GaussMarkovDisturbance,
     NoDisturbance,
     PidController,
     Scenario,
+    SeaDisturbance,
     Vessel,
+    Waves,
 )
 
 __all__ = ["COLUMNS", "CONTROLLERS", "DISTURBANCE", "compare", "scenarios", "write_report"]
@@ -63,8 +66,15 @@ COLUMNS = (
 )
 
 
+#: The sea-state case (``sea=True``): a 0.1 m/s current and JONSWAP waves (seed varied per run).
+SEA = SeaDisturbance(current=Current(velocity=(0.1, 0.05)), waves=Waves())
+
+
 def scenarios(
-    seeds: int = 10, duration: float = 40.0, controllers: Mapping[str, Controller] | None = None
+    seeds: int = 10,
+    duration: float = 40.0,
+    controllers: Mapping[str, Controller] | None = None,
+    sea: bool = False,
 ) -> list[tuple[dict[str, Any], Scenario]]:
     """Every (case, scenario) pair of the comparison, in report order."""
     ctrls = CONTROLLERS if controllers is None else controllers
@@ -73,6 +83,11 @@ def scenarios(
         for cname, ctrl in ctrls.items():
             disturbances: list[tuple[str, Disturbance, int | None]] = [("none", NoDisturbance(), None)]
             disturbances += [("random", dataclasses.replace(DISTURBANCE, seed=s), s) for s in range(seeds)]
+            if sea and SEA.waves is not None:
+                disturbances += [
+                    ("sea", dataclasses.replace(SEA, waves=dataclasses.replace(SEA.waves, seed=s)), s)
+                    for s in range(seeds)
+                ]
             for dname, dist, seed in disturbances:
                 case = {"controller": cname, "vessel": vessel_name, "disturbance": dname, "seed": seed}
                 sc = Scenario.paper(
@@ -110,15 +125,17 @@ def compare(
     threads: int | None = None,
     progress: bool | None = None,
     controllers: Mapping[str, Controller] | None = None,
+    sea: bool = False,
 ) -> list[dict[str, Any]]:
     """Run the comparison and return one row per (controller, vessel, disturbance) case.
 
-    Each row has ``controller``, ``vessel``, ``disturbance`` (``"none"`` or ``"random"``),
-    ``runs``, ``failed`` (runs that ended in an error, e.g. a diverging state; their message in
-    ``errors``), and for every metric of :data:`COLUMNS` its mean (``name``) and standard
-    deviation over the seeds (``name_std``; 0 for the deterministic case; NaN if no run completed).
+    Each row has ``controller``, ``vessel``, ``disturbance`` (``"none"``, ``"random"``, and
+    ``"sea"``, current and waves, when ``sea``), ``runs``, ``failed`` (runs that ended in an
+    error, e.g. a diverging state; their messages in ``errors``), and for every metric of
+    :data:`COLUMNS` its mean (``name``) and its standard deviation over the seeds
+    (``name_std``; 0 for the deterministic case; NaN if no run completed).
     """
-    pairs = scenarios(seeds, duration, controllers)
+    pairs = scenarios(seeds, duration, controllers, sea)
     runs = simulate_many([sc for _, sc in pairs], threads=threads, record="metrics", progress=progress)
     groups: dict[tuple[str, str, str], list[Run | RunFailure]] = {}
     for (case, _), r in zip(pairs, runs, strict=True):
@@ -165,9 +182,16 @@ def markdown(table: Sequence[Mapping[str, Any]], seeds: int, duration: float) ->
         "`b1 = [4.6, 0.57, 0.14]`, `b2 = [5.8, 5, 8]` and limits `[300, 350, 350]`) on the vessel as printed in",
         "the paper (`paper`, anti-damped in yaw) and as published by Skjetne et al. 2004 (`skjetne2004`), with",
         f"`H = 0` (`none`) and with a seeded Gauss-Markov force, |H| <= {d.h_m:g}, sigma = {list(d.sigma)},",
-        f"correlation time {d.t_corr:g} s, over {seeds} seeds (`random`, mean ± standard deviation).",
+        f"correlation time {d.t_corr:g} s, over {seeds} seeds (`random`, mean ± standard deviation)"
+        + (
+            "; and in a sea state (`sea`: a current of [0.1, 0.05] m/s and JONSWAP waves, Hs = 0.05 m,"
+            " Tp = 1.2 s, over the same number of wave seeds)."
+            if any(r["disturbance"] == "sea" for r in table)
+            else "."
+        ),
         "Made by `usvdyn compare --out DIR"
         + (f" --seeds {seeds}" if seeds != 10 else "")
+        + (" --sea" if any(r["disturbance"] == "sea" for r in table) else "")
         + (f" --duration {duration:g}" if duration != 40.0 else "")
         + "`; every number is in `comparison.csv`.",
         "",

@@ -21,7 +21,14 @@ __all__ = [
 
 
 class UsvError(Exception):
-    """Base class of every exception usvdyn raises on purpose."""
+    """Base class of every exception usvdyn raises on purpose.
+
+    Instances pickle with their attributes (so errors cross process boundaries, e.g. Dask)."""
+
+    _fields: tuple[str, ...] = ()
+
+    def __reduce__(self) -> tuple[type[UsvError], tuple[object, ...]]:
+        return (type(self), (str(self), *(getattr(self, f) for f in self._fields)))
 
 
 class InvalidParameterError(UsvError, ValueError):
@@ -29,6 +36,8 @@ class InvalidParameterError(UsvError, ValueError):
 
     Attributes: ``field`` (full path, e.g. ``controller.k1[2]``), ``value`` (as text), ``reason``.
     """
+
+    _fields = ("field", "value", "reason")
 
     def __init__(self, message: str, field: str, value: str = "", reason: str = "") -> None:
         super().__init__(message)
@@ -44,6 +53,8 @@ class ScenarioFileError(InvalidParameterError):
 class ResourceLimitError(UsvError, ValueError):
     """The run would exceed a documented limit (steps, recording memory)."""
 
+    _fields = ("what", "needed", "limit")
+
     def __init__(self, message: str, what: str, needed: int, limit: int) -> None:
         super().__init__(message)
         self.field = what
@@ -58,6 +69,8 @@ class ConstraintViolation(UsvError):
     Attributes: ``signal`` (``"z1[2]"``), ``t`` (s), ``value``, ``bound``.
     """
 
+    _fields = ("signal", "t", "value", "bound")
+
     def __init__(self, message: str, signal: str, t: float, value: float, bound: float) -> None:
         super().__init__(message)
         self.signal = signal
@@ -68,6 +81,8 @@ class ConstraintViolation(UsvError):
 
 class NumericalError(UsvError, ArithmeticError):
     """The integration failed numerically. Attributes: ``what``, ``t`` (s)."""
+
+    _fields = ("what", "t")
 
     def __init__(self, message: str, what: str, t: float) -> None:
         super().__init__(message)
