@@ -99,3 +99,12 @@ def test_skjetne_vessel_behaves_the_same_way() -> None:
     run = usvdyn.simulate(usvdyn.Scenario.paper(vessel=usvdyn.Vessel.skjetne2004()))
     assert [e.signal for e in run.violations] == ["z1[2]"]
     assert run.metrics().rms_z1_second_half[1] < 0.05
+
+
+def test_guard_engages_only_around_the_exit(paper_run: usvdyn.Run) -> None:
+    e = paper_run.event("z1[2]")
+    # The clamp engages at (1 - margin) b = 0.1386 rad, a little before the bound is reached.
+    assert e.time_outside <= e.time_guarded < e.time_outside + 0.01
+    assert all(ev.time_guarded == 0.0 for ev in paper_run.events if ev.signal != "z1[2]")
+    qlf = usvdyn.simulate(usvdyn.Scenario.paper(duration=5.0, controller=usvdyn.BacksteppingController(law="qlf")))
+    assert all(ev.time_guarded == 0.0 for ev in qlf.events)  # the QLF has no barrier to guard

@@ -27,7 +27,9 @@ class ConstraintEvent:
     """How one constrained signal (``z1[i]`` or ``z2[i]``) behaved, checked at every RK4 step.
 
     ``first_t``/``last_t``: first and last step time with ``|z| >= bound`` (``None`` if never);
-    ``time_outside``: time spent on or outside the bound (s); ``max_abs``: largest ``|z|``.
+    ``time_outside``: time spent on or outside the bound (s); ``time_guarded``: time the law's
+    guard was engaged (the guarded barrier clamps at ``(1 - margin) bound``; 0 without a guard);
+    ``max_abs``: largest ``|z|``.
     """
 
     signal: str
@@ -35,6 +37,7 @@ class ConstraintEvent:
     first_t: float | None
     last_t: float | None
     time_outside: float
+    time_guarded: float
     max_abs: float
 
     @property

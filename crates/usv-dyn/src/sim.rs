@@ -290,6 +290,9 @@ pub struct ConstraintEvent {
     pub last_t: Option<f64>,
     /// Time spent on or outside the bound (steps outside times `dt`).
     pub time_outside: f64,
+    /// Time the law's guard was engaged (`|z|` beyond [`Controller::guard_bounds`], e.g. the
+    /// guarded barrier's clamp at `(1 - margin) b`); 0 if the law has no guard.
+    pub time_guarded: f64,
     /// Largest `|z|` over the run.
     pub max_abs: f64,
 }
@@ -339,10 +342,11 @@ struct Accumulator {
     max_z2: Vector3<f64>,
     max_tau: Vector3<f64>,
     events: Option<[ConstraintEvent; 6]>,
+    guard: [f64; 6],
 }
 
 impl Accumulator {
-    fn new(bounds: Option<(Vector3<f64>, Vector3<f64>)>) -> Self {
+    fn new(bounds: Option<(Vector3<f64>, Vector3<f64>)>, guard: Option<(Vector3<f64>, Vector3<f64>)>) -> Self {
         let events = bounds.map(|(b1, b2)| {
             std::array::from_fn(|k| {
                 let (signal, bound) = if k < 3 {
@@ -356,9 +360,13 @@ impl Accumulator {
                     first_t: None,
                     last_t: None,
                     time_outside: 0.0,
+                    time_guarded: 0.0,
                     max_abs: 0.0,
                 }
             })
+        });
+        let guard = guard.map_or([f64::INFINITY; 6], |(g1, g2)| {
+            std::array::from_fn(|k| if k < 3 { g1[k] } else { g2[k - 3] })
         });
         Accumulator {
             n: 0,
@@ -371,6 +379,7 @@ impl Accumulator {
             max_z2: Vector3::zeros(),
             max_tau: Vector3::zeros(),
             events,
+            guard,
         }
     }
 
@@ -407,6 +416,9 @@ impl Accumulator {
                     e.first_t.get_or_insert(t);
                     e.last_t = Some(t);
                     e.time_outside += weight;
+                }
+                if a > self.guard[k] {
+                    e.time_guarded += weight;
                 }
             }
         }
@@ -614,7 +626,7 @@ impl<C: Controller, R: Reference, D: Disturbance> Simulation<C, R, D> {
         };
         sys.controller
             .observe(cfg.t0, &self.initial.eta, &self.initial.nu, &Vector3::zeros());
-        let mut acc = Accumulator::new(sys.controller.constraint_bounds());
+        let mut acc = Accumulator::new(sys.controller.constraint_bounds(), sys.controller.guard_bounds());
         let mut rk4 = Rk4::new();
         let mut k1 = ClosedLoopState::zero();
         let n = self.steps;

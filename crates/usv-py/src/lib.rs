@@ -134,6 +134,7 @@ fn event_dict<'py>(py: Python<'py>, e: &ConstraintEvent) -> PyResult<Bound<'py, 
     d.set_item("first_t", e.first_t)?;
     d.set_item("last_t", e.last_t)?;
     d.set_item("time_outside", e.time_outside)?;
+    d.set_item("time_guarded", e.time_guarded)?;
     d.set_item("max_abs", e.max_abs)?;
     Ok(d)
 }

@@ -387,4 +387,13 @@ impl Controller for BlfController {
     fn constraint_bounds(&self) -> Option<(Vector3<f64>, Vector3<f64>)> {
         Some((self.gains.b1, self.gains.b2))
     }
+
+    fn guard_bounds(&self) -> Option<(Vector3<f64>, Vector3<f64>)> {
+        match self.options.barrier {
+            BarrierMode::Guarded { margin } if !self.options.quadratic => {
+                Some((self.gains.b1 * (1.0 - margin), self.gains.b2 * (1.0 - margin)))
+            }
+            _ => None,
+        }
+    }
 }

@@ -61,4 +61,10 @@ pub trait Controller {
     fn constraint_bounds(&self) -> Option<(Vector3<f64>, Vector3<f64>)> {
         None
     }
+
+    /// Where a guard of the law engages (e.g. the guarded barrier's clamp at `(1 - margin) b`),
+    /// as bounds on `|z1|`, `|z2|`; the simulator reports how long each was exceeded. Default: none.
+    fn guard_bounds(&self) -> Option<(Vector3<f64>, Vector3<f64>)> {
+        None
+    }
 }
