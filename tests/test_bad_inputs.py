@@ -141,3 +141,11 @@ def test_bad_files(tmp_path: Path, case: str) -> None:
     with pytest.raises(usvdyn.ScenarioFileError) as info:
         S.from_toml(target)
     assert str(target) in str(info.value)
+
+
+def test_a_batch_too_large_to_record_is_refused_before_running() -> None:
+    # 20 runs of 4e6 recorded samples each need about 20 GB: refused at once, with the size.
+    big = [S.paper(duration=4000.0, record_every=1) for _ in range(20)]
+    with pytest.raises(usvdyn.ResourceLimitError) as info:
+        usvdyn.simulate_many(big)
+    assert "batch" in str(info.value) and info.value.needed > info.value.limit
