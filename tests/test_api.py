@@ -159,3 +159,10 @@ def test_zero_order_hold_differs_and_converges() -> None:
     assert not np.array_equal(cont.eta, zoh.eta)
     # A faster digital controller approaches the continuous-time law.
     assert np.max(np.abs(fine.eta[-1] - cont.eta[-1])) < np.max(np.abs(zoh.eta[-1] - cont.eta[-1]))
+
+
+def test_toml_writer_quotes_names_and_special_floats() -> None:
+    s = usvdyn.Scenario.paper(name='run "A"\n\tdü\\', saturation=usvdyn.Saturation((math.inf, 350.0, 1e-7)))
+    back = usvdyn.Scenario.from_toml_str(s.to_toml())
+    assert back == s
+    assert back.saturation.tau_max == (math.inf, 350.0, 1e-7)

@@ -511,9 +511,10 @@ class Scenario:
         )
 
     def to_toml(self) -> str:
-        import tomli_w
+        """The complete scenario as TOML (every key written; :meth:`from_toml_str` reads it back)."""
+        from . import _toml
 
-        return tomli_w.dumps(self.to_dict())
+        return _toml.dumps(self.to_dict())
 
     @classmethod
     def from_toml_str(cls, source: str, origin: str = "<string>") -> Scenario:
