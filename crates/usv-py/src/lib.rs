@@ -282,6 +282,27 @@ fn paper_spec(py: Python<'_>) -> PyResult<Bound<'_, PyAny>> {
         .map_err(|e| pyo3::exceptions::PyRuntimeError::new_err(e.to_string()))
 }
 
+/// Benchmark helper: time `usv_dyn::batch::run_batch` on `n` copies of one scenario in pure Rust
+/// (metrics only), returning the wall time in seconds. Lets `benchmarks/batch.py` compare the
+/// Python batch call with the Rust one side by side in one process.
+#[pyfunction]
+fn _bench_rust_batch(py: Python<'_>, spec: &Bound<'_, PyAny>, n: usize, threads: usize) -> PyResult<f64> {
+    let spec = parse_spec(py, spec, "scenario")?;
+    let specs = vec![spec; n];
+    let out = py.detach(|| {
+        let t0 = std::time::Instant::now();
+        let r = usv_dyn::batch::run_batch(&specs, threads, false, None, None);
+        (t0.elapsed().as_secs_f64(), r)
+    });
+    match out.1 {
+        Ok(runs) => match runs.into_iter().find_map(|r| r.err()) {
+            None => Ok(out.0),
+            Some(e) => Err(usv_error_to_py(py, e)),
+        },
+        Err(e) => Err(usv_error_to_py(py, e)),
+    }
+}
+
 /// Raise a Rust panic inside the worker thread (tests that panics surface as exceptions).
 #[pyfunction]
 fn _panic_for_test(py: Python<'_>) -> PyResult<()> {
@@ -291,7 +312,7 @@ fn _panic_for_test(py: Python<'_>) -> PyResult<()> {
 #[pymodule]
 mod _core {
     #[pymodule_export]
-    use super::{_panic_for_test, paper_spec, simulate, simulate_many, validate, vessel_preset};
+    use super::{_bench_rust_batch, _panic_for_test, paper_spec, simulate, simulate_many, validate, vessel_preset};
 
     #[pymodule_export]
     const VERSION: &str = env!("CARGO_PKG_VERSION");
