@@ -10,7 +10,10 @@ fn the_paper_set_is_anti_damped_in_yaw_everywhere() {
         .unwrap();
     assert!(!d.is_dissipative());
     // d33 = -N_r - N_vr |v| - N_rr |r| = -4 - 0.5 |v| - 0.8 |r| <= -4.
-    assert!(d.min_diag[2] <= -4.0 && d.min_diag[2] >= -4.0 - 0.5 - 0.8 * 3.0 - 1e-12, "{d:?}");
+    assert!(
+        d.min_diag[2] <= -4.0 && d.min_diag[2] >= -4.0 - 0.5 - 0.8 * 3.0 - 1e-12,
+        "{d:?}"
+    );
     // A pure yaw rotation loses energy to the water's (anti-)damping: nu^T D nu < 0 there.
     let p = VesselParams::cybership2_paper();
     let nu = Vector3::new(0.0, 0.0, 0.5);
@@ -36,5 +39,8 @@ fn a_purely_linear_diagonal_damping_is_dissipative() {
     assert!(d.is_dissipative(), "{d:?}");
     // Smallest at the grid point nearest the origin on the surge axis (|u| = 0.2):
     // 0.72253 + 1.32742 * 0.2 + 5.86643 * 0.04.
-    assert!((d.min_ratio - (0.72253 + 1.32742 * 0.2 + 5.86643 * 0.04)).abs() < 1e-9, "{d:?}");
+    assert!(
+        (d.min_ratio - (0.72253 + 1.32742 * 0.2 + 5.86643 * 0.04)).abs() < 1e-9,
+        "{d:?}"
+    );
 }
