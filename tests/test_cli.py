@@ -117,7 +117,7 @@ def test_user_errors_are_one_line(tmp_path: Path, args: list[str], needle: str) 
     assert needle in r.stderr
     assert "Traceback" not in r.stderr
     assert len(r.stderr.strip().splitlines()) == 1
-    assert not (tmp_path / "o" / "summary.json").exists()
+    assert not (tmp_path / "o").exists()
 
 
 def test_strict_failure_exits_1_and_writes_nothing(tmp_path: Path) -> None:
@@ -126,4 +126,4 @@ def test_strict_failure_exits_1_and_writes_nothing(tmp_path: Path) -> None:
     r = usvdyn_cli("run", str(f), "--out", str(tmp_path / "o"))
     assert r.returncode == 1
     assert "z1[2]" in r.stderr and "Traceback" not in r.stderr
-    assert os.listdir(tmp_path / "o") == []
+    assert not (tmp_path / "o").exists()  # --out is created only to write results

@@ -3,7 +3,16 @@
 from collections.abc import Callable
 from typing import Any
 
-__all__ = ["VERSION", "_bench_rust_batch", "_panic_for_test", "paper_spec", "simulate", "simulate_many", "validate", "vessel_preset"]
+__all__ = [
+    "VERSION",
+    "_bench_rust_batch",
+    "_panic_for_test",
+    "paper_spec",
+    "simulate",
+    "simulate_many",
+    "validate",
+    "vessel_preset",
+]
 
 VERSION: str
 

@@ -29,7 +29,10 @@ def bad(path: str, value: object, reason: str) -> InvalidParameterError:
 def as_float(path: str, v: object, *, allow_inf: bool = False) -> float:
     if isinstance(v, bool) or not isinstance(v, numbers.Real):
         raise bad(path, v, "must be a number")
-    x = float(v)
+    try:
+        x = float(v)
+    except OverflowError:
+        raise bad(path, v, "must be a number within the 64-bit float range") from None
     if math.isnan(x):
         raise bad(path, v, "must be a finite number, not NaN")
     if math.isinf(x) and not allow_inf:
@@ -49,7 +52,10 @@ def as_int(path: str, v: object, *, minimum: int = 0, maximum: int = 2**64 - 1) 
 def as_vec(path: str, v: object, n: int, *, allow_inf: bool = False) -> tuple[float, ...]:
     if isinstance(v, (str, bytes, Mapping)) or not isinstance(v, Iterable):
         raise bad(path, v, f"must be a list of {n} numbers")
-    items = list(v)
+    try:
+        items = list(v)
+    except TypeError:  # e.g. a 0-d numpy array
+        raise bad(path, v, f"must be a list of {n} numbers") from None
     if len(items) != n:
         raise bad(path, v, f"must have {n} components, got {len(items)}")
     return tuple(as_float(f"{path}[{i}]", x, allow_inf=allow_inf) for i, x in enumerate(items))
@@ -64,6 +70,10 @@ def as_choice(path: str, v: object, choices: tuple[str, ...]) -> str:
 def as_str(path: str, v: object) -> str:
     if not isinstance(v, str):
         raise bad(path, v, "must be a string")
+    try:
+        v.encode("utf-8")
+    except UnicodeEncodeError:
+        raise bad(path, v, "must be valid Unicode text (no lone surrogates)") from None
     return v
 
 

@@ -70,18 +70,26 @@ def _prepare_out(out: str, force: bool, outputs: Sequence[str] = OUTPUTS) -> Non
         raise UsageError(
             f"{out!r} already holds results ({', '.join(existing)}); refusing to overwrite them (use --force)"
         )
+    parent = os.path.dirname(os.path.abspath(out))
+    if not os.path.isdir(out) and not os.path.isdir(parent):
+        raise UsageError(f"cannot create output directory {out!r}: its parent {parent!r} does not exist")
+    if not os.access(out if os.path.isdir(out) else parent, os.W_OK):
+        raise UsageError(f"output directory {out!r} is not writable")
+
+
+def _make_out(out: str) -> None:
+    """Create the output directory, only once there is something to write into it."""
     try:
         os.makedirs(out, exist_ok=True)
     except OSError as e:
         raise UsageError(f"cannot create output directory {out!r}: {e.strerror}") from None
-    if not os.access(out, os.W_OK):
-        raise UsageError(f"output directory {out!r} is not writable")
 
 
 def _write_outputs(run: Run, out: str) -> None:
     """Write everything into a staging directory inside ``out``, then rename each file into place."""
     from . import plot
 
+    _make_out(out)
     staging = tempfile.mkdtemp(prefix=".usvdyn-staging-", dir=out)
     try:
         plot.save_all(run, staging)
@@ -141,6 +149,8 @@ def _execute(args: argparse.Namespace) -> int:
     else:
         scenario = Scenario.from_toml(args.scenario)
     _prepare_out(args.out, args.force)
+    steps = round(scenario.duration / scenario.dt)
+    print(f"usvdyn: running scenario {scenario.name!r} ({steps} RK4 steps)...", flush=True)
     run = simulate(scenario)
     _write_outputs(run, args.out)
     _print_summary(run, args.out)
@@ -156,6 +166,7 @@ def _compare(args: argparse.Namespace) -> int:
     _prepare_out(args.out, args.force, COMPARE_OUTPUTS)
     t0 = time.perf_counter()
     table = comparison.compare(seeds=args.seeds, duration=args.duration, threads=args.threads, sea=args.sea)
+    _make_out(args.out)
     staging = tempfile.mkdtemp(prefix=".usvdyn-staging-", dir=args.out)
     try:
         comparison.write_report(table, staging, args.seeds, args.duration)

@@ -268,8 +268,7 @@ class SeaDisturbance(Section):
         check_keys(d, path, required=["kind"], optional=["current", "waves", "random"])
         random = None
         if "random" in d:
-            if not isinstance(d["random"], Mapping):
-                raise bad(f"{path}.random", d["random"], "must be a table")
+            check_keys(d["random"], f"{path}.random", required=GaussMarkovDisturbance.field_names(), optional=[])
             random = GaussMarkovDisturbance.from_dict({"kind": "gauss_markov", **d["random"]}, f"{path}.random")
         return cls(
             current=Current.from_dict(d["current"], f"{path}.current") if "current" in d else None,
@@ -416,9 +415,11 @@ class Saturation(Section):
 
 # --------------------------------------------------------------------------------------- scenario
 def _section_from(table: Mapping[str, Any], path: str, registry: Mapping[str, type[Any]]) -> Any:
+    if not isinstance(table, Mapping):
+        check_keys(table, path, required=["kind"], optional=[])  # raises: not a table
     check_keys(table, path, required=["kind"], optional=[*table.keys()])
     kind = table["kind"]
-    if kind not in registry:
+    if not isinstance(kind, str) or kind not in registry:
         raise ScenarioFileError(
             f"invalid parameter `{path}.kind` = {kind!r}: must be one of " + ", ".join(repr(k) for k in registry),
             field=f"{path}.kind",
@@ -599,6 +600,8 @@ def _set_path(d: dict[str, Any], path: str, value: Any) -> None:
             if index is None:
                 node[p] = value
             else:
+                if not isinstance(node.get(p), list):
+                    raise bad(path, value, f"`{p}` is not a list, so it cannot be indexed")
                 seq = list(node[p])
                 if not -len(seq) <= index < len(seq):
                     raise bad(path, value, f"index {index} out of range")

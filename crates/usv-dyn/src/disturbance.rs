@@ -3,7 +3,7 @@
 
 use nalgebra::Vector3;
 
-use crate::error::{check, Result};
+use crate::error::{check, Result, UsvError};
 use crate::sea::{Current, CurrentSample, Waves};
 use crate::vessel::rotation;
 
@@ -19,6 +19,11 @@ pub trait Disturbance {
     fn bound(&self) -> f64;
     /// Forget any cached state; the run starts at `t0` (called by the simulator before a run).
     fn reset(&mut self, _t0: f64) {}
+    /// Refuse a run over `[t0, t_end]` that would cost this disturbance too much (e.g. too many
+    /// random knots), before it starts. Default: accept.
+    fn check_horizon(&self, _t0: f64, _t_end: f64) -> Result<()> {
+        Ok(())
+    }
     /// The ocean current at `t` (earth frame), which enters the plant through the relative
     /// velocity (see [`crate::sea`]). Default: none.
     fn current(&mut self, _t: f64) -> CurrentSample {
@@ -177,6 +182,9 @@ pub struct GaussMarkovDisturbance {
 
 /// Largest knot index magnitude (about 10^15): keeps `t / dt_knot` exactly representable.
 const MAX_KNOT: f64 = 1.0e15;
+/// Most knots one run may walk through (`duration / dt_knot`); each costs three normals, so this
+/// bounds the disturbance's work (and the longest stretch between two cancel checks).
+pub const MAX_KNOTS_PER_RUN: f64 = 2.0e8;
 
 impl GaussMarkovDisturbance {
     /// `sigma`: per-axis standard deviation before projection; `h_m`: the bound; `t_corr`:
@@ -273,6 +281,21 @@ impl Disturbance for GaussMarkovDisturbance {
     fn bound(&self) -> f64 {
         self.h_m
     }
+    fn check_horizon(&self, t0: f64, t_end: f64) -> Result<()> {
+        let knots = (t_end - t0) / self.dt_knot;
+        if knots.is_nan() || knots > MAX_KNOTS_PER_RUN {
+            return Err(UsvError::ResourceLimit {
+                what: format!(
+                    "random-disturbance knots (duration / dt_knot = {:e} / {:e}; raise dt_knot)",
+                    t_end - t0,
+                    self.dt_knot
+                ),
+                needed: if knots.is_finite() { knots as u64 } else { u64::MAX },
+                limit: MAX_KNOTS_PER_RUN as u64,
+            });
+        }
+        Ok(())
+    }
     fn reset(&mut self, t0: f64) {
         self.k0 = if t0.is_finite() {
             (t0 / self.dt_knot).clamp(-MAX_KNOT, MAX_KNOT).floor() as i64
@@ -311,6 +334,9 @@ impl Disturbance for SeaDisturbance {
         if let Some(r) = self.random.as_mut() {
             r.reset(t0);
         }
+    }
+    fn check_horizon(&self, t0: f64, t_end: f64) -> Result<()> {
+        self.random.map_or(Ok(()), |r| r.check_horizon(t0, t_end))
     }
     #[inline]
     fn current(&mut self, t: f64) -> CurrentSample {
@@ -355,6 +381,13 @@ impl Disturbance for AnyDisturbance {
             AnyDisturbance::Sinusoidal(d) => d.reset(t0),
             AnyDisturbance::GaussMarkov(d) => d.reset(t0),
             AnyDisturbance::Sea(d) => d.reset(t0),
+        }
+    }
+    fn check_horizon(&self, t0: f64, t_end: f64) -> Result<()> {
+        match self {
+            AnyDisturbance::GaussMarkov(d) => d.check_horizon(t0, t_end),
+            AnyDisturbance::Sea(d) => d.check_horizon(t0, t_end),
+            _ => Ok(()),
         }
     }
     #[inline]

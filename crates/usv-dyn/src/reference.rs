@@ -52,6 +52,18 @@ impl PaperReference {
         check::positive("reference.ax", ax)?;
         check::finite("reference.ay", ay)?;
         check::positive("reference.w", w)?;
+        // psi_d = atan(-16 (ay/ax) sin cos): keep (16 ay/ax)^2 far from overflow.
+        let c = 16.0 * ay / ax;
+        if c.is_nan() || c.abs() > 1e100 {
+            return Err(UsvError::invalid(
+                "reference.ay",
+                ay,
+                format!(
+                    "ratio ay / ax = {} is too large (must keep 16 |ay/ax| <= 1e100)",
+                    ay / ax
+                ),
+            ));
+        }
         Ok(PaperReference { ax, ay, w })
     }
 }

@@ -334,8 +334,8 @@ pub struct Outcome<S> {
 struct Accumulator {
     n: u64,
     n_half: u64,
-    sum_sq_z1: Vector3<f64>,
-    sum_sq_z2: Vector3<f64>,
+    sum_sq_z1: [SumSq; 3],
+    sum_sq_z2: [SumSq; 3],
     sat_count: [u64; 3],
     thrust: f64,
     max_z1: Vector3<f64>,
@@ -371,8 +371,8 @@ impl Accumulator {
         Accumulator {
             n: 0,
             n_half: 0,
-            sum_sq_z1: Vector3::zeros(),
-            sum_sq_z2: Vector3::zeros(),
+            sum_sq_z1: [SumSq::ZERO; 3],
+            sum_sq_z2: [SumSq::ZERO; 3],
             sat_count: [0; 3],
             thrust: 0.0,
             max_z1: Vector3::zeros(),
@@ -403,10 +403,14 @@ impl Accumulator {
         }
         if second_half {
             self.n_half += 1;
-            self.sum_sq_z1 += out.z1.component_mul(&out.z1);
-            self.sum_sq_z2 += out.z2.component_mul(&out.z2);
+            for i in 0..3 {
+                self.sum_sq_z1[i].add(out.z1[i]);
+                self.sum_sq_z2[i].add(out.z2[i]);
+            }
         }
-        self.thrust += tau_sat.norm() * weight;
+        if weight > 0.0 {
+            self.thrust += scaled_norm(tau_sat) * weight;
+        }
         if let Some(events) = self.events.as_mut() {
             for (k, e) in events.iter_mut().enumerate() {
                 let z = if k < 3 { out.z1[k] } else { out.z2[k - 3] };
@@ -431,8 +435,8 @@ impl Accumulator {
             Metrics {
                 max_abs_z1: self.max_z1,
                 max_abs_z2: self.max_z2,
-                rms_z1_second_half: (self.sum_sq_z1 / nh).map(f64::sqrt),
-                rms_z2_second_half: (self.sum_sq_z2 / nh).map(f64::sqrt),
+                rms_z1_second_half: Vector3::from_fn(|i, _| self.sum_sq_z1[i].rms(nh)),
+                rms_z2_second_half: Vector3::from_fn(|i, _| self.sum_sq_z2[i].rms(nh)),
                 saturation_fraction: Vector3::from_fn(|i, _| self.sat_count[i] as f64 / n),
                 thrust_integral: self.thrust,
                 max_abs_tau_sat: self.max_tau,
@@ -544,6 +548,9 @@ impl<C: Controller, R: Reference, D: Disturbance> Simulation<C, R, D> {
     /// errors strictly inside the constraint set).
     pub fn new(system: ClosedLoop<C, R, D>, initial: InitialState, config: SimConfig) -> Result<Self> {
         let steps = config.steps()?;
+        system
+            .disturbance
+            .check_horizon(config.t0, config.t0 + steps as f64 * config.dt)?;
         check::finite3("initial.eta", &initial.eta)?;
         check::finite3("initial.nu", &initial.nu)?;
         let rf = system.reference.sample(config.t0);
@@ -559,7 +566,7 @@ impl<C: Controller, R: Reference, D: Disturbance> Simulation<C, R, D> {
             .controller
             .control(config.t0, &initial.eta, &initial.nu, &xc0, &rf)
         {
-            Ok(_) => {}
+            Ok(out) => check_output(config.t0, &out)?,
             Err(UsvError::ConstraintViolated {
                 signal, value, bound, ..
             }) => {
@@ -639,6 +646,7 @@ impl<C: Controller, R: Reference, D: Disturbance> Simulation<C, R, D> {
             let nu = x.nu();
             let rf = sys.reference_at(t);
             let out = sys.controller.control(t, &eta, &nu, &x.xc, &rf)?;
+            check_output(t, &out)?; // every step, the last one included
             let tau_sat = sys.saturation.apply(&out.tau);
             let last = step == n;
             acc.add(
@@ -703,6 +711,74 @@ impl<C: Controller, R: Reference, D: Disturbance> Simulation<C, R, D> {
             events,
         })
     }
+}
+
+/// The recorded control output must be finite (a NaN here would otherwise reach the recording
+/// and the metrics at the last step, which no RK4 stage evaluates).
+#[inline]
+fn check_output<S: ControllerState>(t: f64, out: &ControlOutput<S>) -> Result<()> {
+    let fields: [(&str, &Vector3<f64>); 4] = [
+        ("tau", &out.tau),
+        ("z1", &out.z1),
+        ("z2", &out.z2),
+        ("alpha", &out.alpha),
+    ];
+    for (what, v) in fields {
+        if !v.iter().all(|x| x.is_finite()) {
+            return Err(UsvError::NonFinite { t, what: what.into() });
+        }
+    }
+    if !out.dxc.all_finite() {
+        return Err(UsvError::NonFinite {
+            t,
+            what: "controller state derivative".into(),
+        });
+    }
+    Ok(())
+}
+
+/// Scaled sum of squares (as LAPACK's dnrm2): `scale^2 * ssq = sum x_i^2` without overflow.
+#[derive(Debug, Clone, Copy)]
+struct SumSq {
+    scale: f64,
+    ssq: f64,
+}
+
+impl SumSq {
+    const ZERO: SumSq = SumSq { scale: 0.0, ssq: 1.0 };
+
+    #[inline]
+    fn add(&mut self, x: f64) {
+        let a = x.abs();
+        if a == 0.0 {
+            return;
+        }
+        if a > self.scale {
+            self.ssq = 1.0 + self.ssq * (self.scale / a).powi(2);
+            self.scale = a;
+        } else {
+            self.ssq += (a / self.scale).powi(2);
+        }
+    }
+
+    /// `sqrt(sum x_i^2 / n)`.
+    fn rms(&self, n: f64) -> f64 {
+        if self.scale == 0.0 {
+            0.0
+        } else {
+            self.scale * (self.ssq / n).sqrt()
+        }
+    }
+}
+
+/// `|v|` without overflow or underflow.
+#[inline]
+fn scaled_norm(v: &Vector3<f64>) -> f64 {
+    let m = v.amax();
+    if m == 0.0 || !m.is_finite() {
+        return m;
+    }
+    m * (v / m).norm()
 }
 
 fn non_finite_name(plant: &Vector6<f64>) -> &'static str {

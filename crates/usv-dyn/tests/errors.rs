@@ -392,7 +392,7 @@ impl Controller for NanAfter {
     }
 }
 
-fn nan_sim(from: f64, saturation: Saturation) -> Simulation<NanAfter, PaperReference, NoDisturbance> {
+fn nan_sim_result(from: f64, saturation: Saturation) -> Result<Simulation<NanAfter, PaperReference, NoDisturbance>> {
     let sys = ClosedLoop::new(
         Vessel::new(VesselParams::cybership2_skjetne2004()).unwrap(),
         saturation,
@@ -400,19 +400,23 @@ fn nan_sim(from: f64, saturation: Saturation) -> Simulation<NanAfter, PaperRefer
         PaperReference::paper(),
         NoDisturbance,
     );
-    Simulation::new(sys, InitialState::paper(), SimConfig::new(1e-2, 3.0)).unwrap()
+    Simulation::new(sys, InitialState::paper(), SimConfig::new(1e-2, 3.0))
+}
+
+fn nan_sim(from: f64, saturation: Saturation) -> Simulation<NanAfter, PaperReference, NoDisturbance> {
+    nan_sim_result(from, saturation).unwrap()
 }
 
 #[test]
 fn nan_tau_is_reported_not_integrated() {
     for sat in [Saturation::paper(), Saturation::unlimited()] {
-        // NaN from the start.
-        match nan_sim(0.0, sat).run(&mut NoRecording, None) {
+        // NaN from the start: refused when the simulation is built (the law is evaluated there).
+        match nan_sim_result(0.0, sat) {
             Err(UsvError::NonFinite { t, what }) => {
                 assert_eq!(what, "tau");
                 assert_eq!(t, 0.0);
             }
-            other => panic!("expected NonFinite tau, got {other:?}"),
+            other => panic!("expected NonFinite tau, got {:?}", other.map(|_| ())),
         }
         // NaN from t = 1.005 on: first seen at the midpoint stage of the step starting at t = 1.
         match nan_sim(1.005, sat).run(&mut NoRecording, None) {

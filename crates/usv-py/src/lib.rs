@@ -65,12 +65,14 @@ fn parse_spec(py: Python<'_>, obj: &Bound<'_, PyAny>, what: &str) -> PyResult<Sc
     })
 }
 
-/// Run `work` on a worker thread with the GIL released; meanwhile poll for Ctrl-C (setting the
-/// cancel flag, then waiting for the worker to stop) and call `tick` for progress.
+/// Run `work` on a worker thread with the GIL released; meanwhile poll for Ctrl-C and call
+/// `tick` (progress) about every 50 ms. A pending signal, or an error raised by `tick` (a
+/// KeyboardInterrupt is often delivered inside a Python callback), sets the cancel flag; the
+/// worker then stops within a few thousand steps and the error is raised.
 fn run_interruptible<T: Send>(
     py: Python<'_>,
     work: impl FnOnce(&AtomicBool) -> T + Send,
-    mut tick: impl FnMut(Python<'_>) + Send,
+    mut tick: impl FnMut(Python<'_>) -> PyResult<()> + Send,
 ) -> PyResult<T> {
     let cancel = AtomicBool::new(false);
     let mut interrupt: Option<PyErr> = None;
@@ -87,9 +89,9 @@ fn run_interruptible<T: Send>(
                 match rx.recv_timeout(POLL) {
                     Ok(()) | Err(mpsc::RecvTimeoutError::Disconnected) => break,
                     Err(mpsc::RecvTimeoutError::Timeout) => Python::attach(|py| {
-                        tick(py);
                         if interrupt.is_none() {
-                            if let Err(e) = py.check_signals() {
+                            let polled = py.check_signals().and_then(|()| tick(py));
+                            if let Err(e) = polled {
                                 interrupt = Some(e);
                                 cancel.store(true, Ordering::Relaxed);
                             }
@@ -100,10 +102,10 @@ fn run_interruptible<T: Send>(
             handle.join()
         })
     });
-    Python::attach(tick);
     if let Some(e) = interrupt {
         return Err(e);
     }
+    tick(py)?;
     match joined {
         Ok(v) => Ok(v),
         Err(panic) => {
@@ -193,7 +195,7 @@ fn run_to_dict<'py>(py: Python<'py>, run: SpecRun) -> PyResult<Bound<'py, PyDict
 #[pyo3(signature = (spec, record = true))]
 fn simulate<'py>(py: Python<'py>, spec: &Bound<'py, PyAny>, record: bool) -> PyResult<Bound<'py, PyDict>> {
     let spec = parse_spec(py, spec, "scenario")?;
-    let result = run_interruptible(py, |cancel| spec.run(record, Some(cancel)), |_| {})?;
+    let result = run_interruptible(py, |cancel| spec.run(record, Some(cancel)), |_| Ok(()))?;
     match result {
         Ok(run) => run_to_dict(py, run),
         Err(e) => Err(usv_error_to_py(py, e)),
@@ -218,22 +220,15 @@ fn simulate_many<'py>(
     }
     let total = parsed.len();
     let done = AtomicUsize::new(0);
-    let mut callback_error: Option<PyErr> = None;
     let progress = progress.map(|p| p.unbind());
     let results = run_interruptible(
         py,
         |cancel| usv_dyn::batch::run_batch(&parsed, threads, record, Some(cancel), Some(&done)),
-        |py| {
-            if let (Some(cb), None) = (&progress, &callback_error) {
-                if let Err(e) = cb.call1(py, (done.load(Ordering::Relaxed), total)) {
-                    callback_error = Some(e);
-                }
-            }
+        |py| match &progress {
+            Some(cb) => cb.call1(py, (done.load(Ordering::Relaxed), total)).map(drop),
+            None => Ok(()),
         },
     )?;
-    if let Some(e) = callback_error {
-        return Err(e);
-    }
     let results = results.map_err(|e| usv_error_to_py(py, e))?;
     let out = PyList::empty(py);
     for r in results {
@@ -306,7 +301,7 @@ fn _bench_rust_batch(py: Python<'_>, spec: &Bound<'_, PyAny>, n: usize, threads:
 /// Raise a Rust panic inside the worker thread (tests that panics surface as exceptions).
 #[pyfunction]
 fn _panic_for_test(py: Python<'_>) -> PyResult<()> {
-    run_interruptible(py, |_| -> () { panic!("deliberate test panic") }, |_| {})
+    run_interruptible(py, |_| -> () { panic!("deliberate test panic") }, |_| Ok(()))
 }
 
 #[pymodule]
