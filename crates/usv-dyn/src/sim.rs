@@ -7,7 +7,7 @@
 
 use std::sync::atomic::{AtomicBool, Ordering};
 
-use nalgebra::{Vector3, Vector6};
+use nalgebra::{Matrix3, Vector3, Vector6};
 
 use crate::controller::{ControlOutput, Controller};
 use crate::disturbance::Disturbance;
@@ -484,12 +484,13 @@ impl<C: Controller, R: Reference, D: Disturbance> ClosedLoop<C, R, D> {
         self.ref_cache.1
     }
 
-    /// The plant and adaptive-state derivative for a given control output.
+    /// The plant and adaptive-state derivative for a given control output; `j = J(psi)`.
     #[inline]
     fn deriv_with(
         &mut self,
         t: f64,
         x: &ClosedLoopState<C::State>,
+        j: &Matrix3<f64>,
         out: &ControlOutput<C::State>,
         dx: &mut ClosedLoopState<C::State>,
     ) -> Result<()> {
@@ -500,15 +501,16 @@ impl<C: Controller, R: Reference, D: Disturbance> ClosedLoop<C, R, D> {
         let nu = x.nu();
         let tau_sat = self.saturation.apply(&out.tau);
         let h = self.disturbance.force(t, &eta, &nu);
-        let j = rotation(eta[2]);
-        let eta_dot = j * nu; // eq. (4), kinematics
-                              // Current (crate::sea): the kinetics act on nu_r = nu - nu_c, nu_c = J^T V_c.
+        // eq. (4), kinematics.
+        let eta_dot = j * nu;
+        // Current (crate::sea): the kinetics act on nu_r = nu - nu_c, nu_c = J^T V_c.
         let vc = self.disturbance.current(t);
         let jt = j.transpose();
         let nu_c = jt * Vector3::new(vc.vel[0], vc.vel[1], 0.0);
         let nu_r = nu - nu_c;
-        let nu_r_dot = self.vessel.acceleration(&nu_r, &tau_sat, &h); // eq. (5) in nu_r
-                                                                      // nu_c' = r S^T nu_c + J^T V_c',  S^T w = [w_1, -w_0, 0].
+        // eq. (5), in nu_r.
+        let nu_r_dot = self.vessel.acceleration(&nu_r, &tau_sat, &h);
+        // nu_c' = r S^T nu_c + J^T V_c',  S^T w = [w_1, -w_0, 0].
         let nu_c_dot = Vector3::new(nu_c[1], -nu_c[0], 0.0) * nu[2] + jt * Vector3::new(vc.acc[0], vc.acc[1], 0.0);
         let nu_dot = nu_r_dot + nu_c_dot;
         dx.plant.fixed_rows_mut::<3>(0).copy_from(&eta_dot);
@@ -523,14 +525,15 @@ impl<C: Controller, R: Reference, D: Disturbance> System for ClosedLoop<C, R, D>
 
     #[inline]
     fn deriv(&mut self, t: f64, x: &Self::State, dx: &mut Self::State) -> Result<()> {
+        let j = rotation(x.plant[2]);
         let out = match (self.timing, self.held) {
             (ControlTiming::ZeroOrderHold, Some(held)) => held,
             _ => {
                 let rf = self.reference_at(t);
-                self.controller.control(t, &x.eta(), &x.nu(), &x.xc, &rf)?
+                self.controller.control_rotated(t, &x.eta(), &x.nu(), &j, &x.xc, &rf)?
             }
         };
-        self.deriv_with(t, x, &out, dx)
+        self.deriv_with(t, x, &j, &out, dx)
     }
 }
 
@@ -645,7 +648,8 @@ impl<C: Controller, R: Reference, D: Disturbance> Simulation<C, R, D> {
             let eta = x.eta();
             let nu = x.nu();
             let rf = sys.reference_at(t);
-            let out = sys.controller.control(t, &eta, &nu, &x.xc, &rf)?;
+            let j = rotation(eta[2]);
+            let out = sys.controller.control_rotated(t, &eta, &nu, &j, &x.xc, &rf)?;
             check_output(t, &out)?; // every step, the last one included
             let tau_sat = sys.saturation.apply(&out.tau);
             let last = step == n;
@@ -682,7 +686,7 @@ impl<C: Controller, R: Reference, D: Disturbance> Simulation<C, R, D> {
             }
             // One RK4 step; k1 reuses the controller evaluation above.
             sys.held = Some(out);
-            sys.deriv_with(t, &x, &out, &mut k1)?;
+            sys.deriv_with(t, &x, &j, &out, &mut k1)?;
             rk4.set_k1(k1);
             let t_next = cfg.t0 + ((step + 1) as f64) * cfg.dt;
             rk4.step_with_k1(sys, t, cfg.dt, t_next, &mut x)?;

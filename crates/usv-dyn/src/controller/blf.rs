@@ -19,7 +19,7 @@
 //! The paper leaves four things open; each is an option in [`BlfOptions`]:
 //! [`AlgebraicLoop`], [`PseudoInverse`], [`BarrierMode`] and [`EpsDeltaSign`].
 
-use nalgebra::{Vector2, Vector3};
+use nalgebra::{Matrix3, Vector2, Vector3};
 
 use super::{ControlOutput, Controller};
 use crate::error::{check, Result, UsvError};
@@ -260,11 +260,22 @@ impl Controller for BlfController {
         xc: &Vector2<f64>,
         rf: &RefSample,
     ) -> Result<ControlOutput<Vector2<f64>>> {
+        self.control_rotated(t, eta, nu, &rotation(eta[2]), xc, rf)
+    }
+
+    fn control_rotated(
+        &self,
+        t: f64,
+        eta: &Vector3<f64>,
+        nu: &Vector3<f64>,
+        j: &Matrix3<f64>,
+        xc: &Vector2<f64>,
+        rf: &RefSample,
+    ) -> Result<ControlOutput<Vector2<f64>>> {
         let g = &self.gains;
         let (kh, mh) = (xc[0], xc[1]);
         let b1sq = g.b1.component_mul(&g.b1);
         let b2sq = g.b2.component_mul(&g.b2);
-        let j = rotation(eta[2]);
         let jt = j.transpose();
         let r = nu[2];
 

@@ -2,7 +2,7 @@
 //! state (adaptive estimates, integrators) and the reference; it never sees the true
 //! acceleration or the disturbance.
 
-use nalgebra::Vector3;
+use nalgebra::{Matrix3, Vector3};
 
 use crate::error::Result;
 use crate::integrator::ControllerState;
@@ -47,6 +47,22 @@ pub trait Controller {
         xc: &Self::State,
         reference: &RefSample,
     ) -> Result<ControlOutput<Self::State>>;
+
+    /// As [`Controller::control`], with `j = J(psi)` already computed by the caller (the simulator
+    /// shares it with the plant's kinematics, saving a `sin_cos` per stage). Laws that use `J`
+    /// override this and implement `control` by calling it; the default ignores `j`.
+    #[inline]
+    fn control_rotated(
+        &self,
+        t: f64,
+        eta: &Vector3<f64>,
+        nu: &Vector3<f64>,
+        _j: &Matrix3<f64>,
+        xc: &Self::State,
+        reference: &RefSample,
+    ) -> Result<ControlOutput<Self::State>> {
+        self.control(t, eta, nu, xc, reference)
+    }
 
     /// Called by the simulator once at the start of a run and once after each accepted step,
     /// with the time, the measured state and the saturated force of the law at the start of the

@@ -14,7 +14,7 @@
 //! `xi_i` stops integrating when integrating would push the command further into saturation.
 //! Reported signals: `z1 = eta - x_d`, `z2 = nu - nu_d`, `alpha = nu_d`.
 
-use nalgebra::Vector3;
+use nalgebra::{Matrix3, Vector3};
 
 use super::{ControlOutput, Controller};
 use crate::error::{check, Result};
@@ -112,14 +112,26 @@ impl Controller for PidController {
 
     fn control(
         &self,
-        _t: f64,
+        t: f64,
         eta: &Vector3<f64>,
         nu: &Vector3<f64>,
         xi: &Vector3<f64>,
         rf: &RefSample,
     ) -> Result<ControlOutput<Vector3<f64>>> {
+        self.control_rotated(t, eta, nu, &rotation(eta[2]), xi, rf)
+    }
+
+    fn control_rotated(
+        &self,
+        _t: f64,
+        eta: &Vector3<f64>,
+        nu: &Vector3<f64>,
+        j: &Matrix3<f64>,
+        xi: &Vector3<f64>,
+        rf: &RefSample,
+    ) -> Result<ControlOutput<Vector3<f64>>> {
         let g = &self.gains;
-        let jt = rotation(eta[2]).transpose();
+        let jt = j.transpose();
         let z1 = eta - rf.pos;
         let e = jt * z1;
         let ev = nu - jt * rf.vel;
