@@ -7,7 +7,7 @@
 
 use std::sync::atomic::{AtomicBool, Ordering};
 
-use nalgebra::{Matrix3, Vector3, Vector6};
+use nalgebra::{Matrix3, Vector2, Vector3, Vector6};
 
 use crate::controller::{ControlOutput, Controller};
 use crate::disturbance::Disturbance;
@@ -505,14 +505,17 @@ impl<C: Controller, R: Reference, D: Disturbance> ClosedLoop<C, R, D> {
         let eta_dot = j * nu;
         // Current (crate::sea): the kinetics act on nu_r = nu - nu_c, nu_c = J^T V_c.
         let vc = self.disturbance.current(t);
-        let jt = j.transpose();
-        let nu_c = jt * Vector3::new(vc.vel[0], vc.vel[1], 0.0);
-        let nu_r = nu - nu_c;
-        // eq. (5), in nu_r.
-        let nu_r_dot = self.vessel.acceleration(&nu_r, &tau_sat, &h);
-        // nu_c' = r S^T nu_c + J^T V_c',  S^T w = [w_1, -w_0, 0].
-        let nu_c_dot = Vector3::new(nu_c[1], -nu_c[0], 0.0) * nu[2] + jt * Vector3::new(vc.acc[0], vc.acc[1], 0.0);
-        let nu_dot = nu_r_dot + nu_c_dot;
+        let nu_dot = if vc.vel == Vector2::zeros() && vc.acc == Vector2::zeros() {
+            // eq. (5).
+            self.vessel.acceleration(&nu, &tau_sat, &h)
+        } else {
+            let jt = j.transpose();
+            let nu_c = jt * Vector3::new(vc.vel[0], vc.vel[1], 0.0);
+            // eq. (5), in nu_r.
+            let nu_r_dot = self.vessel.acceleration(&(nu - nu_c), &tau_sat, &h);
+            // nu_c' = r S^T nu_c + J^T V_c',  S^T w = [w_1, -w_0, 0].
+            nu_r_dot + Vector3::new(nu_c[1], -nu_c[0], 0.0) * nu[2] + jt * Vector3::new(vc.acc[0], vc.acc[1], 0.0)
+        };
         dx.plant.fixed_rows_mut::<3>(0).copy_from(&eta_dot);
         dx.plant.fixed_rows_mut::<3>(3).copy_from(&nu_dot);
         dx.xc = out.dxc;
@@ -741,23 +744,29 @@ fn check_output<S: ControllerState>(t: f64, out: &ControlOutput<S>) -> Result<()
     Ok(())
 }
 
-/// Scaled sum of squares (as LAPACK's dnrm2): `scale^2 * ssq = sum x_i^2` without overflow.
+/// Sum of squares without overflow: moderate values (|x| <= 1e100, the usual case) are summed
+/// plainly; larger ones go to a scaled sum (as LAPACK's dnrm2), `scale^2 * ssq`.
 #[derive(Debug, Clone, Copy)]
 struct SumSq {
+    plain: f64,
     scale: f64,
     ssq: f64,
 }
 
 impl SumSq {
-    const ZERO: SumSq = SumSq { scale: 0.0, ssq: 1.0 };
+    const ZERO: SumSq = SumSq {
+        plain: 0.0,
+        scale: 0.0,
+        ssq: 0.0,
+    };
+    const PLAIN_MAX: f64 = 1e100;
 
     #[inline]
     fn add(&mut self, x: f64) {
         let a = x.abs();
-        if a == 0.0 {
-            return;
-        }
-        if a > self.scale {
+        if a <= Self::PLAIN_MAX {
+            self.plain += a * a;
+        } else if a > self.scale {
             self.ssq = 1.0 + self.ssq * (self.scale / a).powi(2);
             self.scale = a;
         } else {
@@ -768,9 +777,9 @@ impl SumSq {
     /// `sqrt(sum x_i^2 / n)`.
     fn rms(&self, n: f64) -> f64 {
         if self.scale == 0.0 {
-            0.0
+            (self.plain / n).sqrt()
         } else {
-            self.scale * (self.ssq / n).sqrt()
+            self.scale * ((self.plain / self.scale / self.scale + self.ssq) / n).sqrt()
         }
     }
 }

@@ -358,15 +358,55 @@ impl Vessel {
     }
 
     /// `n(nu) = C(nu) nu + D(nu) nu + g(eta)` with `g = 0`: the non-inertial forces of eq. (4).
+    /// Written out on the sparsity of `C` and `D` (equal to `(C(nu) + D(nu)) nu`, see the tests).
     #[inline]
     pub fn forces(&self, nu: &Vector3<f64>) -> Vector3<f64> {
-        (self.coriolis(nu) + self.damping(nu)) * nu
+        let (u, v, r) = (nu[0], nu[1], nu[2]);
+        let m11 = self.m[(0, 0)];
+        let a = self.m[(1, 1)] * v + self.m[(1, 2)] * r;
+        let c_nu = match self.coriolis {
+            // C = [[0, 0, -a], [0, 0, m11 u], [a, -m11 u, 0]]
+            CoriolisForm::SkewSymmetric => Vector3::new(-a * r, m11 * u * r, a * u - m11 * u * v),
+            CoriolisForm::Printed => {
+                let p = &self.params;
+                let c13 = (-p.m - p.y_dv) * v - (p.m * p.xg - p.y_dr) * r;
+                Vector3::new(c13 * r, m11 * u * r, a * u + m11 * u * v)
+            }
+        };
+        let d = self.damping(nu);
+        c_nu + Vector3::new(
+            d[(0, 0)] * u,
+            d[(1, 1)] * v + d[(1, 2)] * r,
+            d[(2, 1)] * v + d[(2, 2)] * r,
+        )
+    }
+
+    /// `M v` on the sparsity of `M` (surge decoupled from the sway-yaw block).
+    #[inline]
+    pub fn mul_mass(&self, v: &Vector3<f64>) -> Vector3<f64> {
+        sparse_mul(&self.m, v)
+    }
+
+    /// `M^-1 v` (same sparsity as `M`).
+    #[inline]
+    pub fn mul_mass_inv(&self, v: &Vector3<f64>) -> Vector3<f64> {
+        sparse_mul(&self.m_inv, v)
     }
 
     /// `nu' = M^-1 (tau + H - C(nu) nu - D(nu) nu - g)`, eq. (5). `tau` is the force actually
     /// applied (already saturated).
     #[inline]
     pub fn acceleration(&self, nu: &Vector3<f64>, tau: &Vector3<f64>, h: &Vector3<f64>) -> Vector3<f64> {
-        self.m_inv * (tau + h - self.forces(nu))
+        self.mul_mass_inv(&(tau + h - self.forces(nu)))
     }
+}
+
+/// `A v` for `A = [[a11, 0, 0], [0, a22, a23], [0, a32, a33]]` (the structure of `M` and `M^-1`).
+#[inline]
+fn sparse_mul(a: &Matrix3<f64>, v: &Vector3<f64>) -> Vector3<f64> {
+    Vector3::new(
+        a[(0, 0)] * v[0],
+        a[(1, 1)] * v[1] + a[(1, 2)] * v[2],
+        a[(2, 1)] * v[1] + a[(2, 2)] * v[2],
+    )
 }

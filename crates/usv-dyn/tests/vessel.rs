@@ -44,3 +44,24 @@ fn a_purely_linear_diagonal_damping_is_dissipative() {
         "{d:?}"
     );
 }
+
+#[test]
+fn sparse_forces_and_mass_products_equal_the_dense_matrices() {
+    use usv_dyn::vessel::{CoriolisForm, Vessel};
+    for params in [VesselParams::cybership2_paper(), VesselParams::cybership2_skjetne2004()] {
+        for form in [CoriolisForm::SkewSymmetric, CoriolisForm::Printed] {
+            let v = Vessel::with_coriolis(params, form).unwrap();
+            for k in 0..200 {
+                let x = k as f64 * 0.37;
+                let nu = Vector3::new(3.0 * x.sin(), 1.5 * (1.3 * x).cos(), 4.0 * (0.7 * x).sin());
+                let dense = (v.coriolis(&nu) + v.damping(&nu)) * nu;
+                assert!(
+                    (v.forces(&nu) - dense).norm() <= 1e-12 * dense.norm().max(1.0),
+                    "{nu:?}"
+                );
+                assert!((v.mul_mass(&nu) - v.mass() * nu).norm() <= 1e-12 * nu.norm());
+                assert!((v.mul_mass_inv(&nu) - v.mass_inv() * nu).norm() <= 1e-12 * nu.norm());
+            }
+        }
+    }
+}

@@ -338,15 +338,14 @@ impl Controller for BlfController {
                 EpsDeltaSign::Corrected => constant,
             };
 
-        let m = self.model.mass();
         let n_forces = self.model.forces(nu); // C nu + D nu + g (g = 0)
-        let base = n_forces + m * alpha_dot - jt * w1 - g.k2.component_mul(&z2) - p * adaptive_sum;
+        let base = n_forces + self.model.mul_mass(&alpha_dot) - jt * w1 - g.k2.component_mul(&z2) - p * adaptive_sum;
 
         // The BLF sum with the acceleration, -p w2^T (a - alpha').
         let tau = match self.options.algebraic_loop {
             AlgebraicLoop::ImplicitNominal => {
                 // a = M^-1 (tau - n):  (I + p q^T) tau = base + p (q^T n + w2^T alpha'),  q = M^-T w2.
-                let q = self.model.mass_inv().transpose() * w2;
+                let q = self.model.mul_mass_inv(&w2); // M symmetric: M^-T = M^-1
                 let rhs = base + p * (q.dot(&n_forces) + w2.dot(&alpha_dot));
                 let denom = 1.0 + q.dot(&p);
                 if denom.is_nan() || denom.abs() < MIN_SM_DENOMINATOR {
