@@ -13,6 +13,7 @@ def sea(seed: int = 0) -> usvdyn.SeaDisturbance:
         current=usvdyn.Current(velocity=(0.1, -0.05)),
         waves=usvdyn.Waves(seed=seed),
         random=usvdyn.GaussMarkovDisturbance(seed=seed),
+        wind=usvdyn.Wind(seed=seed),
     )
 
 
@@ -61,6 +62,7 @@ def test_zero_thrust_vessel_drifts_with_the_current() -> None:
     [
         (lambda: usvdyn.Scenario.paper(disturbance=usvdyn.SeaDisturbance(waves=usvdyn.Waves(tp=0.0))), "waves.tp"),
         (lambda: usvdyn.Waves(components=0), "components"),
+        (lambda: usvdyn.Scenario.paper(disturbance=usvdyn.SeaDisturbance(wind=usvdyn.Wind(rho_a=0.0))), "wind.rho_a"),
         (lambda: usvdyn.Current(velocity=(float("nan"), 0.0)), "disturbance.current.velocity[0]"),
         (lambda: usvdyn.SeaDisturbance(waves=usvdyn.Current()), "disturbance.waves"),  # type: ignore[arg-type]
     ],
@@ -68,3 +70,18 @@ def test_zero_thrust_vessel_drifts_with_the_current() -> None:
 def test_bad_sea_parameters_name_the_field(make: object, field: str) -> None:
     with pytest.raises(ValueError, match=field.replace("[", r"\[").replace("]", r"\]")):
         make()  # type: ignore[operator]
+
+
+def test_wind_alone_pushes_a_drifting_vessel_downwind() -> None:
+    # No thrust (|tau| <= 1e-9), steady wind towards +y: the vessel drifts towards +y.
+    s = usvdyn.Scenario(
+        vessel=usvdyn.Vessel.skjetne2004(),
+        saturation=usvdyn.Saturation((1e-9, 1e-9, 1e-9)),
+        controller=usvdyn.PidController(),
+        initial=usvdyn.Initial((0.0, 0.0, 0.0), (0.0, 0.0, 0.0)),
+        disturbance=usvdyn.SeaDisturbance(wind=usvdyn.Wind(mean=5.0, direction=np.pi / 2, gust_sigma=0.0)),
+        duration=20.0,
+        record_every=100,
+    )
+    run = usvdyn.simulate(s)
+    assert run.eta[-1, 1] > 0.05 and abs(run.eta[-1, 0]) < run.eta[-1, 1]

@@ -41,6 +41,7 @@ from .scenario import (
     SinusoidalDisturbance,
     Vessel,
     Waves,
+    Wind,
 )
 
 __version__: str = _core.VERSION
@@ -75,6 +76,7 @@ __all__ = [
     "UsvError",
     "Vessel",
     "Waves",
+    "Wind",
     "__version__",
     "compare",
     "simulate",

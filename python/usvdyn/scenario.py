@@ -51,6 +51,7 @@ __all__ = [
     "SinusoidalDisturbance",
     "Vessel",
     "Waves",
+    "Wind",
 ]
 
 VESSEL_COEFFICIENTS: tuple[str, ...] = (
@@ -238,24 +239,44 @@ class Waves(Section):
 
 
 @dataclass(frozen=True)
+class Wind(Section):
+    """Wind force from the relative wind with a coefficient model (Fossen 2011, ch. 8.1):
+    ``q = rho_a V_rw^2 / 2``, ``[X, Y, N] = q [-A_F c_x cos g, A_L c_y sin g, A_L L c_n sin 2g]``,
+    ``g`` the angle of the relative wind. The speed is ``mean`` plus a seeded Gauss-Markov gust
+    (``|gust| <= 3 gust_sigma``). Defaults: a fresh breeze at CyberShip II scale (1:70)."""
+
+    mean: float = num(1.8, "mean wind speed (m/s)")
+    direction: float = num(0.0, "direction the wind blows towards (rad, earth frame)")
+    gust_sigma: float = num(0.3, "gust standard deviation (m/s); 0 = steady")
+    gust_t_corr: float = num(3.0, "gust correlation time (s)")
+    seed: int = integer(0, "gust seed")
+    rho_a: float = num(1.226, "air density (kg/m^3)")
+    areas: tuple[float, float] = vec((0.03, 0.12), "frontal and lateral projected areas (m^2)")
+    length: float = num(1.255, "length overall (m)")
+    coefficients: tuple[float, float, float] = vec((0.6, 0.9, 0.1), "c_x, c_y, c_n")
+    section: ClassVar[str] = "disturbance.wind"
+
+
+@dataclass(frozen=True)
 class SeaDisturbance(Section):
-    """The sea: any of an ocean current, waves and a bounded random force, together."""
+    """The sea: any of an ocean current, waves, a bounded random force and wind, together."""
 
     current: Current | None = None
     waves: Waves | None = None
     random: GaussMarkovDisturbance | None = None
+    wind: Wind | None = None
     section: ClassVar[str] = "disturbance"
     kind: ClassVar[str] = "sea"
 
     def __post_init__(self) -> None:
-        for name, t in (("current", Current), ("waves", Waves), ("random", GaussMarkovDisturbance)):
+        for name, t in (("current", Current), ("waves", Waves), ("random", GaussMarkovDisturbance), ("wind", Wind)):
             v = getattr(self, name)
             if v is not None and not isinstance(v, t):
                 raise bad(f"disturbance.{name}", v, f"must be a usvdyn.{t.__name__} or None")
 
     def to_dict(self) -> dict[str, Any]:
         d: dict[str, Any] = {"kind": self.kind}
-        for name in ("current", "waves", "random"):
+        for name in ("current", "waves", "random", "wind"):
             v = getattr(self, name)
             if v is not None:
                 part = v.to_dict()
@@ -265,7 +286,7 @@ class SeaDisturbance(Section):
 
     @classmethod
     def from_dict(cls, d: Mapping[str, Any], path: str) -> SeaDisturbance:
-        check_keys(d, path, required=["kind"], optional=["current", "waves", "random"])
+        check_keys(d, path, required=["kind"], optional=["current", "waves", "random", "wind"])
         random = None
         if "random" in d:
             check_keys(d["random"], f"{path}.random", required=GaussMarkovDisturbance.field_names(), optional=[])
@@ -274,11 +295,13 @@ class SeaDisturbance(Section):
             current=Current.from_dict(d["current"], f"{path}.current") if "current" in d else None,
             waves=Waves.from_dict(d["waves"], f"{path}.waves") if "waves" in d else None,
             random=random,
+            wind=Wind.from_dict(d["wind"], f"{path}.wind") if "wind" in d else None,
         )
 
     def _to_core(self) -> dict[str, Any]:
         d = self.to_dict()
-        return {"kind": "sea", "current": d.get("current"), "waves": d.get("waves"), "random": d.get("random")}
+        parts = ("current", "waves", "random", "wind")
+        return {"kind": "sea", **{p: d.get(p) for p in parts}}
 
 
 Disturbance = Union[  # noqa: UP007

@@ -4,7 +4,7 @@
 use nalgebra::Vector3;
 
 use crate::error::{check, Result, UsvError};
-use crate::sea::{Current, CurrentSample, Waves};
+use crate::sea::{Current, CurrentSample, Waves, Wind};
 use crate::vessel::rotation;
 
 /// A disturbance force `H(t, eta, nu)` in the body frame.
@@ -313,6 +313,7 @@ pub struct SeaDisturbance {
     pub current: Option<Current>,
     pub waves: Option<Waves>,
     pub random: Option<GaussMarkovDisturbance>,
+    pub wind: Option<Wind>,
 }
 
 impl Disturbance for SeaDisturbance {
@@ -325,18 +326,28 @@ impl Disturbance for SeaDisturbance {
         if let Some(r) = self.random.as_mut() {
             f += r.force(t, eta, nu);
         }
+        if let Some(w) = self.wind.as_mut() {
+            f += w.force(t, eta, nu);
+        }
         f
     }
+    /// The wind part is bounded for vessels slower than 5 m/s (the force grows with the relative wind).
     fn bound(&self) -> f64 {
-        self.waves.map_or(0.0, |w| w.bound()) + self.random.map_or(0.0, |r| r.bound())
+        self.waves.map_or(0.0, |w| w.bound())
+            + self.random.map_or(0.0, |r| r.bound())
+            + self.wind.map_or(0.0, |w| w.bound(5.0))
     }
     fn reset(&mut self, t0: f64) {
         if let Some(r) = self.random.as_mut() {
             r.reset(t0);
         }
+        if let Some(w) = self.wind.as_mut() {
+            w.reset(t0);
+        }
     }
     fn check_horizon(&self, t0: f64, t_end: f64) -> Result<()> {
-        self.random.map_or(Ok(()), |r| r.check_horizon(t0, t_end))
+        self.random.map_or(Ok(()), |r| r.check_horizon(t0, t_end))?;
+        self.wind.map_or(Ok(()), |w| w.check_horizon(t0, t_end))
     }
     #[inline]
     fn current(&mut self, t: f64) -> CurrentSample {

@@ -234,3 +234,122 @@ impl Waves {
         self.gain.norm() * self.amp[..self.n].iter().sum::<f64>()
     }
 }
+
+/// Wind force from the relative wind, with a coefficient model (Fossen 2011, ch. 8.1, with the
+/// simple coefficient shapes `C_X = -c_x cos g`, `C_Y = c_y sin g`, `C_N = c_n sin 2g`):
+///
+/// ```text
+/// V(t) = V_mean + gust(t)   (earth frame, blowing towards `direction`; gust: seeded Gauss-Markov, |gust| <= 3 sigma)
+/// u_rw = u - V cos(direction - psi),  v_rw = v - V sin(direction - psi),  V_rw^2 = u_rw^2 + v_rw^2
+/// g = -atan2(v_rw, u_rw),  q = rho_a V_rw^2 / 2
+/// [X, Y, N] = q [A_F C_X(g), A_L C_Y(g), A_L L C_N(g)]
+/// ```
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Wind {
+    mean: f64,
+    direction: f64,
+    gust: Option<crate::disturbance::GaussMarkovDisturbance>,
+    rho_a: f64,
+    area_front: f64,
+    area_lateral: f64,
+    length: f64,
+    coeffs: Vector3<f64>,
+}
+
+impl Wind {
+    /// `mean` wind speed (m/s), `direction` it blows towards (rad, earth frame), gust standard
+    /// deviation `gust_sigma` (m/s, 0 = steady) with correlation time `gust_t_corr` (s) and `seed`;
+    /// air density `rho_a` (kg/m^3); frontal and lateral projected areas (m^2); length (m);
+    /// coefficients `[c_x, c_y, c_n]`.
+    #[allow(clippy::too_many_arguments)]
+    pub fn new(
+        mean: f64,
+        direction: f64,
+        gust_sigma: f64,
+        gust_t_corr: f64,
+        seed: u64,
+        rho_a: f64,
+        areas: [f64; 2],
+        length: f64,
+        coeffs: Vector3<f64>,
+    ) -> Result<Self> {
+        check::non_negative("disturbance.wind.mean", mean)?;
+        check::finite("disturbance.wind.direction", direction)?;
+        check::non_negative("disturbance.wind.gust_sigma", gust_sigma)?;
+        check::positive("disturbance.wind.gust_t_corr", gust_t_corr)?;
+        check::positive("disturbance.wind.rho_a", rho_a)?;
+        check::non_negative("disturbance.wind.areas[0]", areas[0])?;
+        check::non_negative("disturbance.wind.areas[1]", areas[1])?;
+        check::positive("disturbance.wind.length", length)?;
+        check::finite3("disturbance.wind.coefficients", &coeffs)?;
+        let gust = if gust_sigma > 0.0 {
+            // One axis of the bounded Gauss-Markov process: |gust| <= 3 sigma, knots every t_corr/20.
+            Some(crate::disturbance::GaussMarkovDisturbance::new(
+                seed,
+                3.0 * gust_sigma,
+                Vector3::new(gust_sigma, 0.0, 0.0),
+                gust_t_corr,
+                gust_t_corr / 20.0,
+            )?)
+        } else {
+            None
+        };
+        Ok(Wind {
+            mean,
+            direction,
+            gust,
+            rho_a,
+            area_front: areas[0],
+            area_lateral: areas[1],
+            length,
+            coeffs,
+        })
+    }
+
+    /// Wind speed at `t`.
+    #[inline]
+    pub fn speed(&mut self, t: f64) -> f64 {
+        use crate::disturbance::Disturbance;
+        let z = Vector3::zeros();
+        self.mean + self.gust.as_mut().map_or(0.0, |g| g.force(t, &z, &z)[0])
+    }
+
+    /// Body-frame wind force on a vessel at `eta` moving with `nu`.
+    #[inline]
+    pub fn force(&mut self, t: f64, eta: &Vector3<f64>, nu: &Vector3<f64>) -> Vector3<f64> {
+        let v = self.speed(t);
+        let (s, c) = (self.direction - eta[2]).sin_cos();
+        let (u_rw, v_rw) = (nu[0] - v * c, nu[1] - v * s);
+        let q = 0.5 * self.rho_a * (u_rw * u_rw + v_rw * v_rw);
+        if q == 0.0 {
+            return Vector3::zeros();
+        }
+        let g = -v_rw.atan2(u_rw);
+        Vector3::new(
+            q * self.area_front * (-self.coeffs[0] * g.cos()),
+            q * self.area_lateral * (self.coeffs[1] * g.sin()),
+            q * self.area_lateral * self.length * (self.coeffs[2] * (2.0 * g).sin()),
+        )
+    }
+
+    pub(crate) fn reset(&mut self, t0: f64) {
+        use crate::disturbance::Disturbance;
+        if let Some(g) = self.gust.as_mut() {
+            g.reset(t0);
+        }
+    }
+
+    pub(crate) fn check_horizon(&self, t0: f64, t_end: f64) -> Result<()> {
+        use crate::disturbance::Disturbance;
+        self.gust.map_or(Ok(()), |g| g.check_horizon(t0, t_end))
+    }
+
+    /// A bound on `|force|` for a vessel slower than `vessel_speed` (m/s).
+    pub fn bound(&self, vessel_speed: f64) -> f64 {
+        use crate::disturbance::Disturbance;
+        let vmax = self.mean + self.gust.map_or(0.0, |g| g.bound()) + vessel_speed;
+        let q = 0.5 * self.rho_a * vmax * vmax;
+        q * (self.area_front * self.coeffs[0].abs()
+            + self.area_lateral * (self.coeffs[1].abs() + self.length * self.coeffs[2].abs()))
+    }
+}

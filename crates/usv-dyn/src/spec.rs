@@ -17,7 +17,7 @@ use crate::error::{Result, UsvError};
 use crate::integrator::ControllerState;
 use crate::reference::{AnyReference, Circle, PaperReference, StraightLine};
 use crate::saturation::Saturation;
-use crate::sea::{Current, Spectrum, Waves};
+use crate::sea::{Current, Spectrum, Waves, Wind};
 use crate::sim::{
     ClosedLoop, ConstraintEvent, ControlTiming, InitialState, Metrics, NoRecording, Recording, SimConfig, Simulation,
 };
@@ -62,6 +62,8 @@ pub enum ReferenceSpec {
 }
 
 /// Disturbance `H`.
+// Plain data built once per run: the size of the `Sea` variant does not matter.
+#[allow(clippy::large_enum_variant)]
 #[derive(Debug, Clone, Copy, PartialEq)]
 #[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
 #[cfg_attr(
@@ -89,7 +91,25 @@ pub enum DisturbanceSpec {
         waves: Option<WavesSpec>,
         #[cfg_attr(feature = "serde", serde(default))]
         random: Option<GaussMarkovSpec>,
+        #[cfg_attr(feature = "serde", serde(default))]
+        wind: Option<WindSpec>,
     },
+}
+
+/// [`Wind`] parameters.
+#[derive(Debug, Clone, Copy, PartialEq)]
+#[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
+#[cfg_attr(feature = "serde", serde(deny_unknown_fields))]
+pub struct WindSpec {
+    pub mean: f64,
+    pub direction: f64,
+    pub gust_sigma: f64,
+    pub gust_t_corr: f64,
+    pub seed: u64,
+    pub rho_a: f64,
+    pub areas: [f64; 2],
+    pub length: f64,
+    pub coefficients: [f64; 3],
 }
 
 /// [`GaussMarkovDisturbance`] parameters.
@@ -440,7 +460,27 @@ impl ScenarioSpec {
                 frame,
             )?),
             DisturbanceSpec::GaussMarkov(g) => AnyDisturbance::GaussMarkov(g.build()?),
-            DisturbanceSpec::Sea { current, waves, random } => AnyDisturbance::Sea(Box::new(SeaDisturbance {
+            DisturbanceSpec::Sea {
+                current,
+                waves,
+                random,
+                wind,
+            } => AnyDisturbance::Sea(Box::new(SeaDisturbance {
+                wind: wind
+                    .map(|w| {
+                        Wind::new(
+                            w.mean,
+                            w.direction,
+                            w.gust_sigma,
+                            w.gust_t_corr,
+                            w.seed,
+                            w.rho_a,
+                            w.areas,
+                            w.length,
+                            w.coefficients.into(),
+                        )
+                    })
+                    .transpose()?,
                 current: current
                     .map(|c| Current::new(c.velocity, c.amplitude, c.period))
                     .transpose()?,

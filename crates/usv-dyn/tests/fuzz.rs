@@ -26,7 +26,7 @@ use usv_dyn::disturbance::Frame;
 use usv_dyn::sim::{ControlTiming, Recording, SimConfig};
 use usv_dyn::spec::{
     BacksteppingSpec, BarrierKind, ControllerSpec, CurrentSpec, DisturbanceSpec, GaussMarkovSpec, PidSpec,
-    PseudoInverseKind, ReferenceSpec, ScenarioSpec, SpecRun, SpectrumKind, WavesSpec,
+    PseudoInverseKind, ReferenceSpec, ScenarioSpec, SpecRun, SpectrumKind, WavesSpec, WindSpec,
 };
 use usv_dyn::vessel::{CoriolisForm, VesselParams};
 use usv_dyn::{Signal, UsvError};
@@ -303,6 +303,18 @@ fn base_spec(k: &Knobs, (duration, dt): (f64, f64)) -> ScenarioSpec {
                 seed: k.seed,
             }),
             random: k.sea_random.then_some(gauss_markov(k.seed ^ 1)),
+            // Wind rides on the sea-current flag (one more optional part).
+            wind: k.sea_current.then_some(WindSpec {
+                mean: 2.0,
+                direction: 0.5,
+                gust_sigma: 0.5,
+                gust_t_corr: 3.0,
+                seed: k.seed ^ 2,
+                rho_a: 1.226,
+                areas: [0.03, 0.12],
+                length: 1.255,
+                coefficients: [0.6, 0.9, 0.1],
+            }),
         },
     };
     let mut b = BacksteppingSpec::paper();
@@ -398,7 +410,28 @@ fn slots(s: &mut ScenarioSpec) -> Vec<&mut f64> {
             v.extend(phase.iter_mut());
         }
         DisturbanceSpec::GaussMarkov(g) => v.extend(gauss_markov_slots(g)),
-        DisturbanceSpec::Sea { current, waves, random } => {
+        DisturbanceSpec::Sea {
+            current,
+            waves,
+            random,
+            wind,
+        } => {
+            if let Some(WindSpec {
+                mean,
+                direction,
+                gust_sigma,
+                gust_t_corr,
+                rho_a,
+                areas,
+                length,
+                coefficients,
+                ..
+            }) = wind
+            {
+                v.extend([mean, direction, gust_sigma, gust_t_corr, rho_a, length]);
+                v.extend(areas.iter_mut());
+                v.extend(coefficients.iter_mut());
+            }
             if let Some(CurrentSpec {
                 velocity,
                 amplitude,

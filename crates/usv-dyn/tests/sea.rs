@@ -204,3 +204,64 @@ fn a_vessel_without_thrust_drifts_with_the_current() {
     // At the start the vessel was at rest, i.e. moving at -nu_c relative to the water.
     assert!(rec.nu[0].abs() < 1e-15 && rec.nu[1].abs() < 1e-15);
 }
+
+#[test]
+fn steady_wind_on_a_vessel_at_rest_follows_the_coefficient_model() {
+    use usv_dyn::sea::Wind;
+    let (rho, af, al, l) = (1.226, 0.03, 0.12, 1.255);
+    let c = Vector3::new(0.6, 0.9, 0.1);
+    let mut w = Wind::new(4.0, 0.0, 0.0, 3.0, 0, rho, [af, al], l, c).unwrap();
+    let q = 0.5 * rho * 16.0;
+    // Wind blowing towards +x on a vessel at rest heading 0: pure surge drag, downwind (+x).
+    let f = w.force(0.0, &Vector3::zeros(), &Vector3::zeros());
+    assert!(
+        (f[0] - q * af * c[0]).abs() < 1e-12 && f[1].abs() < 1e-12 && f[2].abs() < 1e-12,
+        "{f:?}"
+    );
+    // Beam wind: heading -pi/2, so the wind (towards earth +x) blows towards the starboard side (body +y).
+    let f = w.force(
+        0.0,
+        &Vector3::new(0.0, 0.0, -std::f64::consts::FRAC_PI_2),
+        &Vector3::zeros(),
+    );
+    assert!(
+        f[0].abs() < 1e-12 && (f[1] - q * al * c[1]).abs() < 1e-12 && f[2].abs() < 1e-12,
+        "{f:?}"
+    );
+    // A vessel moving with the wind at the wind's speed feels none.
+    let f = w.force(0.0, &Vector3::zeros(), &Vector3::new(4.0, 0.0, 0.0));
+    assert_eq!(f, Vector3::zeros());
+}
+
+#[test]
+fn gusts_are_seeded_bounded_and_vary_the_speed() {
+    use usv_dyn::sea::Wind;
+    let mk = |seed| {
+        Wind::new(
+            4.0,
+            0.0,
+            0.5,
+            3.0,
+            seed,
+            1.226,
+            [0.03, 0.12],
+            1.255,
+            Vector3::new(0.6, 0.9, 0.1),
+        )
+        .unwrap()
+    };
+    let (mut a, mut b, mut c) = (mk(1), mk(1), mk(2));
+    let mut lo = f64::INFINITY;
+    let mut hi = f64::NEG_INFINITY;
+    for i in 0..20_000 {
+        let t = i as f64 * 0.01;
+        let (sa, sb, sc) = (a.speed(t), b.speed(t), c.speed(t));
+        assert_eq!(sa.to_bits(), sb.to_bits());
+        lo = lo.min(sa);
+        hi = hi.max(sa);
+        assert!((sa - 4.0).abs() <= 1.5 + 1e-12, "gust beyond 3 sigma: {sa}");
+        let _ = sc;
+    }
+    assert!(hi - lo > 0.5, "gusts should vary the speed: [{lo}, {hi}]");
+    assert!((0..100).any(|i| a.speed(i as f64) != c.speed(i as f64)));
+}
