@@ -4,9 +4,11 @@
 //! built around the paper "Trajectory tracking control of unmanned surface vessels with input
 //! saturation and full-state constraints" (Int. J. Adv. Robotic Systems, 2018,
 //! doi:10.1177/1729881418808113): the CyberShip II model ([`vessel`]), thrust saturation
-//! ([`saturation`]), reference trajectories ([`reference`]), bounded disturbances
-//! ([`disturbance`]), the adaptive barrier-Lyapunov backstepping law ([`controller::blf`]) and an
-//! allocation-free fixed-step RK4 closed loop ([`sim`]).
+//! ([`saturation`]), reference trajectories ([`mod@reference`]), bounded disturbances
+//! ([`disturbance`]) and the sea ([`sea`]: current, waves, wind), the adaptive barrier-Lyapunov
+//! backstepping law ([`controller::blf`]) and baselines ([`controller::pid`]), an allocation-free
+//! fixed-step RK4 closed loop ([`sim`], [`integrator`]), plain-data scenarios ([`spec`]) and
+//! batch runs on a thread pool ([`batch`]).
 //!
 //! The crate knows nothing of Python; the `usvdyn` Python package is a thin layer over it.
 //!

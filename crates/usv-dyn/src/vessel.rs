@@ -51,11 +51,11 @@ pub enum CoriolisForm {
 #[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
 #[cfg_attr(feature = "serde", serde(deny_unknown_fields))]
 pub struct VesselParams {
-    /// Mass m [kg].
+    /// Mass m (kg).
     pub m: f64,
-    /// Yaw moment of inertia I_z [kg m^2].
+    /// Yaw moment of inertia I_z (kg m^2).
     pub iz: f64,
-    /// Longitudinal centre of gravity x_g [m].
+    /// Longitudinal centre of gravity x_g (m).
     pub xg: f64,
     // Added mass (the paper writes X_{\dot u} etc.).
     pub x_du: f64,
