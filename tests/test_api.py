@@ -166,3 +166,14 @@ def test_toml_writer_quotes_names_and_special_floats() -> None:
     back = usvdyn.Scenario.from_toml_str(s.to_toml())
     assert back == s
     assert back.saturation.tau_max == (math.inf, 350.0, 1e-7)
+
+
+def test_vessel_dissipativity_from_python() -> None:
+    paper = usvdyn.Vessel.paper().dissipativity()
+    assert not paper["dissipative"]
+    assert paper["min_diag"][2] <= -4.0  # yaw anti-damped everywhere on the box
+    skj = usvdyn.Vessel.skjetne2004().dissipativity()
+    assert all(d > 0 for d in skj["min_diag"])  # damped on every axis...
+    assert not skj["dissipative"]  # ...but the sway-yaw coupling makes nu^T D nu < 0 near zero
+    with pytest.raises(usvdyn.InvalidParameterError, match=r"half_width\[1\]"):
+        usvdyn.Vessel.paper().dissipativity(half_width=(1.0, 0.0, 1.0))

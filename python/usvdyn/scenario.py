@@ -23,7 +23,7 @@ from dataclasses import dataclass, field
 from typing import Any, ClassVar, Union
 
 from . import _core
-from ._fields import Section, as_choice, as_float, bad, check_keys, choice, integer, num, text, vec
+from ._fields import Section, as_choice, as_float, as_int, as_vec, bad, check_keys, choice, integer, num, text, vec
 from .errors import ScenarioFileError
 
 if sys.version_info >= (3, 11):
@@ -105,6 +105,16 @@ class Vessel:
     @classmethod
     def skjetne2004(cls) -> Vessel:
         return cls("skjetne2004")
+
+    def dissipativity(self, half_width: tuple[float, float, float] = (2.0, 1.0, 3.0), n: int = 41) -> dict[str, Any]:
+        """Is ``nu^T D(nu) nu > 0`` on the box ``|nu_i| <= half_width_i``? Checked on a grid of ``n``
+        points per axis (a check, not a proof). Returns ``dissipative`` (bool), ``min_ratio``
+        (smallest ``nu^T D nu / |nu|^2``), ``argmin`` (where) and ``min_diag`` (smallest ``d_ii``
+        per axis; negative = anti-damped). The paper's set: ``min_diag[2] <= -4`` (anti-damped yaw)."""
+        hw = as_vec("half_width", half_width, 3)
+        r = dict(_core.dissipativity(self.params(), list(hw), as_int("n", n, minimum=2, maximum=201)))
+        r["dissipative"] = r["min_ratio"] > 0.0
+        return r
 
     def params(self) -> dict[str, float]:
         """All 23 coefficients (preset merged with overrides)."""

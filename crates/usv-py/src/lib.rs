@@ -270,6 +270,37 @@ fn vessel_preset<'py>(py: Python<'py>, name: &str) -> PyResult<Bound<'py, PyAny>
     pythonize::pythonize(py, &p).map_err(|e| pyo3::exceptions::PyRuntimeError::new_err(e.to_string()))
 }
 
+/// `VesselParams::dissipativity` on a box of velocities (a grid check).
+#[pyfunction]
+fn dissipativity<'py>(
+    py: Python<'py>,
+    params: &Bound<'py, PyAny>,
+    half_width: [f64; 3],
+    n: usize,
+) -> PyResult<Bound<'py, PyDict>> {
+    let p: VesselParams = pythonize::depythonize(params).map_err(|e| {
+        py_error(
+            py,
+            "InvalidParameterError",
+            (
+                format!("invalid vessel: {e}"),
+                "vessel".to_string(),
+                "".to_string(),
+                e.to_string(),
+            ),
+        )
+    })?;
+    p.validate("vessel.").map_err(|e| usv_error_to_py(py, e))?;
+    let r = p
+        .dissipativity(&half_width.into(), n)
+        .map_err(|e| usv_error_to_py(py, e))?;
+    let d = PyDict::new(py);
+    d.set_item("min_ratio", r.min_ratio)?;
+    d.set_item("argmin", vec3(py, r.argmin.as_slice())?)?;
+    d.set_item("min_diag", vec3(py, &r.min_diag)?)?;
+    Ok(d)
+}
+
 /// The paper scenario as the core defines it (used by tests to check the Python side agrees).
 #[pyfunction]
 fn paper_spec(py: Python<'_>) -> PyResult<Bound<'_, PyAny>> {
@@ -307,7 +338,9 @@ fn _panic_for_test(py: Python<'_>) -> PyResult<()> {
 #[pymodule]
 mod _core {
     #[pymodule_export]
-    use super::{_bench_rust_batch, _panic_for_test, paper_spec, simulate, simulate_many, validate, vessel_preset};
+    use super::{
+        _bench_rust_batch, _panic_for_test, dissipativity, paper_spec, simulate, simulate_many, validate, vessel_preset,
+    };
 
     #[pymodule_export]
     const VERSION: &str = env!("CARGO_PKG_VERSION");
