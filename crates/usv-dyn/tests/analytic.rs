@@ -1,45 +1,10 @@
 //! Closed-form solutions of the plant and of the kinematics, integrated with the crate's RK4.
 
-use nalgebra::{Vector1, Vector3};
-use usv_dyn::controller::{ControlOutput, Controller};
+use nalgebra::Vector3;
 use usv_dyn::prelude::*;
 
-/// `tau = tau0` (constant), no controller state, `z1 = eta - x_d`, `z2 = nu`, `alpha = 0`.
-#[derive(Debug, Clone, Copy)]
-struct ConstantController {
-    tau0: Vector3<f64>,
-}
-
-impl ConstantController {
-    fn zero() -> Self {
-        ConstantController { tau0: Vector3::zeros() }
-    }
-}
-
-impl Controller for ConstantController {
-    type State = Vector1<f64>;
-
-    fn initial_state(&self) -> Vector1<f64> {
-        Vector1::zeros()
-    }
-
-    fn control(
-        &self,
-        _t: f64,
-        eta: &Vector3<f64>,
-        nu: &Vector3<f64>,
-        _xc: &Vector1<f64>,
-        reference: &RefSample,
-    ) -> Result<ControlOutput<Vector1<f64>>> {
-        Ok(ControlOutput {
-            tau: self.tau0,
-            dxc: Vector1::zeros(),
-            z1: eta - reference.pos,
-            z2: *nu,
-            alpha: Vector3::zeros(),
-        })
-    }
-}
+mod common;
+use common::ConstantController;
 
 /// Skjetne's CyberShip II masses with every damping coefficient set to zero.
 fn undamped() -> VesselParams {

@@ -4,6 +4,9 @@
 use nalgebra::{Vector1, Vector3};
 use usv_dyn::controller::{ControlOutput, Controller};
 use usv_dyn::prelude::*;
+
+mod common;
+use common::ConstantController;
 use usv_dyn::sim::{DEFAULT_MAX_RECORD_BYTES, MAX_STEPS};
 
 /// Like [`assert_invalid`], for names whose path prefix is still being settled upstream: the name
@@ -429,33 +432,6 @@ fn nan_tau_is_reported_not_integrated() {
     }
 }
 
-/// `tau = 0` and no state.
-#[derive(Debug, Clone, Copy)]
-struct Zero;
-
-impl Controller for Zero {
-    type State = Vector1<f64>;
-    fn initial_state(&self) -> Vector1<f64> {
-        Vector1::zeros()
-    }
-    fn control(
-        &self,
-        _t: f64,
-        eta: &Vector3<f64>,
-        nu: &Vector3<f64>,
-        _xc: &Vector1<f64>,
-        rf: &RefSample,
-    ) -> Result<ControlOutput<Vector1<f64>>> {
-        Ok(ControlOutput {
-            tau: Vector3::zeros(),
-            dxc: Vector1::zeros(),
-            z1: eta - rf.pos,
-            z2: *nu,
-            alpha: Vector3::zeros(),
-        })
-    }
-}
-
 fn absurd_vessel() -> VesselParams {
     // Enormous anti-damping in surge: u' = +(1e6 / 25.8) u.
     VesselParams {
@@ -470,7 +446,7 @@ fn divergent_plant_ends_in_non_finite_not_in_silent_nan() {
     let sys = ClosedLoop::new(
         Vessel::new(absurd_vessel()).unwrap(),
         Saturation::unlimited(),
-        Zero,
+        ConstantController::zero(),
         PaperReference::paper(),
         NoDisturbance,
     );

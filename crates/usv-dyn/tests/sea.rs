@@ -3,6 +3,9 @@
 
 use nalgebra::Vector3;
 use usv_dyn::prelude::*;
+
+mod common;
+use common::ConstantController;
 use usv_dyn::sea::{Current, Spectrum, Waves};
 
 fn waves(spectrum: Spectrum, seed: u64) -> Waves {
@@ -142,32 +145,6 @@ fn bad_wave_and_current_parameters_are_named() {
     assert!(matches!(e, UsvError::InvalidParameter { ref name, .. } if name == "disturbance.current.velocity[0]"));
 }
 
-/// A do-nothing controller: zero thrust.
-struct Idle;
-
-impl Controller for Idle {
-    type State = nalgebra::Vector1<f64>;
-    fn initial_state(&self) -> Self::State {
-        nalgebra::Vector1::zeros()
-    }
-    fn control(
-        &self,
-        _t: f64,
-        eta: &Vector3<f64>,
-        nu: &Vector3<f64>,
-        _xc: &Self::State,
-        r: &RefSample,
-    ) -> Result<ControlOutput<Self::State>> {
-        Ok(ControlOutput {
-            tau: Vector3::zeros(),
-            dxc: nalgebra::Vector1::zeros(),
-            z1: eta - r.pos,
-            z2: *nu,
-            alpha: Vector3::zeros(),
-        })
-    }
-}
-
 #[test]
 fn a_vessel_without_thrust_drifts_with_the_current() {
     let vessel = Vessel::new(VesselParams::cybership2_skjetne2004()).unwrap();
@@ -178,7 +155,7 @@ fn a_vessel_without_thrust_drifts_with_the_current() {
     let system = ClosedLoop::new(
         vessel,
         Saturation::unlimited(),
-        Idle,
+        ConstantController::zero(),
         PaperReference::paper(),
         AnyDisturbance::Sea(Box::new(sea)),
     );
