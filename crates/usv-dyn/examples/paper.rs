@@ -1,6 +1,7 @@
 //! Run the paper's scenario and print the metrics and constraint events.
 //! `cargo run --release --example paper -- [margin] [dt] [duration] [printed|corrected] [paper|skjetne] [exact|rho]`
 use usv_dyn::prelude::*;
+use usv_dyn::Result;
 
 fn main() -> Result<()> {
     let args: Vec<String> = std::env::args().collect();

@@ -53,6 +53,10 @@ pub enum UsvError {
     /// The caller's output buffer is too small or the run would exceed a documented limit.
     #[error("resource limit: {what}: needs {needed}, limit {limit}")]
     ResourceLimit { what: String, needed: u64, limit: u64 },
+    /// A law, planner or model supplied by the user (e.g. a [`crate::controller::StateFeedback`])
+    /// failed at time `t`; `message` is its own account.
+    #[error("the user-supplied {what} failed at t = {t:.6} s: {message}")]
+    External { t: f64, what: String, message: String },
     /// The run was cancelled by the caller (e.g. Ctrl-C forwarded from Python).
     #[error("cancelled at t = {t:.6} s")]
     Cancelled { t: f64 },
@@ -72,6 +76,20 @@ impl UsvError {
 pub type Result<T> = std::result::Result<T, UsvError>;
 
 /// Validation helpers used by all constructors.
+impl UsvError {
+    /// The same error about another field (for the vector checks below).
+    fn renamed(self, new_name: String) -> Self {
+        match self {
+            UsvError::InvalidParameter { value, reason, .. } => UsvError::InvalidParameter {
+                name: new_name,
+                value,
+                reason,
+            },
+            other => other,
+        }
+    }
+}
+
 pub(crate) mod check {
     use super::{Result, UsvError};
     use nalgebra::Vector3;
@@ -102,23 +120,26 @@ pub(crate) mod check {
         }
     }
 
+    /// Names the component (`name[i]`) on failure; allocates nothing on success (hot paths call it).
     pub fn finite3(name: &str, v: &Vector3<f64>) -> Result<()> {
         for i in 0..3 {
-            finite(&format!("{name}[{i}]"), v[i])?;
+            finite("", v[i]).map_err(|e| e.renamed(format!("{name}[{i}]")))?;
         }
         Ok(())
     }
 
+    /// Names the component (`name[i]`) on failure; allocates nothing on success (hot paths call it).
     pub fn positive3(name: &str, v: &Vector3<f64>) -> Result<()> {
         for i in 0..3 {
-            positive(&format!("{name}[{i}]"), v[i])?;
+            positive("", v[i]).map_err(|e| e.renamed(format!("{name}[{i}]")))?;
         }
         Ok(())
     }
 
+    /// Names the component (`name[i]`) on failure; allocates nothing on success (hot paths call it).
     pub fn non_negative3(name: &str, v: &Vector3<f64>) -> Result<()> {
         for i in 0..3 {
-            non_negative(&format!("{name}[{i}]"), v[i])?;
+            non_negative("", v[i]).map_err(|e| e.renamed(format!("{name}[{i}]")))?;
         }
         Ok(())
     }

@@ -50,35 +50,42 @@ pub mod controller;
 pub mod disturbance;
 pub mod error;
 pub mod integrator;
+pub mod plant;
+pub mod random;
 pub mod reference;
 pub mod saturation;
-pub mod sea;
 pub mod sim;
 pub mod spec;
 pub mod vessel;
 
+/// The sea (current, waves, wind): [`disturbance::sea`], here under its short name.
+pub use disturbance::sea;
 pub use error::{Result, Signal, UsvError};
+/// The nalgebra this crate is built with, so that downstream code uses the same version.
+pub use nalgebra;
 
 /// The README's Rust example runs as a doc test.
 #[cfg(doctest)]
 #[doc = include_str!("../../../README.md")]
 pub struct ReadmeDoctests;
 
-/// The types most programs need.
+/// The types most programs need. It does not export a `Result` alias (so it never shadows
+/// `std::result::Result`); use [`crate::Result`] by path.
 pub mod prelude {
     pub use crate::controller::{
         AlgebraicLoop, BarrierMode, BlfController, BlfGains, BlfOptions, ControlOutput, Controller, EpsDeltaSign,
-        PseudoInverse,
+        PseudoInverse, Sampled, StateFeedback,
     };
     pub use crate::disturbance::{
         AnyDisturbance, ConstantDisturbance, Disturbance, Frame, GaussMarkovDisturbance, NoDisturbance, SeaDisturbance,
         SinusoidalDisturbance,
     };
-    pub use crate::error::{Result, Signal, UsvError};
+    pub use crate::error::{Signal, UsvError};
     pub use crate::integrator::{OdeState, Rk4, System};
+    pub use crate::plant::{Plant, PlantModel};
     pub use crate::reference::{AnyReference, Circle, PaperReference, RefSample, Reference, StraightLine};
     pub use crate::saturation::Saturation;
-    pub use crate::sea::{Current, Spectrum, Waves};
+    pub use crate::sea::{Current, Spectrum, Waves, Wind};
     pub use crate::sim::{
         ClosedLoop, ClosedLoopState, ConstraintEvent, ControlTiming, InitialState, Metrics, NoRecording, Observer,
         Outcome, Recording, SimConfig, Simulation,

@@ -139,3 +139,50 @@ fn metrics_only_run_allocates_nothing() {
     out.unwrap();
     assert_eq!(n, 0, "{n} allocations during a zero-order-hold run");
 }
+
+#[test]
+fn plant_steps_allocate_nothing() {
+    let vessel = Vessel::new(VesselParams::cybership2_skjetne2004()).unwrap();
+    let sea = SeaDisturbance {
+        current: Some(Current::new([0.1, 0.0], 0.1, 20.0).unwrap()),
+        random: Some(GaussMarkovDisturbance::new(3, 5.0, Vector3::new(3.0, 3.0, 1.0), 1.0, 0.05).unwrap()),
+        ..Default::default()
+    };
+    let mut plant = Plant::new(
+        PlantModel::new(vessel, Saturation::paper(), sea),
+        Vector3::zeros(),
+        Vector3::zeros(),
+        0.0,
+    )
+    .unwrap();
+    let (n, ok) = allocations_during(|| {
+        for k in 0..10_000 {
+            let t = k as f64 * 1e-3;
+            plant.step(&Vector3::new(50.0 * t.sin(), 10.0, 5.0 * t.cos()), 1e-3)?;
+        }
+        plant.reset(Vector3::zeros(), Vector3::zeros(), 0.0)
+    });
+    ok.unwrap();
+    assert_eq!(n, 0, "{n} allocations in 10 000 plant steps");
+}
+
+#[test]
+fn a_sampled_law_in_the_loop_allocates_nothing() {
+    let vessel = Vessel::new(VesselParams::cybership2_skjetne2004()).unwrap();
+    let law = |_t: f64, eta: &Vector3<f64>, nu: &Vector3<f64>, r: &RefSample| -> usv_dyn::Result<Vector3<f64>> {
+        Ok((r.pos - eta) * 30.0 - nu * 10.0)
+    };
+    let system = ClosedLoop::new(
+        vessel,
+        Saturation::paper(),
+        Sampled::new(law),
+        PaperReference::paper(),
+        NoDisturbance,
+    );
+    let config = SimConfig::new(1e-3, 10.0);
+    let mut sim = Simulation::new(system, InitialState::paper(), config).unwrap();
+    let mut rec = Recording::for_config(&config, 0).unwrap();
+    let (n, out) = allocations_during(|| sim.run(&mut rec, None));
+    out.unwrap();
+    assert_eq!(n, 0, "{n} allocations during a run with a sampled law");
+}

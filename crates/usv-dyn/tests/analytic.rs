@@ -2,6 +2,7 @@
 
 use nalgebra::Vector3;
 use usv_dyn::prelude::*;
+use usv_dyn::Result;
 
 mod common;
 use common::ConstantController;

@@ -4,6 +4,7 @@
 use nalgebra::{Vector1, Vector3};
 use usv_dyn::controller::{ControlOutput, Controller};
 use usv_dyn::prelude::*;
+use usv_dyn::Result;
 
 mod common;
 use common::ConstantController;

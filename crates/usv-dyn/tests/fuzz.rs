@@ -683,6 +683,9 @@ fn check_error(spec: &ScenarioSpec, e: &UsvError) -> Result<(), TestCaseError> {
         UsvError::Cancelled { .. } => {
             prop_assert!(false, "cancelled without a cancel flag: {}", message);
         }
+        UsvError::External { .. } => {
+            prop_assert!(false, "a built-in scenario has no user-supplied law: {}", message);
+        }
     }
     Ok(())
 }

@@ -46,6 +46,7 @@ fn usv_error_to_py(py: Python<'_>, e: UsvError) -> PyErr {
         UsvError::ResourceLimit { what, needed, limit } => {
             py_error(py, "ResourceLimitError", (msg, what, needed, limit))
         }
+        UsvError::External { t, what, message } => py_error(py, "ControllerError", (msg, what, t, message)),
         UsvError::Cancelled { .. } => PyKeyboardInterrupt::new_err("simulation cancelled"),
     }
 }

@@ -9,9 +9,11 @@ use crate::integrator::ControllerState;
 use crate::reference::RefSample;
 
 pub mod blf;
+pub mod feedback;
 pub mod pid;
 
 pub use blf::{AlgebraicLoop, BarrierMode, BlfController, BlfGains, BlfOptions, EpsDeltaSign, PseudoInverse};
+pub use feedback::{Sampled, StateFeedback};
 pub use pid::{AntiWindup, PidController, PidGains};
 
 /// What a control law computes at one instant.
@@ -71,6 +73,14 @@ pub trait Controller {
 
     /// Forget memory (called before a run).
     fn reset(&mut self) {}
+
+    /// `true` for a sampled (digital) law: the simulator evaluates it once at the start of each
+    /// step and holds its output over the step (zero-order hold) whatever
+    /// [`crate::sim::SimConfig::timing`] says, and never evaluates it outside the run (it may
+    /// have side effects). Default: `false` (a continuous-time law, free of side effects).
+    fn is_sampled(&self) -> bool {
+        false
+    }
 
     /// Bounds `(b1, b2)` on `|z1|` and `|z2|` that the simulator monitors (and reports events
     /// for). Default: none.

@@ -4,6 +4,7 @@
 use nalgebra::{Vector1, Vector3};
 use usv_dyn::controller::{ControlOutput, Controller};
 use usv_dyn::prelude::*;
+use usv_dyn::Result;
 
 /// `tau = tau0` (constant), no controller state, `z1 = eta - x_d`, `z2 = nu`, `alpha = 0`.
 #[derive(Debug, Clone, Copy)]

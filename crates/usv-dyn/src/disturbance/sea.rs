@@ -30,20 +30,15 @@
 
 use nalgebra::{Vector2, Vector3};
 
-use crate::disturbance::counter_uniform;
+use super::force::{CurrentSample, Disturbance};
+use super::gauss_markov::GaussMarkovDisturbance;
 use crate::error::{check, Result, UsvError};
+use crate::random::counter_uniform;
 
 /// Gravity (m/s^2).
 pub const G: f64 = 9.81;
 /// Largest number of wave components.
 pub const MAX_COMPONENTS: usize = 256;
-
-/// Earth-frame current velocity and its time derivative at one instant.
-#[derive(Debug, Clone, Copy, PartialEq, Default)]
-pub struct CurrentSample {
-    pub vel: Vector2<f64>,
-    pub acc: Vector2<f64>,
-}
 
 /// An irrotational ocean current `V_c(t) = V_0 (1 + a sin(2 pi t / T))` in the earth frame
 /// (`a = 0`: constant).
@@ -248,7 +243,7 @@ impl Waves {
 pub struct Wind {
     mean: f64,
     direction: f64,
-    gust: Option<crate::disturbance::GaussMarkovDisturbance>,
+    gust: Option<GaussMarkovDisturbance>,
     rho_a: f64,
     area_front: f64,
     area_lateral: f64,
@@ -284,7 +279,7 @@ impl Wind {
         check::finite3("disturbance.wind.coefficients", &coeffs)?;
         let gust = if gust_sigma > 0.0 {
             // One axis of the bounded Gauss-Markov process: |gust| <= 3 sigma, knots every t_corr/20.
-            Some(crate::disturbance::GaussMarkovDisturbance::new(
+            Some(GaussMarkovDisturbance::new(
                 seed,
                 3.0 * gust_sigma,
                 Vector3::new(gust_sigma, 0.0, 0.0),
@@ -309,7 +304,6 @@ impl Wind {
     /// Wind speed at `t`.
     #[inline]
     pub fn speed(&mut self, t: f64) -> f64 {
-        use crate::disturbance::Disturbance;
         let z = Vector3::zeros();
         self.mean + self.gust.as_mut().map_or(0.0, |g| g.force(t, &z, &z)[0])
     }
@@ -333,23 +327,69 @@ impl Wind {
     }
 
     pub(crate) fn reset(&mut self, t0: f64) {
-        use crate::disturbance::Disturbance;
         if let Some(g) = self.gust.as_mut() {
             g.reset(t0);
         }
     }
 
     pub(crate) fn check_horizon(&self, t0: f64, t_end: f64) -> Result<()> {
-        use crate::disturbance::Disturbance;
         self.gust.map_or(Ok(()), |g| g.check_horizon(t0, t_end))
     }
 
     /// A bound on `|force|` for a vessel slower than `vessel_speed` (m/s).
     pub fn bound(&self, vessel_speed: f64) -> f64 {
-        use crate::disturbance::Disturbance;
         let vmax = self.mean + self.gust.map_or(0.0, |g| g.bound()) + vessel_speed;
         let q = 0.5 * self.rho_a * vmax * vmax;
         q * (self.area_front * self.coeffs[0].abs()
             + self.area_lateral * (self.coeffs[1].abs() + self.length * self.coeffs[2].abs()))
+    }
+}
+
+/// The sea: any of an ocean current, first-order wave forces and a bounded random force,
+/// acting together (see [`crate::sea`]).
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct SeaDisturbance {
+    pub current: Option<Current>,
+    pub waves: Option<Waves>,
+    pub random: Option<GaussMarkovDisturbance>,
+    pub wind: Option<Wind>,
+}
+
+impl Disturbance for SeaDisturbance {
+    #[inline]
+    fn force(&mut self, t: f64, eta: &Vector3<f64>, nu: &Vector3<f64>) -> Vector3<f64> {
+        let mut f = Vector3::zeros();
+        if let Some(w) = &self.waves {
+            f += w.force(t, eta);
+        }
+        if let Some(r) = self.random.as_mut() {
+            f += r.force(t, eta, nu);
+        }
+        if let Some(w) = self.wind.as_mut() {
+            f += w.force(t, eta, nu);
+        }
+        f
+    }
+    /// The wind part is bounded for vessels slower than 5 m/s (the force grows with the relative wind).
+    fn bound(&self) -> f64 {
+        self.waves.map_or(0.0, |w| w.bound())
+            + self.random.map_or(0.0, |r| r.bound())
+            + self.wind.map_or(0.0, |w| w.bound(5.0))
+    }
+    fn reset(&mut self, t0: f64) {
+        if let Some(r) = self.random.as_mut() {
+            r.reset(t0);
+        }
+        if let Some(w) = self.wind.as_mut() {
+            w.reset(t0);
+        }
+    }
+    fn check_horizon(&self, t0: f64, t_end: f64) -> Result<()> {
+        self.random.map_or(Ok(()), |r| r.check_horizon(t0, t_end))?;
+        self.wind.map_or(Ok(()), |w| w.check_horizon(t0, t_end))
+    }
+    #[inline]
+    fn current(&mut self, t: f64) -> CurrentSample {
+        self.current.map_or_else(CurrentSample::default, |c| c.sample(t))
     }
 }

@@ -1,0 +1,64 @@
+//! Any built-in disturbance behind one type (static dispatch by `match`).
+
+use nalgebra::Vector3;
+
+use super::force::{CurrentSample, Disturbance};
+use super::gauss_markov::GaussMarkovDisturbance;
+use super::sea::SeaDisturbance;
+use super::simple::{ConstantDisturbance, NoDisturbance, SinusoidalDisturbance};
+use crate::error::Result;
+
+/// Any built-in disturbance (static dispatch by `match`).
+#[derive(Debug, Clone, PartialEq)]
+pub enum AnyDisturbance {
+    None(NoDisturbance),
+    Constant(ConstantDisturbance),
+    Sinusoidal(SinusoidalDisturbance),
+    GaussMarkov(GaussMarkovDisturbance),
+    Sea(Box<SeaDisturbance>),
+}
+
+impl Disturbance for AnyDisturbance {
+    #[inline]
+    fn force(&mut self, t: f64, eta: &Vector3<f64>, nu: &Vector3<f64>) -> Vector3<f64> {
+        match self {
+            AnyDisturbance::None(d) => d.force(t, eta, nu),
+            AnyDisturbance::Constant(d) => d.force(t, eta, nu),
+            AnyDisturbance::Sinusoidal(d) => d.force(t, eta, nu),
+            AnyDisturbance::GaussMarkov(d) => d.force(t, eta, nu),
+            AnyDisturbance::Sea(d) => d.force(t, eta, nu),
+        }
+    }
+    fn bound(&self) -> f64 {
+        match self {
+            AnyDisturbance::None(d) => d.bound(),
+            AnyDisturbance::Constant(d) => d.bound(),
+            AnyDisturbance::Sinusoidal(d) => d.bound(),
+            AnyDisturbance::GaussMarkov(d) => d.bound(),
+            AnyDisturbance::Sea(d) => d.bound(),
+        }
+    }
+    fn reset(&mut self, t0: f64) {
+        match self {
+            AnyDisturbance::None(d) => d.reset(t0),
+            AnyDisturbance::Constant(d) => d.reset(t0),
+            AnyDisturbance::Sinusoidal(d) => d.reset(t0),
+            AnyDisturbance::GaussMarkov(d) => d.reset(t0),
+            AnyDisturbance::Sea(d) => d.reset(t0),
+        }
+    }
+    fn check_horizon(&self, t0: f64, t_end: f64) -> Result<()> {
+        match self {
+            AnyDisturbance::GaussMarkov(d) => d.check_horizon(t0, t_end),
+            AnyDisturbance::Sea(d) => d.check_horizon(t0, t_end),
+            _ => Ok(()),
+        }
+    }
+    #[inline]
+    fn current(&mut self, t: f64) -> CurrentSample {
+        match self {
+            AnyDisturbance::Sea(d) => d.current(t),
+            _ => CurrentSample::default(),
+        }
+    }
+}

@@ -1,0 +1,260 @@
+//! The plant of eqs. (4)-(5), knowing nothing of tracking: the vessel, its thrust saturation (1)
+//! and the environment (disturbance force `H`, ocean current).
+//!
+//! ```text
+//! eta' = J(psi) nu                                             (4)
+//! M nu' + C(nu) nu + D(nu) nu + g(eta) = sat(tau) + H          (5), g = 0
+//! ```
+//!
+//! With a current (see [`crate::sea`]) the kinetics act on the relative velocity
+//! `nu_r = nu - J^T V_c`. [`PlantModel::rates`] is the one implementation of these equations:
+//! the closed loop ([`crate::sim::ClosedLoop`]) and the steppable [`Plant`] both call it.
+//!
+//! [`Plant`] is what a user with their own controller, planner or learning agent steps:
+//! `reset(eta, nu, t0)`, then `step(tau, dt)` (classical RK4, `tau` held over the step, as a
+//! digital controller with a zero-order hold applies it). A step allocates nothing; a refused
+//! step (non-finite `tau`, bad `dt`, a state that would stop being finite) leaves the state as it
+//! was.
+
+use nalgebra::{Matrix3, Vector2, Vector3, Vector6};
+
+use crate::disturbance::Disturbance;
+use crate::error::{check, Result, UsvError};
+use crate::integrator::{Rk4, System};
+use crate::saturation::Saturation;
+use crate::vessel::{rotation, Vessel};
+
+/// Largest `|t|` (s) of a plant or a run: beyond it `t + dt` loses the step size to rounding.
+pub const MAX_T: f64 = 1.0e9;
+
+/// The physics of eqs. (4)-(5): vessel, saturation and environment.
+#[derive(Debug, Clone, PartialEq)]
+pub struct PlantModel<D> {
+    pub vessel: Vessel,
+    pub saturation: Saturation,
+    pub disturbance: D,
+}
+
+impl<D: Disturbance> PlantModel<D> {
+    pub fn new(vessel: Vessel, saturation: Saturation, disturbance: D) -> Self {
+        PlantModel {
+            vessel,
+            saturation,
+            disturbance,
+        }
+    }
+
+    /// `[eta', nu']` at time `t` for the state `x = [x, y, psi, u, v, r]` under the applied
+    /// (already saturated) force `tau_sat`; `j = J(psi)` is passed in so that a caller that
+    /// needs it too (the control law) computes it once.
+    #[inline]
+    pub fn rates(&mut self, t: f64, x: &Vector6<f64>, j: &Matrix3<f64>, tau_sat: &Vector3<f64>) -> Vector6<f64> {
+        let h = self.force(t, x);
+        self.rates_with_force(t, x, j, tau_sat, &h)
+    }
+
+    /// The disturbance force `H(t, eta, nu)` at the state `x`.
+    #[inline]
+    pub fn force(&mut self, t: f64, x: &Vector6<f64>) -> Vector3<f64> {
+        let eta = x.fixed_rows::<3>(0).into_owned();
+        let nu = x.fixed_rows::<3>(3).into_owned();
+        self.disturbance.force(t, &eta, &nu)
+    }
+
+    /// As [`PlantModel::rates`], with `H = h` already evaluated at `(t, x)`.
+    #[inline]
+    pub fn rates_with_force(
+        &mut self,
+        t: f64,
+        x: &Vector6<f64>,
+        j: &Matrix3<f64>,
+        tau_sat: &Vector3<f64>,
+        h: &Vector3<f64>,
+    ) -> Vector6<f64> {
+        let nu = x.fixed_rows::<3>(3).into_owned();
+        // eq. (4), kinematics.
+        let eta_dot = j * nu;
+        // Current (crate::sea): the kinetics act on nu_r = nu - nu_c, nu_c = J^T V_c.
+        let vc = self.disturbance.current(t);
+        let nu_dot = if vc.vel == Vector2::zeros() && vc.acc == Vector2::zeros() {
+            // eq. (5).
+            self.vessel.acceleration(&nu, tau_sat, h)
+        } else {
+            let jt = j.transpose();
+            let nu_c = jt * Vector3::new(vc.vel[0], vc.vel[1], 0.0);
+            // eq. (5), in nu_r.
+            let nu_r_dot = self.vessel.acceleration(&(nu - nu_c), tau_sat, h);
+            // nu_c' = r S^T nu_c + J^T V_c',  S^T w = [w_1, -w_0, 0].
+            nu_r_dot + Vector3::new(nu_c[1], -nu_c[0], 0.0) * nu[2] + jt * Vector3::new(vc.acc[0], vc.acc[1], 0.0)
+        };
+        Vector6::new(eta_dot[0], eta_dot[1], eta_dot[2], nu_dot[0], nu_dot[1], nu_dot[2])
+    }
+}
+
+/// The plant under a force held constant over a step (the ODE that [`Plant::step`] integrates).
+struct Held<'a, D> {
+    model: &'a mut PlantModel<D>,
+    tau_sat: Vector3<f64>,
+}
+
+impl<D: Disturbance> System for Held<'_, D> {
+    type State = Vector6<f64>;
+
+    #[inline]
+    fn deriv(&mut self, t: f64, x: &Vector6<f64>, dx: &mut Vector6<f64>) -> Result<()> {
+        *dx = self.model.rates(t, x, &rotation(x[2]), &self.tau_sat);
+        Ok(())
+    }
+}
+
+/// A vessel you step yourself: state `[eta, nu]`, time, the force applied over the last step and
+/// the disturbance at its start.
+#[derive(Debug, Clone)]
+pub struct Plant<D> {
+    model: PlantModel<D>,
+    x: Vector6<f64>,
+    t: f64,
+    tau_sat: Vector3<f64>,
+    h: Vector3<f64>,
+    steps: u64,
+    // Time grid `t = t_grid + n_grid dt_grid`, restarted whenever `dt` changes, so that fixed
+    // steps accumulate no rounding in `t` (the closed loop's grid `t0 + k dt`, bit for bit).
+    t_grid: f64,
+    n_grid: u64,
+    dt_grid: f64,
+    rk4: Rk4<Vector6<f64>>,
+}
+
+impl<D: Disturbance> Plant<D> {
+    /// A plant at `eta`, `nu` at time `t0` (the disturbance is reset to start at `t0`).
+    pub fn new(model: PlantModel<D>, eta: Vector3<f64>, nu: Vector3<f64>, t0: f64) -> Result<Self> {
+        let mut p = Plant {
+            model,
+            x: Vector6::zeros(),
+            t: 0.0,
+            tau_sat: Vector3::zeros(),
+            h: Vector3::zeros(),
+            steps: 0,
+            t_grid: 0.0,
+            n_grid: 0,
+            dt_grid: f64::NAN,
+            rk4: Rk4::new(),
+        };
+        p.reset(eta, nu, t0)?;
+        Ok(p)
+    }
+
+    /// Put the vessel at `eta`, `nu` at time `t0` and restart the disturbance there. Refused
+    /// (state unchanged) if a value is not finite or `|t0|` exceeds [`MAX_T`].
+    pub fn reset(&mut self, eta: Vector3<f64>, nu: Vector3<f64>, t0: f64) -> Result<()> {
+        check::finite3("eta", &eta)?;
+        check::finite3("nu", &nu)?;
+        check::finite("t0", t0)?;
+        if t0.abs() > MAX_T {
+            return Err(UsvError::invalid("t0", t0, format!("|t0| must not exceed {MAX_T:e} s")));
+        }
+        self.x = Vector6::new(eta[0], eta[1], eta[2], nu[0], nu[1], nu[2]);
+        self.t = t0;
+        self.t_grid = t0;
+        self.n_grid = 0;
+        self.dt_grid = f64::NAN;
+        self.tau_sat = Vector3::zeros();
+        self.steps = 0;
+        self.model.disturbance.reset(t0);
+        self.h = self.model.force(t0, &self.x);
+        Ok(())
+    }
+
+    /// Advance by one RK4 step of length `dt` with the commanded force `tau` (saturated by (1),
+    /// then held over the step). While `dt` stays the same, time follows `t_s + k dt` from the
+    /// step where it was last changed (no rounding accumulates). Refused, with the state unchanged, when `tau` is not finite,
+    /// `dt` is not a positive finite number, the step would pass `|t| = MAX_T`, or the new state
+    /// would not be finite.
+    pub fn step(&mut self, tau: &Vector3<f64>, dt: f64) -> Result<()> {
+        check::finite3("tau", tau)?;
+        check::positive("dt", dt)?;
+        let (t_grid, n_grid) = if dt.to_bits() == self.dt_grid.to_bits() {
+            (self.t_grid, self.n_grid + 1)
+        } else {
+            (self.t, 1)
+        };
+        let t_next = t_grid + n_grid as f64 * dt;
+        if t_next.abs() > MAX_T || t_next == self.t {
+            return Err(UsvError::invalid(
+                "dt",
+                dt,
+                format!(
+                    "the step from t = {} would pass |t| = {MAX_T:e} s or be lost to rounding",
+                    self.t
+                ),
+            ));
+        }
+        let tau_sat = self.model.saturation.apply(tau);
+        let mut x = self.x;
+        // k1 with H at the step's start, kept as "the disturbance of the last step".
+        let h = self.model.force(self.t, &x);
+        let k1 = self.model.rates_with_force(self.t, &x, &rotation(x[2]), &tau_sat, &h);
+        self.rk4.set_k1(k1);
+        let mut held = Held {
+            model: &mut self.model,
+            tau_sat,
+        };
+        self.rk4.step_with_k1(&mut held, self.t, dt, t_next, &mut x)?;
+        if let Some(i) = x.iter().position(|v| !v.is_finite()) {
+            return Err(UsvError::NonFinite {
+                t: t_next,
+                what: STATE_NAMES[i].into(),
+            });
+        }
+        self.x = x;
+        self.t = t_next;
+        (self.t_grid, self.n_grid, self.dt_grid) = (t_grid, n_grid, dt);
+        self.tau_sat = tau_sat;
+        self.h = h;
+        self.steps += 1;
+        Ok(())
+    }
+
+    /// `[x, y, psi, u, v, r]`.
+    pub fn state(&self) -> &Vector6<f64> {
+        &self.x
+    }
+    /// `eta = [x, y, psi]` (earth frame).
+    pub fn eta(&self) -> Vector3<f64> {
+        self.x.fixed_rows::<3>(0).into_owned()
+    }
+    /// `nu = [u, v, r]` (body frame).
+    pub fn nu(&self) -> Vector3<f64> {
+        self.x.fixed_rows::<3>(3).into_owned()
+    }
+    /// Time (s).
+    pub fn t(&self) -> f64 {
+        self.t
+    }
+    /// Steps taken since the last reset.
+    pub fn steps(&self) -> u64 {
+        self.steps
+    }
+    /// `sat(tau)` applied over the last step (zero before the first).
+    pub fn tau_sat(&self) -> &Vector3<f64> {
+        &self.tau_sat
+    }
+    /// The disturbance force `H` at the start of the last step (at the reset state before the
+    /// first step).
+    pub fn disturbance_force(&self) -> &Vector3<f64> {
+        &self.h
+    }
+    pub fn model(&self) -> &PlantModel<D> {
+        &self.model
+    }
+}
+
+/// Names of the plant state's components, for messages.
+pub const STATE_NAMES: [&str; 6] = [
+    "eta[0] (x)",
+    "eta[1] (y)",
+    "eta[2] (psi)",
+    "nu[0] (u)",
+    "nu[1] (v)",
+    "nu[2] (r)",
+];

@@ -1,0 +1,257 @@
+//! The fixed-step RK4 driver: a [`Simulation`] runs a [`ClosedLoop`] from its initial state over
+//! its time grid, checks every step, feeds an [`Observer`] and accumulates metrics and events.
+
+use std::sync::atomic::{AtomicBool, Ordering};
+
+use nalgebra::{Vector3, Vector6};
+
+use super::closed_loop::{ClosedLoop, ClosedLoopState};
+use super::config::{ControlTiming, InitialState, SimConfig};
+use super::metrics::{Accumulator, ConstraintEvent, Metrics};
+use super::recording::{Observer, Recording, Sample};
+use crate::controller::{ControlOutput, Controller};
+use crate::disturbance::Disturbance;
+use crate::error::{check, Result, Signal, UsvError};
+use crate::integrator::{ControllerState, OdeState, Rk4};
+use crate::plant::STATE_NAMES;
+use crate::reference::Reference;
+use crate::vessel::rotation;
+
+/// How many steps run between two checks of the cancel flag.
+const CANCEL_CHECK_EVERY: u64 = 4096;
+
+/// What a completed run returns.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Outcome<S> {
+    pub t_end: f64,
+    pub steps: u64,
+    pub final_state: ClosedLoopState<S>,
+    pub metrics: Metrics,
+    /// `z1[0..3]` then `z2[0..3]`; empty (`None`) if the controller has no bounds.
+    pub events: Option<[ConstraintEvent; 6]>,
+}
+
+/// A complete simulation: the closed loop, its initial state and its time grid.
+#[derive(Debug, Clone)]
+pub struct Simulation<C: Controller, R, D> {
+    pub system: ClosedLoop<C, R, D>,
+    pub initial: InitialState,
+    pub config: SimConfig,
+    steps: u64,
+}
+
+impl<C: Controller, R: Reference, D: Disturbance> Simulation<C, R, D> {
+    /// Validates the time grid and the initial state (finite; in strict barrier mode, initial
+    /// errors strictly inside the constraint set).
+    pub fn new(system: ClosedLoop<C, R, D>, initial: InitialState, config: SimConfig) -> Result<Self> {
+        let steps = config.steps()?;
+        system
+            .plant
+            .disturbance
+            .check_horizon(config.t0, config.t0 + steps as f64 * config.dt)?;
+        check::finite3("initial.eta", &initial.eta)?;
+        check::finite3("initial.nu", &initial.nu)?;
+        let rf = system.reference.sample(config.t0);
+        let xc0 = system.controller.initial_state();
+        if !xc0.all_finite() {
+            return Err(UsvError::invalid(
+                "controller.initial_state",
+                format!("{xc0:?}"),
+                "must be finite",
+            ));
+        }
+        // A sampled law (e.g. one supplied by the user) may have side effects: it is not probed
+        // before the run.
+        let probe = if system.controller.is_sampled() {
+            None
+        } else {
+            Some(
+                system
+                    .controller
+                    .control(config.t0, &initial.eta, &initial.nu, &xc0, &rf),
+            )
+        };
+        match probe {
+            None => {}
+            Some(Ok(out)) => check_output(config.t0, &out)?,
+            Some(Err(UsvError::ConstraintViolated {
+                signal, value, bound, ..
+            })) => {
+                let field = match signal {
+                    Signal::Z1(_) => "initial.eta",
+                    Signal::Z2(_) => "initial.nu",
+                };
+                return Err(UsvError::invalid(
+                    field,
+                    format!("{value}"),
+                    format!(
+                        "initial error |{signal}| = {:.6} is not strictly inside its bound {bound} (strict barrier mode)",
+                        value.abs()
+                    ),
+                ));
+            }
+            Some(Err(e)) => return Err(e),
+        }
+        Ok(Simulation {
+            system,
+            initial,
+            config,
+            steps,
+        })
+    }
+
+    /// Number of integration steps.
+    pub fn steps(&self) -> u64 {
+        self.steps
+    }
+
+    /// Run and record into a buffer sized once up front.
+    pub fn run_recorded(&mut self) -> Result<(Recording, Outcome<C::State>)> {
+        let dim = self.system.controller.initial_state().components().len();
+        let mut rec = Recording::for_config(&self.config, dim)?;
+        let out = self.run(&mut rec, None)?;
+        Ok((rec, out))
+    }
+
+    /// Run from the initial state. Samples go to `observer`; the run stops with
+    /// [`UsvError::Cancelled`] soon after `cancel` becomes true.
+    pub fn run<O: Observer<C::State>>(
+        &mut self,
+        observer: &mut O,
+        cancel: Option<&AtomicBool>,
+    ) -> Result<Outcome<C::State>> {
+        let cfg = self.config;
+        let sys = &mut self.system;
+        sys.timing = if sys.controller.is_sampled() {
+            ControlTiming::ZeroOrderHold
+        } else {
+            cfg.timing
+        };
+        sys.held = None;
+        sys.ref_cache.0 = f64::NAN;
+        sys.controller.reset();
+        sys.plant.disturbance.reset(cfg.t0);
+        let mut x = ClosedLoopState {
+            plant: Vector6::new(
+                self.initial.eta[0],
+                self.initial.eta[1],
+                self.initial.eta[2],
+                self.initial.nu[0],
+                self.initial.nu[1],
+                self.initial.nu[2],
+            ),
+            xc: sys.controller.initial_state(),
+        };
+        sys.controller
+            .observe(cfg.t0, &self.initial.eta, &self.initial.nu, &Vector3::zeros());
+        let mut acc = Accumulator::new(sys.controller.constraint_bounds(), sys.controller.guard_bounds());
+        let mut rk4 = Rk4::new();
+        let mut k1 = ClosedLoopState::zero();
+        let n = self.steps;
+        let t_half = cfg.t0 + 0.5 * (n as f64) * cfg.dt;
+        let k = cfg.record_every;
+        let mut step: u64 = 0;
+        loop {
+            let t = cfg.t0 + (step as f64) * cfg.dt;
+            let eta = x.eta();
+            let nu = x.nu();
+            let rf = sys.reference_at(t);
+            let j = rotation(eta[2]);
+            let out = sys.controller.control_rotated(t, &eta, &nu, &j, &x.xc, &rf)?;
+            check_output(t, &out)?; // every step, the last one included
+            let tau_sat = sys.plant.saturation.apply(&out.tau);
+            let last = step == n;
+            acc.add(
+                t,
+                t >= t_half,
+                &out,
+                &tau_sat,
+                sys.plant.saturation.active(&out.tau),
+                if last { 0.0 } else { cfg.dt },
+            );
+            if last || step % k == 0 {
+                let nu_d = rotation(rf.pos[2]).transpose() * rf.vel;
+                observer.observe(&Sample {
+                    t,
+                    eta,
+                    nu,
+                    reference: &rf,
+                    nu_d,
+                    control: &out,
+                    tau_sat,
+                    xc: &x.xc,
+                });
+            }
+            if last {
+                break;
+            }
+            if step % CANCEL_CHECK_EVERY == 0 {
+                if let Some(flag) = cancel {
+                    if flag.load(Ordering::Relaxed) {
+                        return Err(UsvError::Cancelled { t });
+                    }
+                }
+            }
+            // One RK4 step; k1 reuses the controller evaluation above.
+            sys.held = Some(out);
+            sys.deriv_with(t, &x, &j, &out, &mut k1)?;
+            rk4.set_k1(k1);
+            let t_next = cfg.t0 + ((step + 1) as f64) * cfg.dt;
+            rk4.step_with_k1(sys, t, cfg.dt, t_next, &mut x)?;
+            step += 1;
+            if !x.plant.iter().all(|v| v.is_finite()) {
+                return Err(UsvError::NonFinite {
+                    t: t_next,
+                    what: non_finite_name(&x.plant).into(),
+                });
+            }
+            if !x.xc.all_finite() {
+                return Err(UsvError::NonFinite {
+                    t: t_next,
+                    what: "controller state".into(),
+                });
+            }
+            sys.controller.observe(t_next, &x.eta(), &x.nu(), &tau_sat);
+        }
+        sys.held = None;
+        let (metrics, events) = acc.finish();
+        Ok(Outcome {
+            t_end: cfg.t0 + (n as f64) * cfg.dt,
+            steps: n,
+            final_state: x,
+            metrics,
+            events,
+        })
+    }
+}
+
+/// The recorded control output must be finite (a NaN here would otherwise reach the recording
+/// and the metrics at the last step, which no RK4 stage evaluates).
+#[inline]
+fn check_output<S: ControllerState>(t: f64, out: &ControlOutput<S>) -> Result<()> {
+    let fields: [(&str, &Vector3<f64>); 4] = [
+        ("tau", &out.tau),
+        ("z1", &out.z1),
+        ("z2", &out.z2),
+        ("alpha", &out.alpha),
+    ];
+    for (what, v) in fields {
+        if !v.iter().all(|x| x.is_finite()) {
+            return Err(UsvError::NonFinite { t, what: what.into() });
+        }
+    }
+    if !out.dxc.all_finite() {
+        return Err(UsvError::NonFinite {
+            t,
+            what: "controller state derivative".into(),
+        });
+    }
+    Ok(())
+}
+
+fn non_finite_name(plant: &Vector6<f64>) -> &'static str {
+    plant
+        .iter()
+        .position(|v| !v.is_finite())
+        .map_or("plant state", |i| STATE_NAMES[i])
+}

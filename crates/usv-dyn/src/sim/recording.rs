@@ -1,0 +1,117 @@
+//! What a run records: one [`Sample`] per recorded step, delivered to an [`Observer`];
+//! [`Recording`] is the column store sized once before the run.
+
+use nalgebra::Vector3;
+
+use super::config::SimConfig;
+use crate::controller::ControlOutput;
+use crate::error::{Result, UsvError};
+use crate::integrator::ControllerState;
+use crate::reference::RefSample;
+
+/// Everything known at one recorded instant.
+#[derive(Debug, Clone, Copy)]
+pub struct Sample<'a, S> {
+    pub t: f64,
+    pub eta: Vector3<f64>,
+    pub nu: Vector3<f64>,
+    pub reference: &'a RefSample,
+    /// `nu_d = J(psi_d)^T x_d'`: the body velocity of a vessel exactly on the reference, eq. (22).
+    pub nu_d: Vector3<f64>,
+    pub control: &'a ControlOutput<S>,
+    pub tau_sat: Vector3<f64>,
+    pub xc: &'a S,
+}
+
+/// Receives the recorded samples.
+pub trait Observer<S> {
+    fn observe(&mut self, sample: &Sample<'_, S>);
+}
+
+/// Discards everything (for metrics-only runs).
+#[derive(Debug, Default, Clone, Copy)]
+pub struct NoRecording;
+
+impl<S> Observer<S> for NoRecording {
+    #[inline]
+    fn observe(&mut self, _sample: &Sample<'_, S>) {}
+}
+
+/// Column store of recorded signals. Vectors are flat, row-major `(n, 3)`; `xc` is
+/// `(n, dim(controller state))`.
+#[derive(Debug, Clone, Default, PartialEq)]
+pub struct Recording {
+    pub t: Vec<f64>,
+    pub eta: Vec<f64>,
+    pub nu: Vec<f64>,
+    pub eta_d: Vec<f64>,
+    pub nu_d: Vec<f64>,
+    pub z1: Vec<f64>,
+    pub z2: Vec<f64>,
+    pub alpha: Vec<f64>,
+    pub tau: Vec<f64>,
+    pub tau_sat: Vec<f64>,
+    pub xc: Vec<f64>,
+    pub xc_dim: usize,
+}
+
+impl Recording {
+    /// Bytes per recorded sample for a controller state of dimension `xc_dim`.
+    pub fn bytes_per_sample(xc_dim: usize) -> u64 {
+        ((1 + 9 * 3 + xc_dim) * std::mem::size_of::<f64>()) as u64
+    }
+
+    /// A recording with room for every sample of `config` (refused, before allocating, when it
+    /// would exceed `config.max_record_bytes`).
+    pub fn for_config(config: &SimConfig, xc_dim: usize) -> Result<Self> {
+        let n = config.samples()?;
+        let needed = n.saturating_mul(Self::bytes_per_sample(xc_dim));
+        if needed > config.max_record_bytes {
+            return Err(UsvError::ResourceLimit {
+                what: format!("recording memory in bytes ({n} samples; raise record_every or shorten the run)"),
+                needed,
+                limit: config.max_record_bytes,
+            });
+        }
+        let n = n as usize;
+        let v3 = || Vec::with_capacity(3 * n);
+        Ok(Recording {
+            t: Vec::with_capacity(n),
+            eta: v3(),
+            nu: v3(),
+            eta_d: v3(),
+            nu_d: v3(),
+            z1: v3(),
+            z2: v3(),
+            alpha: v3(),
+            tau: v3(),
+            tau_sat: v3(),
+            xc: Vec::with_capacity(xc_dim * n),
+            xc_dim,
+        })
+    }
+
+    pub fn len(&self) -> usize {
+        self.t.len()
+    }
+
+    pub fn is_empty(&self) -> bool {
+        self.t.is_empty()
+    }
+}
+
+impl<S: ControllerState> Observer<S> for Recording {
+    fn observe(&mut self, s: &Sample<'_, S>) {
+        self.t.push(s.t);
+        self.eta.extend_from_slice(s.eta.as_slice());
+        self.nu.extend_from_slice(s.nu.as_slice());
+        self.eta_d.extend_from_slice(s.reference.pos.as_slice());
+        self.nu_d.extend_from_slice(s.nu_d.as_slice());
+        self.z1.extend_from_slice(s.control.z1.as_slice());
+        self.z2.extend_from_slice(s.control.z2.as_slice());
+        self.alpha.extend_from_slice(s.control.alpha.as_slice());
+        self.tau.extend_from_slice(s.control.tau.as_slice());
+        self.tau_sat.extend_from_slice(s.tau_sat.as_slice());
+        self.xc.extend_from_slice(s.xc.components());
+    }
+}
