@@ -9,6 +9,7 @@ from __future__ import annotations
 
 __all__ = [
     "ConstraintViolation",
+    "ControllerError",
     "InternalError",
     "InvalidParameterError",
     "NonFiniteError",
@@ -96,6 +97,19 @@ class NonFiniteError(NumericalError):
 
 class SingularError(NumericalError):
     """A linear solve inside the control law was singular."""
+
+
+class ControllerError(UsvError, ValueError):
+    """A controller supplied by the user returned something unusable (wrong shape or type, NaN)
+    at a step. Attributes: ``what`` (which callable), ``t`` (the step time, s), ``reason``."""
+
+    _fields = ("what", "t", "reason")
+
+    def __init__(self, message: str, what: str, t: float, reason: str = "") -> None:
+        super().__init__(message)
+        self.what = what
+        self.t = t
+        self.reason = reason
 
 
 class InternalError(UsvError, RuntimeError):
