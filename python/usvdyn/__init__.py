@@ -10,10 +10,12 @@ The engine is the Rust crate ``usv-dyn``; this package is its typed Python front
 from __future__ import annotations
 
 from . import _core
+from ._core import RefSample
 from ._sim import RunFailure, simulate, simulate_many, sweep
 from .comparison import compare
 from .errors import (
     ConstraintViolation,
+    ControllerError,
     InternalError,
     InvalidParameterError,
     NonFiniteError,
@@ -21,8 +23,10 @@ from .errors import (
     ResourceLimitError,
     ScenarioFileError,
     SingularError,
+    StateError,
     UsvError,
 )
+from .plant import Plant, PlantBatch, Rollout
 from .run import ConstraintEvent, Metrics, Run
 from .scenario import (
     BacksteppingController,
@@ -35,6 +39,7 @@ from .scenario import (
     NoDisturbance,
     PaperReference,
     PidController,
+    ReferenceSamples,
     Saturation,
     Scenario,
     SeaDisturbance,
@@ -52,6 +57,7 @@ __all__ = [
     "ConstantDisturbance",
     "ConstraintEvent",
     "ConstraintViolation",
+    "ControllerError",
     "Current",
     "GaussMarkovDisturbance",
     "Initial",
@@ -64,7 +70,12 @@ __all__ = [
     "NumericalError",
     "PaperReference",
     "PidController",
+    "Plant",
+    "PlantBatch",
+    "RefSample",
+    "ReferenceSamples",
     "ResourceLimitError",
+    "Rollout",
     "Run",
     "RunFailure",
     "Saturation",
@@ -73,6 +84,7 @@ __all__ = [
     "SeaDisturbance",
     "SingularError",
     "SinusoidalDisturbance",
+    "StateError",
     "UsvError",
     "Vessel",
     "Waves",

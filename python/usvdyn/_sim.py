@@ -19,16 +19,36 @@ from .scenario import Scenario
 __all__ = ["RunFailure", "run_chunk", "simulate", "simulate_many", "sweep"]
 
 Progress = Callable[[int, int], None]
+#: A user-supplied control law: ``tau = f(t, eta, nu, ref)`` (``ref``: :class:`usvdyn.RefSample`).
+Controller = Callable[[float, Any, Any, Any], Any]
 
 
-def simulate(scenario: Scenario) -> Run:
+def simulate(scenario: Scenario, controller: Controller | None = None) -> Run:
     """Run one scenario in the Rust core with the GIL released; Ctrl-C stops it
     (``KeyboardInterrupt``). Raises :class:`~usvdyn.ConstraintViolation` on a strict-mode barrier
-    exit and :class:`~usvdyn.NonFiniteError` if the state stops being finite."""
+    exit and :class:`~usvdyn.NonFiniteError` if the state stops being finite.
+
+    ``controller``: your own law in place of the scenario's, a callable
+    ``f(t, eta, nu, ref) -> tau`` (or an object with ``__call__`` and an optional ``reset()``,
+    called before the run). It is evaluated at the start of each step and its ``tau`` held over
+    the step (a digital controller with sample time ``dt``), then saturated by ``tau_max``.
+    ``eta``, ``nu`` are the measured state ``(3,)``; ``ref`` has ``pos``, ``vel``, ``acc``
+    (``x_d, x_d', x_d''``) and ``nu_d = J(psi_d)^T x_d'``. The result is the same :class:`Run`:
+    ``z1 = eta - x_d`` and, as the law has no virtual control, ``z2 = nu - nu_d`` (``alpha`` is
+    recorded as ``nu_d``); events use the bounds ``b1``, ``b2`` of the scenario's controller
+    section. The run holds the GIL (it calls Python every step). An exception raised by the law
+    propagates with the step time in its notes; a returned value that is not 3 finite numbers
+    raises :class:`~usvdyn.ControllerError` naming the step time.
+    """
     if not isinstance(scenario, Scenario):
         raise bad("scenario", scenario, "must be a usvdyn.Scenario")
     t0 = time.perf_counter()
-    raw = _core.simulate(scenario._to_core(), True)
+    if controller is None:
+        raw = _core.simulate(scenario._to_core(), True)
+    else:
+        if not callable(controller):
+            raise bad("controller", controller, "must be callable as controller(t, eta, nu, ref) -> tau")
+        raw = _core.simulate_with(scenario._to_core(), controller, True)
     return Run(scenario, raw, time.perf_counter() - t0)
 
 

@@ -17,6 +17,7 @@ __all__ = [
     "ResourceLimitError",
     "ScenarioFileError",
     "SingularError",
+    "StateError",
     "UsvError",
 ]
 
@@ -110,6 +111,11 @@ class ControllerError(UsvError, ValueError):
         self.what = what
         self.t = t
         self.reason = reason
+
+
+class StateError(UsvError, RuntimeError):
+    """An object was used in a state that does not allow it (e.g. ``Plant.step`` before
+    ``Plant.reset``)."""
 
 
 class InternalError(UsvError, RuntimeError):

@@ -122,7 +122,8 @@ class Run:
         #: The controller's own state, (n, k): ``[kappa_hat, mu_hat]`` for the backstepping laws,
         #: the integrators ``xi`` for PID.
         self.controller_state = xc
-        adaptive = isinstance(scenario.controller, BacksteppingController)
+        # A user-supplied law (``simulate(..., controller=f)``) has no controller state.
+        adaptive = isinstance(scenario.controller, BacksteppingController) and xc.shape[1] == 2
         self.kappa_hat = xc[:, 0].copy() if adaptive else np.full(len(self.t), np.nan)
         self.mu_hat = xc[:, 1].copy() if adaptive else np.full(len(self.t), np.nan)
         self._adaptive = adaptive

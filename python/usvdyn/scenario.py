@@ -16,11 +16,15 @@ Field paths (``controller.k1[2]``) are the same in errors, in TOML and in :func:
 from __future__ import annotations
 
 import dataclasses
+import functools
 import os
 import sys
 from collections.abc import Mapping
 from dataclasses import dataclass, field
-from typing import Any, ClassVar, Union
+from typing import Any, ClassVar, NamedTuple, Union
+
+import numpy as np
+import numpy.typing as npt
 
 from . import _core
 from ._fields import Section, as_choice, as_float, as_int, as_vec, bad, check_keys, choice, integer, num, text, vec
@@ -45,6 +49,7 @@ __all__ = [
     "PaperReference",
     "PidController",
     "Reference",
+    "ReferenceSamples",
     "Saturation",
     "Scenario",
     "SeaDisturbance",
@@ -133,8 +138,38 @@ class Vessel:
 
 
 # -------------------------------------------------------------------------------------- reference
+class ReferenceSamples(NamedTuple):
+    """``x_d, x_d', x_d''`` at one or many times: arrays of shape ``(3,)`` for a scalar ``t``, or
+    ``(len(t), 3)``."""
+
+    pos: npt.NDArray[np.float64]
+    vel: npt.NDArray[np.float64]
+    acc: npt.NDArray[np.float64]
+
+
+@functools.lru_cache(maxsize=64)
+def _core_reference(section: _TimeReference) -> _core.Reference:
+    """The core's reference of a (frozen, hashable) section, built once."""
+    return _core.Reference(section.to_dict())
+
+
+class _TimeReference(Section):
+    """A reference that is a function of time only."""
+
+    def sample(self, t: float | npt.ArrayLike) -> ReferenceSamples:
+        """``x_d(t), x_d'(t), x_d''(t)`` in closed form (the engine's own code), for a number or an
+        array of times, e.g. to feed a controller written elsewhere."""
+        a = np.asarray(t, dtype=np.float64)
+        if a.ndim > 1:
+            raise bad("t", f"array of shape {a.shape}", "must be a number or a 1-d array of times")
+        pos, vel, acc = _core_reference(self).sample(np.ascontiguousarray(a.reshape(-1)))
+        if a.ndim == 0:
+            return ReferenceSamples(pos[0], vel[0], acc[0])
+        return ReferenceSamples(pos, vel, acc)
+
+
 @dataclass(frozen=True)
-class PaperReference(Section):
+class PaperReference(_TimeReference):
     """Eq. (21): ``x_d = ax sin(w t)``, ``y_d = ay cos(4 w t)``, ``psi_d = atan(y_d'/x_d')``."""
 
     ax: float = num(4.0, "x amplitude (m)")
@@ -145,7 +180,7 @@ class PaperReference(Section):
 
 
 @dataclass(frozen=True)
-class CircleReference(Section):
+class CircleReference(_TimeReference):
     """A circle, heading tangent to it; ``omega`` > 0 counter-clockwise."""
 
     center: tuple[float, float] = vec((0.0, 0.0), "centre (m)")
@@ -157,7 +192,7 @@ class CircleReference(Section):
 
 
 @dataclass(frozen=True)
-class LineReference(Section):
+class LineReference(_TimeReference):
     """A straight line at constant speed."""
 
     start: tuple[float, float] = vec((0.0, 0.0), "start (m)")

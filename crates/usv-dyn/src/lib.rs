@@ -51,6 +51,7 @@ pub mod disturbance;
 pub mod error;
 pub mod integrator;
 pub mod plant;
+pub mod plant_batch;
 pub mod random;
 pub mod reference;
 pub mod saturation;
@@ -83,6 +84,7 @@ pub mod prelude {
     pub use crate::error::{Signal, UsvError};
     pub use crate::integrator::{OdeState, Rk4, System};
     pub use crate::plant::{Plant, PlantModel};
+    pub use crate::plant_batch::PlantBatch;
     pub use crate::reference::{AnyReference, Circle, PaperReference, RefSample, Reference, StraightLine};
     pub use crate::saturation::Saturation;
     pub use crate::sea::{Current, Spectrum, Waves, Wind};

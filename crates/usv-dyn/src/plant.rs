@@ -247,6 +247,39 @@ impl<D: Disturbance> Plant<D> {
     pub fn model(&self) -> &PlantModel<D> {
         &self.model
     }
+
+    /// Everything that a step changes (not the disturbance, whose value is a function of time).
+    pub fn snapshot(&self) -> PlantSnapshot {
+        PlantSnapshot {
+            x: self.x,
+            t: self.t,
+            tau_sat: self.tau_sat,
+            h: self.h,
+            steps: self.steps,
+            grid: (self.t_grid, self.n_grid, self.dt_grid),
+        }
+    }
+
+    /// Go back to a [`Plant::snapshot`] of this plant.
+    pub fn restore(&mut self, s: &PlantSnapshot) {
+        self.x = s.x;
+        self.t = s.t;
+        self.tau_sat = s.tau_sat;
+        self.h = s.h;
+        self.steps = s.steps;
+        (self.t_grid, self.n_grid, self.dt_grid) = s.grid;
+    }
+}
+
+/// The state of a [`Plant`] at one instant (plain data, `Copy`).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct PlantSnapshot {
+    x: Vector6<f64>,
+    t: f64,
+    tau_sat: Vector3<f64>,
+    h: Vector3<f64>,
+    steps: u64,
+    grid: (f64, u64, f64),
 }
 
 /// Names of the plant state's components, for messages.

@@ -15,6 +15,7 @@ use crate::disturbance::{
 };
 use crate::error::{Result, UsvError};
 use crate::integrator::ControllerState;
+use crate::plant::PlantModel;
 use crate::reference::{AnyReference, Circle, PaperReference, StraightLine};
 use crate::saturation::Saturation;
 use crate::sea::{Current, Spectrum, Waves, Wind};
@@ -59,6 +60,24 @@ pub enum ReferenceSpec {
         heading: f64,
         speed: f64,
     },
+}
+
+impl ReferenceSpec {
+    /// Build the reference this spec describes.
+    pub fn build(&self) -> Result<AnyReference> {
+        Ok(match *self {
+            ReferenceSpec::Paper { ax, ay, w } => AnyReference::Paper(PaperReference::new(ax, ay, w)?),
+            ReferenceSpec::Circle {
+                center,
+                radius,
+                omega,
+                phase,
+            } => AnyReference::Circle(Circle::new(center, radius, omega, phase)?),
+            ReferenceSpec::Line { start, heading, speed } => {
+                AnyReference::Line(StraightLine::new(start, heading, speed)?)
+            }
+        })
+    }
 }
 
 /// Disturbance `H`.
@@ -355,6 +374,84 @@ pub enum ControllerSpec {
     Pid(PidSpec),
 }
 
+impl DisturbanceSpec {
+    /// Build the disturbance this spec describes.
+    pub fn build(&self) -> Result<AnyDisturbance> {
+        Ok(match *self {
+            DisturbanceSpec::None => AnyDisturbance::None(NoDisturbance),
+            DisturbanceSpec::Constant { value, frame } => {
+                AnyDisturbance::Constant(ConstantDisturbance::new(value.into(), frame)?)
+            }
+            DisturbanceSpec::Sinusoidal {
+                amplitude,
+                omega,
+                phase,
+                frame,
+            } => AnyDisturbance::Sinusoidal(SinusoidalDisturbance::new(
+                amplitude.into(),
+                omega.into(),
+                phase.into(),
+                frame,
+            )?),
+            DisturbanceSpec::GaussMarkov(g) => AnyDisturbance::GaussMarkov(g.build()?),
+            DisturbanceSpec::Sea {
+                current,
+                waves,
+                random,
+                wind,
+            } => AnyDisturbance::Sea(Box::new(SeaDisturbance {
+                wind: wind
+                    .map(|w| {
+                        Wind::new(
+                            w.mean,
+                            w.direction,
+                            w.gust_sigma,
+                            w.gust_t_corr,
+                            w.seed,
+                            w.rho_a,
+                            w.areas,
+                            w.length,
+                            w.coefficients.into(),
+                        )
+                    })
+                    .transpose()?,
+                current: current
+                    .map(|c| Current::new(c.velocity, c.amplitude, c.period))
+                    .transpose()?,
+                waves: waves.map(|w| w.build()).transpose()?,
+                random: random
+                    .map(|r| r.build())
+                    .transpose()
+                    .map_err(|e| prefix_error(e, "disturbance.", "disturbance.random."))?,
+            })),
+        })
+    }
+
+    /// The same disturbance with every seed `s` of its random parts replaced by `s + offset`
+    /// (wrapping): one scenario, many independent realisations (offset 0 is the spec itself).
+    pub fn reseeded(&self, offset: u64) -> Self {
+        let mut d = *self;
+        match &mut d {
+            DisturbanceSpec::GaussMarkov(g) => g.seed = g.seed.wrapping_add(offset),
+            DisturbanceSpec::Sea {
+                waves, random, wind, ..
+            } => {
+                if let Some(w) = waves {
+                    w.seed = w.seed.wrapping_add(offset);
+                }
+                if let Some(r) = random {
+                    r.seed = r.seed.wrapping_add(offset);
+                }
+                if let Some(w) = wind {
+                    w.seed = w.seed.wrapping_add(offset);
+                }
+            }
+            DisturbanceSpec::None | DisturbanceSpec::Constant { .. } | DisturbanceSpec::Sinusoidal { .. } => {}
+        }
+        d
+    }
+}
+
 /// Initial plant state.
 #[derive(Debug, Clone, Copy, PartialEq)]
 #[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
@@ -431,66 +528,8 @@ impl ScenarioSpec {
     fn parts(&self) -> Result<Parts> {
         let vessel = Vessel::with_coriolis(self.vessel.params, self.vessel.coriolis)?;
         let saturation = Saturation::new(self.saturation.tau_max.into())?;
-        let reference = match self.reference {
-            ReferenceSpec::Paper { ax, ay, w } => AnyReference::Paper(PaperReference::new(ax, ay, w)?),
-            ReferenceSpec::Circle {
-                center,
-                radius,
-                omega,
-                phase,
-            } => AnyReference::Circle(Circle::new(center, radius, omega, phase)?),
-            ReferenceSpec::Line { start, heading, speed } => {
-                AnyReference::Line(StraightLine::new(start, heading, speed)?)
-            }
-        };
-        let disturbance = match self.disturbance {
-            DisturbanceSpec::None => AnyDisturbance::None(NoDisturbance),
-            DisturbanceSpec::Constant { value, frame } => {
-                AnyDisturbance::Constant(ConstantDisturbance::new(value.into(), frame)?)
-            }
-            DisturbanceSpec::Sinusoidal {
-                amplitude,
-                omega,
-                phase,
-                frame,
-            } => AnyDisturbance::Sinusoidal(SinusoidalDisturbance::new(
-                amplitude.into(),
-                omega.into(),
-                phase.into(),
-                frame,
-            )?),
-            DisturbanceSpec::GaussMarkov(g) => AnyDisturbance::GaussMarkov(g.build()?),
-            DisturbanceSpec::Sea {
-                current,
-                waves,
-                random,
-                wind,
-            } => AnyDisturbance::Sea(Box::new(SeaDisturbance {
-                wind: wind
-                    .map(|w| {
-                        Wind::new(
-                            w.mean,
-                            w.direction,
-                            w.gust_sigma,
-                            w.gust_t_corr,
-                            w.seed,
-                            w.rho_a,
-                            w.areas,
-                            w.length,
-                            w.coefficients.into(),
-                        )
-                    })
-                    .transpose()?,
-                current: current
-                    .map(|c| Current::new(c.velocity, c.amplitude, c.period))
-                    .transpose()?,
-                waves: waves.map(|w| w.build()).transpose()?,
-                random: random
-                    .map(|r| r.build())
-                    .transpose()
-                    .map_err(|e| prefix_error(e, "disturbance.", "disturbance.random."))?,
-            })),
-        };
+        let reference = self.reference.build()?;
+        let disturbance = self.disturbance.build()?;
         let initial = InitialState {
             eta: self.initial.eta.into(),
             nu: self.initial.nu.into(),
@@ -528,6 +567,35 @@ impl ScenarioSpec {
             ControllerSpec::Qlf(b) => p.run(b.build(&p.vessel, c, true)?, cfg, record, cancel),
             ControllerSpec::Pid(b) => p.run(b.build(&p.vessel, c, p.saturation)?, cfg, record, cancel),
         }
+    }
+}
+
+impl ScenarioSpec {
+    /// The plant of this scenario (vessel, saturation, disturbance), for stepping by hand.
+    pub fn plant_model(&self) -> Result<PlantModel<AnyDisturbance>> {
+        let p = self.parts()?;
+        Ok(PlantModel::new(p.vessel, p.saturation, p.disturbance))
+    }
+
+    /// The reference of this scenario.
+    pub fn reference(&self) -> Result<AnyReference> {
+        Ok(self.parts()?.reference)
+    }
+
+    /// The bounds `(b1, b2)` the scenario's controller section monitors (BLF/QLF: its barrier
+    /// bounds; PID: its monitor bounds).
+    pub fn monitor_bounds(&self) -> (Vector3<f64>, Vector3<f64>) {
+        match &self.controller {
+            ControllerSpec::Blf(b) | ControllerSpec::Qlf(b) => (b.b1.into(), b.b2.into()),
+            ControllerSpec::Pid(p) => (p.b1.into(), p.b2.into()),
+        }
+    }
+
+    /// Run the scenario's plant, reference, initial state and time grid under another
+    /// controller (e.g. a [`crate::controller::Sampled`] user law); the scenario's own
+    /// controller section is not used.
+    pub fn run_with<C: Controller>(&self, controller: C, record: bool, cancel: Option<&AtomicBool>) -> Result<SpecRun> {
+        self.parts()?.run(controller, self.config(), record, cancel)
     }
 }
 

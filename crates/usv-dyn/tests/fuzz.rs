@@ -17,7 +17,7 @@
 use std::panic::{catch_unwind, AssertUnwindSafe};
 use std::sync::atomic::AtomicBool;
 use std::sync::mpsc;
-use std::time::{Duration, Instant};
+use std::time::Duration;
 
 use proptest::prelude::*;
 use proptest::test_runner::TestCaseError;
@@ -971,8 +971,11 @@ fn the_fuzzer_reaches_every_outcome() {
     );
     let strategy = spec();
     let (mut ok, mut invalid, mut numeric, mut resource) = (0, 0, 0, 0);
-    let start = Instant::now();
-    while start.elapsed() < Duration::from_secs(20) && (ok < 5 || invalid < 5 || numeric < 1 || resource < 1) {
+    // Bounded by a case count, not by wall-clock time, so a loaded machine gives the same answer.
+    const MAX_CASES: u32 = 5_000; // 522 are needed with the deterministic RNG
+    let mut cases = 0;
+    while cases < MAX_CASES && (ok < 5 || invalid < 5 || numeric < 1 || resource < 1) {
+        cases += 1;
         let (spec, _) = strategy.new_tree(&mut runner).unwrap().current();
         match planned_steps(&spec) {
             Some(n) if n > 2000 => continue,
@@ -990,8 +993,9 @@ fn the_fuzzer_reaches_every_outcome() {
     }
     assert!(
         ok >= 5 && invalid >= 5 && numeric >= 1 && resource >= 1,
-        "ok {ok}, invalid {invalid}, numerical {numeric}, resource {resource}"
+        "ok {ok}, invalid {invalid}, numerical {numeric}, resource {resource} after {cases} cases"
     );
+    eprintln!("every outcome reached after {cases} cases");
 }
 
 // ---------------------------------------------------------------------------------------------

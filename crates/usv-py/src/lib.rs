@@ -16,11 +16,15 @@ use usv_dyn::spec::{ScenarioSpec, SpecRun};
 use usv_dyn::vessel::VesselParams;
 use usv_dyn::UsvError;
 
+mod feedback;
+mod plant;
+mod reference;
+
 /// How often the waiting thread checks for Ctrl-C (and reports progress).
 const POLL: Duration = Duration::from_millis(50);
 
 /// Build an instance of a `usvdyn.errors` exception class.
-fn py_error<'py, A: pyo3::call::PyCallArgs<'py>>(py: Python<'py>, class: &str, args: A) -> PyErr {
+pub(crate) fn py_error<'py, A: pyo3::call::PyCallArgs<'py>>(py: Python<'py>, class: &str, args: A) -> PyErr {
     let made = (|| -> PyResult<PyErr> {
         let module = py.import("usvdyn.errors")?;
         let instance = module.getattr(class)?.call1(args)?;
@@ -29,7 +33,7 @@ fn py_error<'py, A: pyo3::call::PyCallArgs<'py>>(py: Python<'py>, class: &str, a
     made.unwrap_or_else(|e| e)
 }
 
-fn usv_error_to_py(py: Python<'_>, e: UsvError) -> PyErr {
+pub(crate) fn usv_error_to_py(py: Python<'_>, e: UsvError) -> PyErr {
     let msg = e.to_string();
     match e {
         UsvError::InvalidParameter { name, value, reason } => {
@@ -51,7 +55,7 @@ fn usv_error_to_py(py: Python<'_>, e: UsvError) -> PyErr {
     }
 }
 
-fn parse_spec(py: Python<'_>, obj: &Bound<'_, PyAny>, what: &str) -> PyResult<ScenarioSpec> {
+pub(crate) fn parse_spec(py: Python<'_>, obj: &Bound<'_, PyAny>, what: &str) -> PyResult<ScenarioSpec> {
     pythonize::depythonize::<ScenarioSpec>(obj).map_err(|e| {
         py_error(
             py,
@@ -149,7 +153,7 @@ fn rows(py: Python<'_>, v: Vec<f64>, width: usize) -> PyResult<Py<PyAny>> {
     Ok(a.into_pyarray(py).into_any().unbind())
 }
 
-fn run_to_dict<'py>(py: Python<'py>, run: SpecRun) -> PyResult<Bound<'py, PyDict>> {
+pub(crate) fn run_to_dict<'py>(py: Python<'py>, run: SpecRun) -> PyResult<Bound<'py, PyDict>> {
     let d = PyDict::new(py);
     d.set_item("t_end", run.t_end)?;
     d.set_item("steps", run.steps)?;
@@ -175,6 +179,7 @@ fn run_to_dict<'py>(py: Python<'py>, run: SpecRun) -> PyResult<Bound<'py, PyDict
     d.set_item("final_xc", vec3(py, &run.final_xc)?)?;
     if let Some(rec) = run.recording {
         let arrays = PyDict::new(py);
+        let samples = rec.t.len();
         arrays.set_item("t", Array1::from_vec(rec.t).into_pyarray(py))?;
         arrays.set_item("eta", rows(py, rec.eta, 3)?)?;
         arrays.set_item("nu", rows(py, rec.nu, 3)?)?;
@@ -185,7 +190,10 @@ fn run_to_dict<'py>(py: Python<'py>, run: SpecRun) -> PyResult<Bound<'py, PyDict
         arrays.set_item("alpha", rows(py, rec.alpha, 3)?)?;
         arrays.set_item("tau", rows(py, rec.tau, 3)?)?;
         arrays.set_item("tau_sat", rows(py, rec.tau_sat, 3)?)?;
-        arrays.set_item("xc", rows(py, rec.xc, rec.xc_dim)?)?;
+        // (samples, dim): a law without state of its own (a user's) has dim 0.
+        let xc = Array2::from_shape_vec((samples, rec.xc_dim), rec.xc)
+            .map_err(|e| pyo3::exceptions::PyRuntimeError::new_err(format!("recording shape: {e}")))?;
+        arrays.set_item("xc", xc.into_pyarray(py))?;
         d.set_item("arrays", arrays)?;
     }
     Ok(d)
@@ -342,6 +350,13 @@ mod _core {
     use super::{
         _bench_rust_batch, _panic_for_test, dissipativity, paper_spec, simulate, simulate_many, validate, vessel_preset,
     };
+
+    #[pymodule_export]
+    use super::feedback::{simulate_with, RefSample};
+    #[pymodule_export]
+    use super::plant::{Plant, PlantBatch};
+    #[pymodule_export]
+    use super::reference::Reference;
 
     #[pymodule_export]
     const VERSION: &str = env!("CARGO_PKG_VERSION");
