@@ -82,13 +82,23 @@ impl PyLaw<'_> {
     fn bad_output(&self, t: f64, step: u64, got: &str, reason: &str) -> UsvError {
         let py = self.f.py();
         let msg = format!("the controller returned {got} at t = {t} s (step {step}): {reason}");
-        let err = py_error(py, "ControllerError", (msg.clone(), "controller".to_string(), t, reason.to_string()));
+        let err = py_error(
+            py,
+            "ControllerError",
+            (msg.clone(), "controller".to_string(), t, reason.to_string()),
+        );
         self.fail(t, err, &msg)
     }
 }
 
 impl StateFeedback for PyLaw<'_> {
-    fn tau(&mut self, t: f64, eta: &Vector3<f64>, nu: &Vector3<f64>, reference: &CoreRef) -> usv_dyn::Result<Vector3<f64>> {
+    fn tau(
+        &mut self,
+        t: f64,
+        eta: &Vector3<f64>,
+        nu: &Vector3<f64>,
+        reference: &CoreRef,
+    ) -> usv_dyn::Result<Vector3<f64>> {
         let py = self.f.py();
         let step = self.calls;
         self.calls += 1;
@@ -127,7 +137,12 @@ impl StateFeedback for PyLaw<'_> {
             }
         };
         if let Some(i) = tau.iter().position(|v| !v.is_finite()) {
-            return Err(self.bad_output(t, step, &format!("tau[{i}] = {}", tau[i]), "every component must be finite"));
+            return Err(self.bad_output(
+                t,
+                step,
+                &format!("tau[{i}] = {}", tau[i]),
+                "every component must be finite",
+            ));
         }
         Ok(tau)
     }

@@ -36,7 +36,12 @@ pub(crate) fn vec3_arg(obj: &Bound<'_, PyAny>, field: &str) -> PyResult<Vector3<
                 .getattr("shape")
                 .map(|s| format!("array of shape {s}"))
                 .unwrap_or_else(|_| short_repr(obj));
-            Err(invalid(obj.py(), field, &shown, "must be 3 numbers (a sequence or an array of shape (3,))"))
+            Err(invalid(
+                obj.py(),
+                field,
+                &shown,
+                "must be 3 numbers (a sequence or an array of shape (3,))",
+            ))
         }
     }
 }
@@ -157,7 +162,11 @@ impl Plant {
             ));
         }
         let n = taus.nrows();
-        let rows: Vec<Vector3<f64>> = taus.rows().into_iter().map(|r| Vector3::new(r[0], r[1], r[2])).collect();
+        let rows: Vec<Vector3<f64>> = taus
+            .rows()
+            .into_iter()
+            .map(|r| Vector3::new(r[0], r[1], r[2]))
+            .collect();
         let start = self.inner.snapshot();
         let inner = &mut self.inner;
         let out = py.detach(|| {
@@ -271,7 +280,14 @@ impl PlantBatch {
                 rayon::ThreadPoolBuilder::new()
                     .num_threads(threads)
                     .build()
-                    .map_err(|e| invalid(py, "threads", &threads.to_string(), &format!("cannot start threads: {e}")))?,
+                    .map_err(|e| {
+                        invalid(
+                            py,
+                            "threads",
+                            &threads.to_string(),
+                            &format!("cannot start threads: {e}"),
+                        )
+                    })?,
             )
         } else {
             None
@@ -304,7 +320,12 @@ impl PlantBatch {
         let (eta, nu, t0) = (eta.as_array(), nu.as_array(), t0.as_array());
         let k = index.len();
         if eta.dim() != (k, 3) || nu.dim() != (k, 3) || t0.len() != k || seeds.as_ref().is_some_and(|s| s.len() != k) {
-            return Err(invalid(py, "reset", &format!("{k} vessels"), "eta, nu, t0 (and seeds) need one row per vessel reset"));
+            return Err(invalid(
+                py,
+                "reset",
+                &format!("{k} vessels"),
+                "eta, nu, t0 (and seeds) need one row per vessel reset",
+            ));
         }
         let n = self.inner.len();
         if let Some(&bad) = index.iter().find(|&&i| i >= n) {

@@ -8,7 +8,11 @@ use usv_dyn::spec::ReferenceSpec;
 
 use crate::{py_error, usv_error_to_py};
 
-type Arrays<'py> = (Bound<'py, PyArray2<f64>>, Bound<'py, PyArray2<f64>>, Bound<'py, PyArray2<f64>>);
+type Arrays<'py> = (
+    Bound<'py, PyArray2<f64>>,
+    Bound<'py, PyArray2<f64>>,
+    Bound<'py, PyArray2<f64>>,
+);
 
 /// The core's reference of a `[reference]` table.
 #[pyclass(frozen, module = "usvdyn._core", name = "Reference")]
@@ -24,7 +28,12 @@ impl Reference {
             py_error(
                 py,
                 "InvalidParameterError",
-                (format!("invalid reference: {e}"), "reference".to_string(), "".to_string(), e.to_string()),
+                (
+                    format!("invalid reference: {e}"),
+                    "reference".to_string(),
+                    "".to_string(),
+                    e.to_string(),
+                ),
             )
         })?;
         let inner = spec.build().map_err(|e| usv_error_to_py(py, e))?;
@@ -35,7 +44,12 @@ impl Reference {
     fn sample<'py>(&self, py: Python<'py>, t: PyReadonlyArray1<'py, f64>) -> PyResult<Arrays<'py>> {
         let t = t.as_array();
         if let Some(bad) = t.iter().find(|v| !v.is_finite()) {
-            return Err(crate::plant::invalid(py, "t", &bad.to_string(), "every time must be finite"));
+            return Err(crate::plant::invalid(
+                py,
+                "t",
+                &bad.to_string(),
+                "every time must be finite",
+            ));
         }
         let n = t.len();
         let (mut pos, mut vel, mut acc) = (Array2::zeros((n, 3)), Array2::zeros((n, 3)), Array2::zeros((n, 3)));
