@@ -5,10 +5,11 @@
 //! saturation and full-state constraints" (Int. J. Adv. Robotic Systems, 2018,
 //! doi:10.1177/1729881418808113): the CyberShip II model ([`vessel`]), thrust saturation
 //! ([`saturation`]), reference trajectories ([`mod@reference`]), bounded disturbances
-//! ([`disturbance`]) and the sea ([`sea`]: current, waves, wind), the adaptive barrier-Lyapunov
-//! backstepping law ([`controller::blf`]) and baselines ([`controller::pid`]), an allocation-free
-//! fixed-step RK4 closed loop ([`sim`], [`integrator`]), plain-data scenarios ([`spec`]) and
-//! batch runs on a thread pool ([`batch`]).
+//! ([`disturbance`]) and the sea ([`sea`]: current, waves, wind), the plant of eqs. (4)-(5) that
+//! you can step yourself ([`plant`], [`plant_batch`]), the adaptive barrier-Lyapunov
+//! backstepping law ([`controller::blf`]), baselines ([`controller::pid`]) and your own law
+//! ([`controller::feedback`]), an allocation-free fixed-step RK4 closed loop ([`sim`],
+//! [`integrator`]), plain-data scenarios ([`spec`]) and batch runs on a thread pool ([`batch`]).
 //!
 //! The crate knows nothing of Python; the `usvdyn` Python package is a thin layer over it.
 //!
@@ -32,6 +33,29 @@
 //! let (recording, outcome) = sim.run_recorded()?;
 //! assert_eq!(recording.len(), 501);
 //! println!("max |z1| = {:?}", outcome.metrics.max_abs_z1);
+//! # Ok::<(), usv_dyn::UsvError>(())
+//! ```
+//!
+//! ## The plant alone
+//!
+//! [`plant::Plant`] knows nothing of tracking: `reset(eta, nu, t0)`, then `step(tau, dt)` (RK4,
+//! `tau` saturated and held over the step), with the state, the time, `sat(tau)` and the
+//! disturbance of the last step to read. It runs the same [`plant::PlantModel::rates`] as the
+//! closed loop, bit for bit. [`plant_batch::PlantBatch`] steps many at once (optionally on a
+//! rayon pool), all or nothing. A law written elsewhere enters the closed loop as a
+//! [`controller::StateFeedback`] wrapped in [`controller::Sampled`] (evaluated once per step and
+//! held, a digital controller).
+//!
+//! ```
+//! use usv_dyn::nalgebra::Vector3;
+//! use usv_dyn::prelude::*;
+//!
+//! let vessel = Vessel::new(VesselParams::cybership2_skjetne2004())?;
+//! let model = PlantModel::new(vessel, Saturation::paper(), NoDisturbance);
+//! let mut plant = Plant::new(model, Vector3::zeros(), Vector3::zeros(), 0.0)?;
+//! plant.step(&Vector3::new(400.0, 0.0, 0.0), 0.01)?; // saturated to 300 N in surge
+//! assert_eq!(plant.tau_sat()[0], 300.0);
+//! assert!(plant.nu()[0] > 0.0);
 //! # Ok::<(), usv_dyn::UsvError>(())
 //! ```
 //!
