@@ -26,8 +26,9 @@ same Rust code as every simulation) along the scenario's reference, one RK4 step
 wrap(psi - psi_d)]`` and ``b1`` the bounds of the scenario's controller section (the paper's
 ``[4.6, 0.57, 0.14]``).
 
-**Termination**: when ``|z1_i| >= b1_i`` for some ``i`` (leaving the constraint set of the paper),
-with an extra reward of ``-constraint_penalty``; off with ``terminate_on_constraint=False``.
+**Termination**: when ``|z1_i| >= b1_i`` for some ``i`` (leaving the constraint set of the paper);
+off with ``terminate_on_constraint=False``. Every step outside the set also adds
+``-constraint_penalty`` to the reward (so the terminating step carries it).
 **Truncation**: after ``max_episode_steps`` steps (default ``round(duration / dt)``).
 
 **Reset**: the scenario's initial state plus ``init_noise * N(0, 1)`` per component (default no
@@ -42,7 +43,6 @@ action), exactly as ``SyncVectorEnv`` over :class:`TrackingEnv` with the same se
 
 from __future__ import annotations
 
-import math
 from collections.abc import Sequence
 from typing import Any
 
@@ -59,19 +59,13 @@ from .scenario import Scenario, _TimeReference
 
 __all__ = ["TrackingEnv", "TrackingVectorEnv"]
 
-OBS_DIM = 9
 F32 = npt.NDArray[np.float32]
 F64 = npt.NDArray[np.float64]
 
 
-def _wrap(a: F64) -> F64:
-    """Angle into ``(-pi, pi]``."""
-    w: F64 = np.pi - np.mod(np.pi - a, 2.0 * np.pi)
-    return w
-
-
 class _Tracker:
-    """The arithmetic shared by both environments, vectorised over ``n`` vessels."""
+    """Both environments' state: a :class:`PlantBatch` of ``n`` vessels with the tracking task of
+    the core (``usv_dyn::task``: action scaling, observation, reward, constraint flag)."""
 
     def __init__(
         self,
@@ -91,18 +85,10 @@ class _Tracker:
             raise bad("scenario", scenario, "must be a usvdyn.Scenario")
         if not isinstance(scenario.reference, _TimeReference):
             raise bad("reference", scenario.reference, "the tracking environment needs a reference of time only")
-        tau_max = np.array(scenario.saturation.tau_max, dtype=np.float64)
-        for i, v in enumerate(tau_max):
-            if not math.isfinite(v):
-                raise bad(f"saturation.tau_max[{i}]", v, "must be finite: actions are scaled by tau_max")
         self.scenario = scenario
-        self.tau_max = tau_max
-        self.b1 = np.array(scenario.controller.b1, dtype=np.float64)
         steps = round(scenario.duration / scenario.dt)
         limit = steps if max_episode_steps is None else max_episode_steps
         self.max_steps = as_int("max_episode_steps", limit, minimum=1)
-        self.action_cost = as_float("action_cost", action_cost)
-        self.penalty = as_float("constraint_penalty", constraint_penalty)
         self.terminate = bool(terminate_on_constraint)
         noise = np.broadcast_to(np.asarray(init_noise, dtype=np.float64), (6,)).copy()
         if not np.all(np.isfinite(noise)) or np.any(noise < 0):
@@ -110,9 +96,10 @@ class _Tracker:
         self.noise = noise
         self.randomize = bool(randomize_disturbance)
         self.batch = PlantBatch(n, scenario, threads=threads)
+        cost, penalty = as_float("action_cost", action_cost), as_float("constraint_penalty", constraint_penalty)
+        self.batch._core.set_task(cost, penalty)
         self.x0 = np.array([*scenario.initial.eta, *scenario.initial.nu], dtype=np.float64)
         self.elapsed = np.zeros(n, dtype=np.int64)
-        self.ref = scenario.reference
 
     def reset_rows(self, index: npt.NDArray[np.intp], rngs: Sequence[np.random.Generator]) -> None:
         """Reset the vessels ``index``, drawing from ``rngs[k]`` for vessel ``index[k]``."""
@@ -130,45 +117,19 @@ class _Tracker:
 
     def observe(self) -> tuple[F32, F64]:
         """Observations ``(n, 9)`` and ``z1`` ``(n, 3)`` at the vessels' current states."""
-        s = self.batch.state
-        pos, vel, _ = self.ref.sample(self.batch.t)
-        psi = s[:, 2]
-        c, sn = np.cos(psi), np.sin(psi)
-        z1 = s[:, :3] - pos
-        z1[:, 2] = _wrap(z1[:, 2])
-        obs = np.empty((len(s), OBS_DIM), dtype=np.float64)
-        obs[:, 0] = c * z1[:, 0] + sn * z1[:, 1]  # J^T (eta - x_d), planar part
-        obs[:, 1] = -sn * z1[:, 0] + c * z1[:, 1]
-        obs[:, 2] = z1[:, 2]
-        nu_ref_u = c * vel[:, 0] + sn * vel[:, 1]  # J^T x_d'
-        nu_ref_v = -sn * vel[:, 0] + c * vel[:, 1]
-        obs[:, 3] = s[:, 3] - nu_ref_u
-        obs[:, 4] = s[:, 4] - nu_ref_v
-        obs[:, 5] = s[:, 5] - vel[:, 2]
-        obs[:, 6] = nu_ref_u
-        obs[:, 7] = nu_ref_v
-        obs[:, 8] = vel[:, 2]
-        return obs.astype(np.float32), z1
+        return self.batch._core.task_observe()
 
     def step(self, actions: npt.ArrayLike) -> tuple[F32, F64, npt.NDArray[np.bool_], npt.NDArray[np.bool_], F64]:
-        a = np.asarray(actions, dtype=np.float64).reshape(self.batch.n, 3)
-        if not np.all(np.isfinite(a)):
-            i, j = np.argwhere(~np.isfinite(a))[0]
-            raise bad(f"action[{i}, {j}]" if self.batch.n > 1 else f"action[{j}]", a[i, j], "must be finite")
-        a = np.clip(a, -1.0, 1.0)
-        self.batch.step(a * self.tau_max)
+        a = np.ascontiguousarray(np.asarray(actions, dtype=np.float64).reshape(self.batch.n, 3))
+        obs, reward, outside, z1 = self.batch._core.task_step(a, self.batch.dt)
         self.elapsed += 1
-        obs, z1 = self.observe()
-        reward = -np.mean((z1 / self.b1) ** 2, axis=1) - self.action_cost * np.mean(a * a, axis=1)
-        outside = np.any(np.abs(z1) >= self.b1, axis=1)
         terminated = outside if self.terminate else np.zeros(self.batch.n, dtype=np.bool_)
-        reward = reward - self.penalty * terminated
         truncated = (self.elapsed >= self.max_steps) & ~terminated
         return obs, reward, terminated, truncated, z1
 
 
 def _spaces() -> tuple[spaces.Box, spaces.Box]:
-    obs = spaces.Box(-np.inf, np.inf, shape=(OBS_DIM,), dtype=np.float32)
+    obs = spaces.Box(-np.inf, np.inf, shape=(9,), dtype=np.float32)
     act = spaces.Box(-1.0, 1.0, shape=(3,), dtype=np.float32)
     return obs, act
 

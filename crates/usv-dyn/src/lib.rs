@@ -81,6 +81,7 @@ pub mod reference;
 pub mod saturation;
 pub mod sim;
 pub mod spec;
+pub mod task;
 pub mod vessel;
 
 /// The sea (current, waves, wind): [`disturbance::sea`], here under its short name.

@@ -10,7 +10,9 @@ use pyo3::types::PyDict;
 use usv_dyn::disturbance::AnyDisturbance;
 use usv_dyn::plant::{Plant as CorePlant, PlantModel};
 use usv_dyn::plant_batch::PlantBatch as CoreBatch;
+use usv_dyn::reference::{AnyReference, Reference as _};
 use usv_dyn::spec::ScenarioSpec;
+use usv_dyn::task::{TrackingTask, OBS_DIM};
 use usv_dyn::UsvError;
 
 use crate::{parse_spec, py_error, usv_error_to_py};
@@ -252,7 +254,17 @@ pub struct PlantBatch {
     spec: ScenarioSpec,
     ready: Vec<bool>,
     pool: Option<rayon::ThreadPool>,
+    /// The tracking task of `usvdyn.gym` and the scenario's reference, once `set_task` was called.
+    task: Option<(TrackingTask, AnyReference)>,
 }
+
+type ObsArrays<'py> = (Bound<'py, PyArray2<f32>>, Bound<'py, PyArray2<f64>>);
+type TaskArrays<'py> = (
+    Bound<'py, PyArray2<f32>>,
+    Bound<'py, PyArray1<f64>>,
+    Bound<'py, PyArray1<bool>>,
+    Bound<'py, PyArray2<f64>>,
+);
 
 /// Vessels per rayon task in a threaded step.
 const MIN_CHUNK: usize = 64;
@@ -298,6 +310,7 @@ impl PlantBatch {
             spec,
             ready: vec![false; n],
             pool,
+            task: None,
         })
     }
 
@@ -391,6 +404,103 @@ impl PlantBatch {
         Ok(self.states(py))
     }
 
+    /// Use the tracking task (`usv_dyn::task`) with the scenario's reference.
+    fn set_task(&mut self, py: Python<'_>, action_cost: f64, constraint_penalty: f64) -> PyResult<()> {
+        let (b1, _) = self.spec.monitor_bounds();
+        let task = TrackingTask::new(self.spec.saturation.tau_max.into(), b1, action_cost, constraint_penalty)
+            .map_err(|e| usv_error_to_py(py, e))?;
+        let reference = self.spec.reference().map_err(|e| usv_error_to_py(py, e))?;
+        self.task = Some((task, reference));
+        Ok(())
+    }
+
+    /// Observations `(n, 9)` (float32) and `z1` `(n, 3)` at the current states.
+    fn task_observe<'py>(&self, py: Python<'py>) -> PyResult<ObsArrays<'py>> {
+        let (task, reference) = self.task_ref(py)?;
+        let n = self.inner.len();
+        let (mut obs, mut z1) = (Array2::<f32>::zeros((n, OBS_DIM)), Array2::<f64>::zeros((n, 3)));
+        for (i, p) in self.inner.plants().iter().enumerate() {
+            let (o, z) = task.observe(p.state(), &reference.sample(p.t()));
+            for j in 0..OBS_DIM {
+                obs[(i, j)] = o[j] as f32;
+            }
+            for j in 0..3 {
+                z1[(i, j)] = z[j];
+            }
+        }
+        Ok((obs.into_pyarray(py), z1.into_pyarray(py)))
+    }
+
+    /// One step of the task: actions `(n, 3)` -> `(obs, reward, outside, z1)`.
+    fn task_step<'py>(
+        &mut self,
+        py: Python<'py>,
+        actions: PyReadonlyArray2<'py, f64>,
+        dt: f64,
+    ) -> PyResult<TaskArrays<'py>> {
+        if let Some(i) = self.ready.iter().position(|r| !r) {
+            return Err(not_reset(
+                py,
+                &format!("the environment's step (vessel {i} was never reset)"),
+            ));
+        }
+        let (task, _) = *self.task_ref(py)?;
+        let a = actions.as_array();
+        let n = self.inner.len();
+        if a.dim() != (n, 3) {
+            return Err(invalid(
+                py,
+                "action",
+                &format!("array of shape ({}, {})", a.nrows(), a.ncols()),
+                &format!("must have shape ({n}, 3)"),
+            ));
+        }
+        let acts: Vec<Vector3<f64>> = a.rows().into_iter().map(|r| Vector3::new(r[0], r[1], r[2])).collect();
+        let mut taus = Vec::with_capacity(n);
+        for (i, act) in acts.iter().enumerate() {
+            let tau = task.force(act).map_err(|e| {
+                let e = match e {
+                    UsvError::InvalidParameter { name, value, reason } if n > 1 => UsvError::InvalidParameter {
+                        name: name.replacen("action[", &format!("action[{i}, "), 1),
+                        value,
+                        reason,
+                    },
+                    other => other,
+                };
+                usv_error_to_py(py, e)
+            })?;
+            taus.push(tau);
+        }
+        let (inner, pool) = (&mut self.inner, &self.pool);
+        py.detach(|| match pool {
+            Some(pool) => inner.par_step(&taus, dt, pool, MIN_CHUNK),
+            None => inner.step(&taus, dt),
+        })
+        .map_err(|e| usv_error_to_py(py, e))?;
+        let (_, reference) = self.task_ref(py)?;
+        let mut obs = Array2::<f32>::zeros((n, OBS_DIM));
+        let mut z1 = Array2::<f64>::zeros((n, 3));
+        let mut reward = Vec::with_capacity(n);
+        let mut outside = Vec::with_capacity(n);
+        for (i, (p, act)) in self.inner.plants().iter().zip(&acts).enumerate() {
+            let s = task.evaluate(p.state(), &reference.sample(p.t()), act);
+            for j in 0..OBS_DIM {
+                obs[(i, j)] = s.obs[j] as f32;
+            }
+            for j in 0..3 {
+                z1[(i, j)] = s.z1[j];
+            }
+            reward.push(s.reward);
+            outside.push(s.outside);
+        }
+        Ok((
+            obs.into_pyarray(py),
+            Array1::from_vec(reward).into_pyarray(py),
+            Array1::from_vec(outside).into_pyarray(py),
+            z1.into_pyarray(py),
+        ))
+    }
+
     #[getter]
     fn state<'py>(&self, py: Python<'py>) -> Bound<'py, PyArray2<f64>> {
         self.states(py)
@@ -420,6 +530,12 @@ impl PlantBatch {
 }
 
 impl PlantBatch {
+    fn task_ref(&self, py: Python<'_>) -> PyResult<&(TrackingTask, AnyReference)> {
+        self.task
+            .as_ref()
+            .ok_or_else(|| py_error(py, "StateError", ("set_task() was not called".to_string(),)))
+    }
+
     fn states<'py>(&self, py: Python<'py>) -> Bound<'py, PyArray2<f64>> {
         let n = self.inner.len();
         let mut a = Array2::<f64>::zeros((n, 6));
