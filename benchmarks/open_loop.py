@@ -14,7 +14,12 @@ Rows:
   built-in PID (``simulate`` with ``PidController``) and a pure-NumPy loop (plant (4)-(5) from
   ``compare.py``'s NumPy port, the same PD, RK4 with the force held over each step).
 
-Every figure is the best of a few repeats, timed round-robin; the load average is printed.
+- anchor (optional, ``--tud-rl PATH``): one step of TUD_RL's pure-Python CyberShip II
+  (``tud_rl/envs/_envs/CybershipII.py``, its own first-order integrator) from a checkout of that
+  project at PATH, loaded without the rest of the package (its plotting import is stubbed; needs
+  scipy). Nothing of it is copied here.
+
+Every figure is the best of a few repeats; the load average is printed.
 """
 
 from __future__ import annotations
@@ -134,6 +139,37 @@ def numpy_pd_loop(sc: usvdyn.Scenario) -> None:
         x = x + dt / 6 * (k1 + 2 * k2 + 2 * k3 + k4)
 
 
+def tud_rl_step(path: str, steps: int, repeat: int) -> float:
+    """Seconds per ``_upd_dynamics()`` of TUD_RL's CyberShip II (a step of its RL environment)."""
+    import importlib.util
+    import types
+
+    base = os.path.join(path, "tud_rl", "envs", "_envs")
+    for name in ("tud_rl", "tud_rl.envs", "tud_rl.envs._envs"):
+        sys.modules.setdefault(name, types.ModuleType(name))
+    sys.modules.setdefault("mycolorpy", types.ModuleType("mycolorpy"))
+    sys.modules["mycolorpy"].colorlist = types.SimpleNamespace(gen_color=lambda cmap, n: ["k"] * n)  # type: ignore[attr-defined]
+
+    def load(mod: str, file: str) -> Any:
+        spec = importlib.util.spec_from_file_location(mod, os.path.join(base, file))
+        assert spec is not None and spec.loader is not None
+        m = importlib.util.module_from_spec(spec)
+        sys.modules[mod] = m
+        spec.loader.exec_module(m)
+        return m
+
+    load("tud_rl.envs._envs.VesselFnc", "VesselFnc.py")
+    cs2 = load("tud_rl.envs._envs.CybershipII", "CybershipII.py")
+    ship = cs2.CyberShipII(0.0, 0.0, 0.0, 0.3, 0.0, 0.0, 0.01, 100.0, 100.0)
+    ship.tau = np.array([10.0, 0.0, 1.0])
+
+    def go() -> None:
+        for _ in range(steps):
+            ship._upd_dynamics()
+
+    return best(go, repeat) / steps
+
+
 def closed_loop(quick: bool, repeat: int) -> dict[str, float]:
     sc = usvdyn.Scenario.paper(vessel=usvdyn.Vessel.skjetne2004(), duration=4.0 if quick else 40.0)
     steps = round(sc.duration / sc.dt)
@@ -151,11 +187,14 @@ def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("--quick", action="store_true")
     ap.add_argument("--json")
+    ap.add_argument("--tud-rl", metavar="PATH", help="a checkout of TUD_RL, to time its CyberShip II step beside")
     args = ap.parse_args(argv)
     q = args.quick
     repeat = 1 if q else 5
     print(f"load average at start: {os.getloadavg()}")
     res: dict[str, Any] = {"plant_step_s": plant_step(2_000 if q else 200_000, repeat)}
+    if args.tud_rl:
+        res["tud_rl_cs2_step_s"] = tud_rl_step(args.tud_rl, 1_000 if q else 20_000, repeat)
     n = 1024
     for threads in (1, 2):
         res[f"batch_{n}_threads{threads}_s_per_vessel_step"] = batch_step(n, 20 if q else 500, threads, repeat)
@@ -166,7 +205,10 @@ def main(argv: list[str] | None = None) -> int:
         print("gymnasium missing: vector env rows skipped (pip install '.[rl]')")
     res.update({f"closed_loop_{k}_s_per_step": v for k, v in closed_loop(q, 1 if q else 3).items()})
     print(f"load average at end: {os.getloadavg()}")
-    print(f"Plant.step from Python:            {res['plant_step_s'] * 1e6:8.3f} us per call")
+    print(f"Plant.step from Python:            {res['plant_step_s'] * 1e6:8.3f} us per call (RK4)")
+    if "tud_rl_cs2_step_s" in res:
+        a = res["tud_rl_cs2_step_s"]
+        print(f"TUD_RL CyberShipII step (Euler):   {a * 1e6:8.3f} us per call ({a / res['plant_step_s']:.0f}x Plant.step)")
     for threads in (1, 2):
         v = res[f"batch_{n}_threads{threads}_s_per_vessel_step"]
         print(f"PlantBatch n={n}, {threads} thread(s):    {1 / v / 1e6:8.2f} M vessel-steps/s")
