@@ -38,7 +38,7 @@ import numpy as np
 import usvdyn
 
 sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
-from compare import Model, NumpyClosedLoop, rotation  # noqa: E402
+from compare import Model, NumpyClosedLoop, rotation
 
 KP = np.array([40.0, 40.0, 20.0])
 KD = np.array([30.0, 30.0, 5.0])
@@ -208,7 +208,9 @@ def main(argv: list[str] | None = None) -> int:
     print(f"Plant.step from Python:            {res['plant_step_s'] * 1e6:8.3f} us per call (RK4)")
     if "tud_rl_cs2_step_s" in res:
         a = res["tud_rl_cs2_step_s"]
-        print(f"TUD_RL CyberShipII step (Euler):   {a * 1e6:8.3f} us per call ({a / res['plant_step_s']:.0f}x Plant.step)")
+        print(
+            f"TUD_RL CyberShipII step (Euler):   {a * 1e6:8.3f} us per call ({a / res['plant_step_s']:.0f}x Plant.step)"
+        )
     for threads in (1, 2):
         v = res[f"batch_{n}_threads{threads}_s_per_vessel_step"]
         print(f"PlantBatch n={n}, {threads} thread(s):    {1 / v / 1e6:8.2f} M vessel-steps/s")
