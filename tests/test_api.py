@@ -140,7 +140,7 @@ def test_save_npz_and_csv(tmp_path: pytest.TempPathFactory) -> None:
         assert np.array_equal(data["z1"], run.z1)
         assert usvdyn.Scenario.from_toml_str(str(data["scenario_toml"])) == run.scenario
     table = np.genfromtxt(csv, delimiter=",", names=True)
-    assert np.allclose(table["psi"], run.eta[:, 2])
+    assert np.allclose(table["eta_2"], run.eta[:, 2])  # component i of eta is column eta_i
     assert np.allclose(table["mu_hat"], run.mu_hat)
     with pytest.raises(usvdyn.InvalidParameterError, match="path"):
         run.save(tmp_path / "r.txt")  # type: ignore[operator]

@@ -26,6 +26,7 @@ from .errors import (
     StateError,
     UsvError,
 )
+from .frames import to_frame
 from .plant import Plant, PlantBatch, Rollout
 from .run import ConstraintEvent, Metrics, Run
 from .scenario import (
@@ -94,4 +95,5 @@ __all__ = [
     "simulate",
     "simulate_many",
     "sweep",
+    "to_frame",
 ]

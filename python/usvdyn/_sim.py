@@ -63,21 +63,21 @@ class RunFailure:
         return f"RunFailure({self.scenario.name!r}, {self.error!r})"
 
 
-class _TextBar:
-    """A minimal progress bar on stderr (used when no callback is given and stderr is a terminal)."""
+class _Bar:
+    """A tqdm progress bar on stderr, driven by ``progress(done, total)`` callbacks."""
 
     def __init__(self, total: int) -> None:
-        self.total = total
-        self.t0 = time.perf_counter()
+        from tqdm import tqdm
+
+        self.bar = tqdm(total=total, unit="run", desc="usvdyn", file=sys.stderr, leave=True)
 
     def __call__(self, done: int, total: int) -> None:
-        width = 30
-        filled = width * done // max(total, 1)
-        rate = done / max(time.perf_counter() - self.t0, 1e-9)
-        sys.stderr.write(f"\rusvdyn [{'#' * filled}{'.' * (width - filled)}] {done}/{total} runs ({rate:.0f}/s)")
+        self.bar.update(done - self.bar.n)
         if done >= total:
-            sys.stderr.write("\n")
-        sys.stderr.flush()
+            self.bar.close()
+
+    def close(self) -> None:
+        self.bar.close()
 
 
 def run_chunk(specs: list[dict[str, Any]], record: bool) -> list[Any]:
@@ -88,9 +88,9 @@ def run_chunk(specs: list[dict[str, Any]], record: bool) -> list[Any]:
 
 def _progress_callback(progress: bool | Progress | None, total: int) -> Progress | None:
     if progress is None:
-        return _TextBar(total) if (sys.stderr.isatty() and total >= 50) else None
+        return _Bar(total) if (sys.stderr.isatty() and total >= 50) else None
     if progress is True:
-        return _TextBar(total)
+        return _Bar(total)
     if progress is False:
         return None
     if callable(progress):
@@ -162,10 +162,14 @@ def simulate_many(
     callback = _progress_callback(progress, len(items))
     specs = [s._to_core() for s in items]
     t0 = time.perf_counter()
-    if executor is None:
-        raw = _core.simulate_many(specs, n_threads, record == "full", callback)
-    else:
-        raw = _run_on_executor(executor, specs, record == "full", chunk_size, callback)
+    try:
+        if executor is None:
+            raw = _core.simulate_many(specs, n_threads, record == "full", callback)
+        else:
+            raw = _run_on_executor(executor, specs, record == "full", chunk_size, callback)
+    finally:
+        if isinstance(callback, _Bar):
+            callback.close()
     wall = time.perf_counter() - t0
     out: list[Run | RunFailure] = []
     for s, r in zip(items, raw, strict=True):
@@ -180,29 +184,40 @@ def simulate_many(
 
 def sweep(
     base: Scenario,
-    grid: Mapping[str, Iterable[Any]],
+    grid: Mapping[str, Iterable[Any]] | Sequence[Mapping[str, Any]],
     threads: int | None = None,
     progress: bool | Progress | None = None,
     executor: concurrent.futures.Executor | None = None,
 ) -> list[dict[str, Any]]:
-    """Run the cartesian product of ``grid`` (field path -> values) over ``base``.
+    """Run ``base`` with fields replaced by path: the cartesian product of ``grid`` (a mapping
+    field path -> values), or an explicit list of parameter sets (a sequence of mappings
+    ``{path: value}``, one run each).
 
-    Returns a list of records (plain dicts, one per run, in product order): the varied values
+    Returns a list of records (plain dicts, one per run, in product or list order): the varied values
     under their paths, then ``ok`` (bool), ``error`` (message or ``None``), the metrics
     (``max_abs_z1``, ``rms_z1_second_half``, ..., as 3-tuples), ``violated`` (signals that
-    left their bound) and ``kappa_hat_final``/``mu_hat_final``. Pass the list to
-    ``pandas.DataFrame`` if you want a frame. ``executor``: as in :func:`simulate_many`.
+    left their bound) and ``kappa_hat_final``/``mu_hat_final``. :func:`usvdyn.to_frame` turns the
+    list into one DataFrame with flat numeric columns. ``executor``: as in :func:`simulate_many`.
     """
     if not isinstance(base, Scenario):
         raise bad("base", base, "must be a usvdyn.Scenario")
-    keys = list(grid)
-    values: list[Sequence[Any]] = [list(grid[k]) for k in keys]
-    combos = list(itertools.product(*values))
-    scenarios = [base.with_values(dict(zip(keys, c, strict=True))) for c in combos]
+    if isinstance(grid, Mapping):
+        keys = list(grid)
+        values: list[Sequence[Any]] = [list(grid[k]) for k in keys]
+        sets = [dict(zip(keys, c, strict=True)) for c in itertools.product(*values)]
+    elif isinstance(grid, Sequence) and not isinstance(grid, (str, bytes)):
+        sets = []
+        for i, g in enumerate(grid):
+            if not isinstance(g, Mapping):
+                raise bad(f"grid[{i}]", g, "must be a mapping of field paths to values")
+            sets.append(dict(g))
+    else:
+        raise bad("grid", grid, "must be a mapping {path: values} or a list of mappings {path: value}")
+    scenarios = [base.with_values(p) for p in sets]
     runs = simulate_many(scenarios, threads=threads, record="metrics", progress=progress, executor=executor)
     table: list[dict[str, Any]] = []
-    for combo, r in zip(combos, runs, strict=True):
-        rec: dict[str, Any] = dict(zip(keys, combo, strict=True))
+    for params, r in zip(sets, runs, strict=True):
+        rec: dict[str, Any] = dict(params)
         if isinstance(r, RunFailure):
             rec.update(ok=False, error=str(r.error))
         else:

@@ -14,9 +14,11 @@ from typing import IO, Any
 import numpy as np
 import numpy.typing as npt
 
+from ._fields import bad
+from .errors import InvalidParameterError
 from .scenario import BacksteppingController, Scenario
 
-__all__ = ["ConstraintEvent", "Metrics", "Run", "atomic_write"]
+__all__ = ["SIGNALS", "ConstraintEvent", "Metrics", "Run", "atomic_write", "column", "column_of", "versions"]
 
 FloatArray = npt.NDArray[np.float64]
 Vec3 = tuple[float, float, float]
@@ -127,6 +129,8 @@ class Run:
         self.kappa_hat = xc[:, 0].copy() if adaptive else np.full(len(self.t), np.nan)
         self.mu_hat = xc[:, 1].copy() if adaptive else np.full(len(self.t), np.nan)
         self._adaptive = adaptive
+        #: The versions that wrote a run read by :meth:`load` (``None`` for a fresh run).
+        self.saved_with: dict[str, str] | None = None
 
     def __len__(self) -> int:
         return len(self.t)
@@ -196,53 +200,297 @@ class Run:
             "wall_time_s": self.wall_time_s,
         }
 
-    # ----------------------------------------------------------------------------------- saving
+    # ---------------------------------------------------------------------------------- naming
+    @staticmethod
+    def column_info() -> list[tuple[str, str, str]]:
+        """``(array, unit, meaning)`` of each recorded 3-vector array, in column order.
+
+        Naming convention (the same everywhere): component ``i`` (0-based) of array ``z1`` is
+        ``z1[i]`` in Python (``run.z1[:, i]``, events, field paths such as ``controller.b1[2]``)
+        and ``z1_i`` in flat tables (CSV, DataFrames, ``.mat``, metric columns ``max_abs_z1_i``);
+        the paper numbers from 1, so ``z1[2]`` / ``z1_2`` is the paper's ``z_13``.
+        """
+        return [(name, ", ".join(units), "; ".join(meaning)) for name, (units, meaning) in SIGNALS.items()]
+
+    def _state_columns(self) -> dict[str, FloatArray]:
+        if self._adaptive:
+            return {"kappa_hat": self.kappa_hat, "mu_hat": self.mu_hat}
+        xc = self.controller_state
+        return {f"controller_state_{j}": xc[:, j] for j in range(xc.shape[1])}
+
     def columns(self) -> dict[str, FloatArray]:
-        """Flat named columns (``x``, ``y``, ``psi``, ``u``, ... ``kappa_hat``, ``mu_hat``)."""
+        """Flat named columns: ``t``, then ``eta_0, eta_1, eta_2, nu_0, ... tau_sat_2`` (see
+        :meth:`column_info` for units), then ``kappa_hat``, ``mu_hat`` (backstepping laws) or
+        ``controller_state_j`` (other controllers)."""
         cols: dict[str, FloatArray] = {"t": self.t}
-        names = {
-            "eta": ("x", "y", "psi"),
-            "nu": ("u", "v", "r"),
-            "eta_d": ("x_d", "y_d", "psi_d"),
-            "nu_d": ("u_d", "v_d", "r_d"),
-            "z1": ("z1_0", "z1_1", "z1_2"),
-            "z2": ("z2_0", "z2_1", "z2_2"),
-            "alpha": ("alpha_0", "alpha_1", "alpha_2"),
-            "tau": ("tau_0", "tau_1", "tau_2"),
-            "tau_sat": ("tau_sat_0", "tau_sat_1", "tau_sat_2"),
-        }
-        for arr, cnames in names.items():
+        for arr in SIGNALS:
             a = getattr(self, arr)
-            for i, c in enumerate(cnames):
-                cols[c] = a[:, i]
-        cols["kappa_hat"] = self.kappa_hat
-        cols["mu_hat"] = self.mu_hat
+            for i in range(3):
+                cols[column(arr, i)] = a[:, i]
+        cols.update(self._state_columns())
         return cols
 
+    def units(self) -> dict[str, str]:
+        """The unit of each of :meth:`columns` (``"1"`` for the dimensionless estimates)."""
+        out = {"t": "s"}
+        for arr, (units, _) in SIGNALS.items():
+            for i in range(3):
+                out[column(arr, i)] = units[i]
+        for c in self._state_columns():
+            out[c] = "1"
+        return out
+
+    def flat_metrics(self) -> dict[str, float]:
+        """Every metric and event as one flat ``name -> number`` mapping (one row of a frame):
+        ``max_abs_z1_0`` ... ``max_abs_tau_sat_2``, ``thrust_integral``, ``kappa_hat_final``,
+        ``mu_hat_final``, and per constrained signal ``time_outside_z1_2`` (s) and
+        ``first_exit_z1_2`` (s, NaN if it never left its bound)."""
+        m = self.metrics().to_dict()
+        out: dict[str, float] = {}
+        for k, v in m.items():
+            if k == "violations":
+                continue
+            if isinstance(v, (list, tuple)):
+                for i, x in enumerate(v):
+                    out[f"{k}_{i}"] = float(x)
+            else:
+                out[k] = float(v)
+        for e in self.events:
+            c = column_of(e.signal)
+            out[f"time_outside_{c}"] = e.time_outside
+            out[f"first_exit_{c}"] = math.nan if e.first_t is None else e.first_t
+        return out
+
+    def to_pandas(self) -> Any:
+        """The recorded signals as a ``pandas.DataFrame`` with :meth:`columns` (units in
+        ``df.attrs["units"]``, the scenario as TOML in ``df.attrs["scenario_toml"]``). Needs
+        pandas (``pip install "usv-dyn[pandas]"``)."""
+        pd = _optional("pandas", "Run.to_pandas", "pandas")
+        df = pd.DataFrame(self.columns())
+        df.attrs["units"] = self.units()
+        df.attrs["scenario_toml"] = self.scenario.to_toml()
+        return df
+
+    # ----------------------------------------------------------------------------------- saving
+    def _meta(self) -> dict[str, Any]:
+        return {
+            "format": FORMAT,
+            "format_version": FORMAT_VERSION,
+            "versions": versions(),
+            "scenario_toml": self.scenario.to_toml(),
+            "t_end": self.t_end,
+            "steps": self.steps,
+            "wall_time_s": self.wall_time_s,
+            "recorded": self.recorded,
+            "events": [e.to_dict() for e in self.events],
+            "metrics": self._raw_metrics,
+            "final_xc": self._final_xc,
+        }
+
+    def _arrays(self) -> dict[str, FloatArray]:
+        arrays = {n: getattr(self, n) for n in self.ARRAYS}
+        arrays["controller_state"] = self.controller_state
+        return arrays
+
     def save(self, path: str | os.PathLike[str]) -> None:
-        """Write the recorded signals to ``.npz`` (arrays plus the scenario as TOML) or ``.csv``.
-        The file is written under a temporary name and renamed, so it is never half-written."""
+        """Write the run; the format follows the extension. Files are written under a temporary
+        name and renamed, so none is ever half-written.
+
+        - ``.npz``: everything (every array, the scenario, events, metrics, versions);
+          :meth:`load` reads it back.
+        - ``.json``: everything too (arrays as nested lists, the :meth:`summary` under
+          ``"summary"``); :meth:`load` reads it back. (The command line's ``summary.json`` is
+          only the summary.)
+        - ``.csv``: the :meth:`columns`, plus two files beside it: ``NAME.columns.csv`` (column,
+          unit, meaning) and ``NAME.scenario.toml`` (the scenario).
+        - ``.mat`` (MATLAB, needs scipy: ``pip install "usv-dyn[mat]"``): the arrays, the
+          scenario as TOML, ``units``, ``events`` and ``metrics`` structs, ``versions``.
+        """
         p = os.fspath(path)
         if p.endswith(".npz"):
-            arrays: dict[str, Any] = {n: getattr(self, n) for n in self.ARRAYS}
+            arrays: dict[str, Any] = dict(self._arrays())
             arrays["kappa_hat"] = self.kappa_hat
             arrays["mu_hat"] = self.mu_hat
             arrays["scenario_toml"] = np.array(self.scenario.to_toml())
+            arrays["meta_json"] = np.array(json.dumps(self._meta()))
             with atomic_write(p, "wb") as fh:
                 np.savez(fh, **arrays)
         elif p.endswith(".csv"):
-            cols = self.columns()
-            data = np.column_stack(list(cols.values())) if len(self) else np.empty((0, len(cols)))
-            with atomic_write(p, "w") as fh:
-                np.savetxt(fh, data, delimiter=",", header=",".join(cols), comments="", fmt="%.17g")
+            self._save_csv(p)
         elif p.endswith(".json"):
+            doc = {**self._meta(), "summary": self.summary()}
+            doc["arrays"] = {k: v.tolist() for k, v in self._arrays().items()}
             with atomic_write(p, "w") as fh:
-                json.dump(self.summary(), fh, indent=2)
+                json.dump(_strict_json(doc), fh, indent=1, allow_nan=False)
                 fh.write("\n")
+        elif p.endswith(".mat"):
+            self._save_mat(p)
         else:
-            from ._fields import bad
+            raise bad("path", p, "the file name must end in .npz, .json, .csv or .mat")
 
-            raise bad("path", p, "the file name must end in .npz, .csv or .json")
+    def _save_csv(self, p: str) -> None:
+        cols = self.columns()
+        stem = p[: -len(".csv")]
+        data = np.column_stack(list(cols.values())) if len(self) else np.empty((0, len(cols)))
+        meaning = {"t": "time"}
+        for arr, (_, names) in SIGNALS.items():
+            for i in range(3):
+                meaning[column(arr, i)] = f"{arr}[{i}]: {names[i]}"
+        meaning.update(kappa_hat="adaptive estimate kappa_hat (16)", mu_hat="adaptive estimate mu_hat (16)")
+        units = self.units()
+        with atomic_write(f"{stem}.scenario.toml", "w") as fh:
+            fh.write(self.scenario.to_toml())
+        with atomic_write(f"{stem}.columns.csv", "w") as fh:
+            fh.write("column,unit,meaning\n")
+            for c in cols:
+                fh.write(f'{c},{units[c]},"{meaning.get(c, "controller state")}"\n')
+        with atomic_write(p, "w") as fh:
+            np.savetxt(fh, data, delimiter=",", header=",".join(cols), comments="", fmt="%.17g")
+
+    def _save_mat(self, p: str) -> None:
+        sio = _optional("scipy.io", "saving .mat", "mat")
+        events = {
+            column_of(e.signal): {
+                "signal": e.signal,
+                "bound": e.bound,
+                "first_t": math.nan if e.first_t is None else e.first_t,
+                "last_t": math.nan if e.last_t is None else e.last_t,
+                "time_outside": e.time_outside,
+                "time_guarded": e.time_guarded,
+                "max_abs": e.max_abs,
+            }
+            for e in self.events
+        }
+        content: dict[str, Any] = dict(self._arrays())
+        content.update(
+            kappa_hat=self.kappa_hat,
+            mu_hat=self.mu_hat,
+            scenario_toml=self.scenario.to_toml(),
+            units={name: ", ".join(u) for name, (u, _) in SIGNALS.items()},
+            events=events,
+            metrics=self.flat_metrics(),
+            versions=versions(),
+        )
+        with atomic_write(p, "wb") as fh:
+            sio.savemat(fh, content, oned_as="column", do_compression=True)
+
+    @classmethod
+    def load(cls, path: str | os.PathLike[str]) -> Run:
+        """Read back a run written by :meth:`save` to ``.npz`` or ``.json`` (arrays, scenario,
+        events, metrics; ``saved_with`` holds the versions that wrote it)."""
+        p = os.fspath(path)
+        try:
+            if p.endswith(".npz"):
+                with np.load(p, allow_pickle=False) as data:
+                    if "meta_json" not in data:
+                        raise bad("path", p, "not a usvdyn run file (no meta_json)")
+                    meta = json.loads(str(data["meta_json"]))
+                    arrays = {k: np.array(data[k], dtype=np.float64) for k in (*cls.ARRAYS, "controller_state")}
+            elif p.endswith(".json"):
+                with open(p, encoding="utf-8") as fh:
+                    meta = json.load(fh)
+                if not isinstance(meta, dict) or "arrays" not in meta:
+                    raise bad("path", p, "not a usvdyn run file (no arrays)")
+                arrays = {k: np.array(meta["arrays"][k], dtype=np.float64) for k in (*cls.ARRAYS, "controller_state")}
+            else:
+                raise bad("path", p, "Run.load reads .npz and .json files written by Run.save")
+        except FileNotFoundError:
+            raise bad("path", p, "no such file") from None
+        except (OSError, ValueError, KeyError, TypeError) as e:
+            if isinstance(e, InvalidParameterError):
+                raise
+            raise bad("path", p, f"not a readable usvdyn run file ({type(e).__name__}: {e})") from None
+        if meta.get("format") != FORMAT or not isinstance(meta.get("format_version"), int):
+            raise bad("path", p, "not a usvdyn run file")
+        if meta["format_version"] > FORMAT_VERSION:
+            raise bad(
+                "path", p, f"written by a newer usvdyn ({meta.get('versions')}); this one reads format {FORMAT_VERSION}"
+            )
+        scenario = Scenario.from_toml_str(meta["scenario_toml"], origin=f"the scenario in {p!r}")
+        for arr in ("eta", "nu", "eta_d", "nu_d", "z1", "z2", "alpha", "tau", "tau_sat"):
+            arrays[arr] = arrays[arr].reshape(-1, 3)
+        arrays["xc"] = arrays.pop("controller_state").reshape(len(arrays["t"]), -1)
+        raw = {
+            "t_end": meta["t_end"],
+            "steps": meta["steps"],
+            "events": meta["events"],
+            "metrics": _nan_from_null(meta["metrics"]),
+            "final_xc": meta["final_xc"],
+            "arrays": arrays if meta["recorded"] else None,
+        }
+        run = cls(scenario, raw, meta["wall_time_s"])
+        run.saved_with = dict(meta["versions"])
+        return run
+
+
+#: The recorded 3-vector arrays: units of their components and what each component is.
+SIGNALS: dict[str, tuple[tuple[str, str, str], tuple[str, str, str]]] = {
+    "eta": (("m", "m", "rad"), ("x (north)", "y (east)", "psi (heading from north, clockwise)")),
+    "nu": (("m/s", "m/s", "rad/s"), ("u (surge)", "v (sway)", "r (yaw rate)")),
+    "eta_d": (("m", "m", "rad"), ("x_d", "y_d", "psi_d")),
+    "nu_d": (("m/s", "m/s", "rad/s"), ("u_d", "v_d", "r_d")),
+    "z1": (("m", "m", "rad"), ("z1 = x - x_d", "z1 = y - y_d", "z1 = psi - psi_d")),
+    "z2": (("m/s", "m/s", "rad/s"), ("z2 = u - alpha", "z2 = v - alpha", "z2 = r - alpha")),
+    "alpha": (("m/s", "m/s", "rad/s"), ("virtual control, surge", "sway", "yaw")),
+    "tau": (("N", "N", "N m"), ("commanded surge force X", "sway force Y", "yaw moment N")),
+    "tau_sat": (("N", "N", "N m"), ("applied sat(tau): X", "Y", "N")),
+}
+
+FORMAT = "usvdyn.run"
+FORMAT_VERSION = 1
+
+
+def column(array: str, i: int) -> str:
+    """The flat-table name of component ``i`` of ``array``: ``column("z1", 2) == "z1_2"``."""
+    return f"{array}_{i}"
+
+
+def column_of(signal: str) -> str:
+    """The flat-table name of a signal component: ``column_of("z1[2]") == "z1_2"``."""
+    if signal.endswith("]") and "[" in signal:
+        name, idx = signal[:-1].split("[", 1)
+        return f"{name}_{idx}"
+    return signal
+
+
+def versions() -> dict[str, str]:
+    """The versions a saved run records (usvdyn, numpy, Python)."""
+    import platform
+
+    from . import _core
+
+    return {"usvdyn": _core.VERSION, "numpy": np.__version__, "python": platform.python_version()}
+
+
+def _optional(module: str, what: str, extra: str) -> Any:
+    import importlib
+
+    try:
+        return importlib.import_module(module)
+    except ImportError:
+        raise ImportError(f'{what} needs {module.split(".")[0]}: pip install "usv-dyn[{extra}]"') from None
+
+
+def _strict_json(x: Any) -> Any:
+    """NaN becomes ``null`` and infinities the strings ``"inf"``/``"-inf"`` (strict JSON)."""
+    if isinstance(x, float) and not math.isfinite(x):
+        return None if math.isnan(x) else ("inf" if x > 0 else "-inf")
+    if isinstance(x, dict):
+        return {k: _strict_json(v) for k, v in x.items()}
+    if isinstance(x, (list, tuple)):
+        return [_strict_json(v) for v in x]
+    return x
+
+
+def _nan_from_null(m: Mapping[str, Any]) -> dict[str, Any]:
+    def f(v: Any) -> Any:
+        if v is None:
+            return math.nan
+        if isinstance(v, list):
+            return [f(x) for x in v]
+        return v
+
+    return {k: f(v) for k, v in m.items()}
 
 
 def _json_number(x: float) -> float | None:
