@@ -409,7 +409,7 @@ class Run:
         scenario = Scenario.from_toml_str(meta["scenario_toml"], origin=f"the scenario in {p!r}")
         for arr in ("eta", "nu", "eta_d", "nu_d", "z1", "z2", "alpha", "tau", "tau_sat"):
             arrays[arr] = arrays[arr].reshape(-1, 3)
-        arrays["xc"] = arrays.pop("controller_state").reshape(len(arrays["t"]), -1)
+        arrays["xc"] = arrays.pop("controller_state").reshape(len(arrays["t"]), len(meta["final_xc"]))
         raw = {
             "t_end": meta["t_end"],
             "steps": meta["steps"],
