@@ -69,7 +69,10 @@ class _Bar:
     def __init__(self, total: int) -> None:
         from tqdm import tqdm
 
-        self.bar = tqdm(total=total, unit="run", desc="usvdyn", file=sys.stderr, leave=True)
+        class _Quiet(tqdm):  # type: ignore[misc]
+            monitor_interval = 0  # no monitor thread: nothing is left running after a Ctrl-C
+
+        self.bar = _Quiet(total=total, unit="run", desc="usvdyn", file=sys.stderr, leave=True)
 
     def __call__(self, done: int, total: int) -> None:
         self.bar.update(done - self.bar.n)

@@ -24,8 +24,16 @@ from .errors import ConstraintViolation, NumericalError, UsvError
 from .run import Run
 from .scenario import Scenario
 
-OUTPUTS = ("fig1.png", "fig2.png", "fig3.png", "fig4.png", "fig5.png", "path.png",
-           "run.npz", "run.csv", "summary.json", "scenario.toml")  # fmt: skip
+FIGURES = ("fig1", "fig2", "fig3", "fig4", "fig5", "path")
+DATA = ("run.npz", "run.csv", "run.columns.csv", "run.scenario.toml", "summary.json", "scenario.toml")
+
+
+def outputs(fmt: str = "png", animate: str | None = None) -> tuple[str, ...]:
+    """The files ``reproduce`` and ``run`` write, for a figure format and an animation format."""
+    return (*(f"{f}.{fmt}" for f in FIGURES), *DATA, *((f"run.{animate}",) if animate else ()))
+
+
+OUTPUTS = outputs()
 
 
 class UsageError(Exception):
@@ -47,6 +55,14 @@ def _parser() -> argparse.ArgumentParser:
     run.add_argument("scenario", help="scenario TOML file (see `usvdyn scenario paper`)")
     run.add_argument("--out", required=True, help="output directory (created if missing)")
     run.add_argument("--force", action="store_true", help="overwrite existing results in --out")
+    for sp in (rep, run):
+        sp.add_argument("--set", action="append", default=[], metavar="PATH=VALUE", dest="set_values",
+                        help="set a scenario field by path, e.g. --set controller.k2[0]=1.0 (repeatable; "
+                        "the value is read as TOML, a bare word as a string)")  # fmt: skip
+        sp.add_argument("--format", choices=("png", "pdf", "svg"), default="png", help="figure format (default png)")
+        sp.add_argument("--dpi", type=int, default=130, help="resolution of raster figures (default 130)")
+        sp.add_argument("--animate", nargs="?", const="gif", choices=("gif", "mp4"), default=None,
+                        help="also write run.gif (Pillow) or run.mp4 (ffmpeg) of the vessel on its path")  # fmt: skip
     cmp = sub.add_parser("compare", help="compare the BLF law with its baselines; write comparison.md/.csv and figures")
     cmp.add_argument("--out", required=True, help="output directory (created if missing)")
     cmp.add_argument("--seeds", type=int, default=10, help="random-disturbance seeds per case (default 10)")
@@ -85,14 +101,16 @@ def _make_out(out: str) -> None:
         raise UsageError(f"cannot create output directory {out!r}: {e.strerror}") from None
 
 
-def _write_outputs(run: Run, out: str) -> None:
+def _write_outputs(run: Run, out: str, args: argparse.Namespace) -> None:
     """Write everything into a staging directory inside ``out``, then rename each file into place."""
     from . import plot
 
     _make_out(out)
     staging = tempfile.mkdtemp(prefix=".usvdyn-staging-", dir=out)
     try:
-        plot.save_all(run, staging)
+        plot.save_all(run, staging, dpi=args.dpi, format=args.format)
+        if args.animate:
+            plot.animate(run, os.path.join(staging, f"run.{args.animate}"))
         run.save(os.path.join(staging, "run.npz"))
         run.save(os.path.join(staging, "run.csv"))
         with open(os.path.join(staging, "scenario.toml"), "w", encoding="utf-8") as fh:
@@ -101,7 +119,7 @@ def _write_outputs(run: Run, out: str) -> None:
             json.dump(run.summary(), fh, indent=2)
             fh.write("\n")
         # summary.json last: its presence means the set is complete.
-        for name in sorted(OUTPUTS, key=lambda n: n == "summary.json"):
+        for name in sorted(outputs(args.format, args.animate), key=lambda n: n == "summary.json"):
             os.replace(os.path.join(staging, name), os.path.join(out, name))
     finally:
         shutil.rmtree(staging, ignore_errors=True)
@@ -111,7 +129,7 @@ def fmt(xs: Sequence[float]) -> str:
     return "[" + ", ".join(f"{x:.3g}" for x in xs) + "]"
 
 
-def _print_summary(run: Run, out: str) -> None:
+def _print_summary(run: Run, out: str, written: Sequence[str] = OUTPUTS) -> None:
     s = run.summary()
     print(f"usvdyn: scenario {s['scenario']!r}: {s['duration']:g} s at dt = {s['dt']:g} s "
           f"({run.steps} RK4 steps, {s['wall_time_s']:.3f} s wall)")  # fmt: skip
@@ -128,7 +146,7 @@ def _print_summary(run: Run, out: str) -> None:
     print(f"  RMS over the second half: z1 = {fmt(rms['z1'])}   z2 = {fmt(rms['z2'])}")
     print(f"  saturation fraction = {fmt(s['saturation_fraction'])}   "
           f"kappa_hat = {s['kappa_hat_final']:.4g}, mu_hat = {s['mu_hat_final']:.4g}")  # fmt: skip
-    print(f"  wrote {', '.join(OUTPUTS)} to {out}")
+    print(f"  wrote {', '.join(written)} to {out}")
 
 
 def _execute(args: argparse.Namespace) -> int:
@@ -148,13 +166,40 @@ def _execute(args: argparse.Namespace) -> int:
         scenario = Scenario.paper(**changes)
     else:
         scenario = Scenario.from_toml(args.scenario)
-    _prepare_out(args.out, args.force)
+    scenario = _apply_set(scenario, args.set_values)
+    if args.dpi < 10 or args.dpi > 2400:
+        raise UsageError(f"--dpi must lie in [10, 2400], got {args.dpi}")
+    if args.animate == "mp4" and shutil.which("ffmpeg") is None:
+        raise UsageError("--animate mp4 needs ffmpeg on the PATH (use --animate gif)")
+    written = outputs(args.format, args.animate)
+    _prepare_out(args.out, args.force, written)
     steps = round(scenario.duration / scenario.dt)
     print(f"usvdyn: running scenario {scenario.name!r} ({steps} RK4 steps)...", flush=True)
     run = simulate(scenario)
-    _write_outputs(run, args.out)
-    _print_summary(run, args.out)
+    _write_outputs(run, args.out, args)
+    _print_summary(run, args.out, written)
     return 0
+
+
+def _apply_set(scenario: Scenario, items: Sequence[str]) -> Scenario:
+    """Apply ``--set PATH=VALUE`` options; the value is TOML (``1.0``, ``[1, 2, 3]``, ``"x"``), and a
+    bare word that is not TOML (``strict``) is taken as a string."""
+    if sys.version_info >= (3, 11):
+        import tomllib
+    else:  # pragma: no cover
+        import tomli as tomllib
+
+    values: dict[str, object] = {}
+    for item in items:
+        path, sep, text = item.partition("=")
+        if not sep or not path.strip():
+            raise UsageError(f"--set {item!r}: expected PATH=VALUE, e.g. --set controller.k2[0]=1.0")
+        try:
+            value = tomllib.loads(f"v = {text.strip()}")["v"]
+        except tomllib.TOMLDecodeError:
+            value = text.strip()
+        values[path.strip()] = value
+    return scenario.with_values(values) if values else scenario
 
 
 def _compare(args: argparse.Namespace) -> int:

@@ -1,34 +1,55 @@
-"""Figures matching the paper's Figures 1-5, plus the x-y path.
+"""Figures matching the paper's Figures 1-5, the path, and an animation.
 
-Each function takes a :class:`~usvdyn.Run` and returns a matplotlib ``Figure``;
-:func:`save_all` writes ``fig1.png`` ... ``fig5.png`` and ``path.png``. Uses the non-interactive
-Agg backend unless a backend was already chosen.
+Each figure function takes a :class:`~usvdyn.Run` and returns a matplotlib ``Figure``;
+:func:`save_all` writes ``fig1`` ... ``fig5`` and ``path`` as PNG, PDF or SVG; :func:`animate`
+writes a GIF (Pillow) or MP4 (ffmpeg) of the vessel on its path. Figures are built on
+matplotlib's object API (no pyplot state, no backend chosen).
+
+Conventions, stated on the figures too: ``eta = [x, y, psi]`` in the earth frame with ``x``
+north, ``y`` east and ``psi`` the heading from north, clockwise seen from above (the marine NED
+convention of the paper's model); the path and the animation draw north up and east to the right.
+Legends sit outside the axes, so they never cover a bound or a curve. Labels give the paper's
+symbol and the package's name of each component: the paper numbers from 1 (``z_13``), Python
+and the files from 0 (``z1[2]``, column ``z1_2``).
 """
 
 from __future__ import annotations
 
+import dataclasses
+import math
 import os
+import shutil
 from collections.abc import Sequence
-from typing import TYPE_CHECKING, Any
+from typing import TYPE_CHECKING, Any, Literal
 
 import numpy as np
 
+from ._fields import as_choice, as_float, as_int, bad
 from .run import Run, atomic_write
 
 if TYPE_CHECKING:
+    from matplotlib.axes import Axes
     from matplotlib.figure import Figure
 
-__all__ = ["fig1", "fig2", "fig3", "fig4", "fig5", "path", "save_all"]
+__all__ = ["FIGURES", "FORMATS", "animate", "fig1", "fig2", "fig3", "fig4", "fig5", "hull_outline", "path", "save_all"]
 
 _POS = (("x", "m"), ("y", "m"), (r"\psi", "rad"))
 _VEL = (("u", "m/s"), ("v", "m/s"), ("r", "rad/s"))
 _TAU = ((r"\tau_1", "N"), (r"\tau_2", "N"), (r"\tau_3", "N m"))
+_LEGEND: dict[str, Any] = {"loc": "upper left", "bbox_to_anchor": (1.01, 1.0), "borderaxespad": 0.0, "fontsize": 8}
+FORMATS = ("png", "pdf", "svg")
+FRAME_NOTE = r"earth frame (NED): $x$ north, $y$ east, heading $\psi$ measured from north, clockwise"
+MAP_NOTE = FRAME_NOTE + "; drawn north up, east right"
+
+#: CyberShip II: length overall and beam (m), for the hull outline.
+HULL_LENGTH = 1.255
+HULL_BEAM = 0.29
 
 
 def _figure(nrows: int, title: str) -> tuple[Figure, Any]:
     from matplotlib.figure import Figure
 
-    fig = Figure(figsize=(8.0, 2.3 * nrows + 0.6), layout="constrained")
+    fig = Figure(figsize=(9.0, 2.3 * nrows + 0.6), layout="constrained")
     axes = fig.subplots(nrows, 1, sharex=True)
     fig.suptitle(title)
     return fig, axes
@@ -41,31 +62,83 @@ def _finish(axes: Sequence[Any]) -> None:
 
 
 def _compare(
-    run: Run, actual: np.ndarray, desired: np.ndarray, labels: Any, title: str, sub: tuple[str, str]
+    run: Run, actual: np.ndarray, desired: np.ndarray, labels: Any, title: str, sub: tuple[str, str], arr: str
 ) -> Figure:
     fig, axes = _figure(3, title)
     for i, ax in enumerate(axes):
         name, unit = labels[i]
         ax.plot(run.t, desired[:, i], "--", color="tab:red", lw=1.4, label=f"${name}_d$ (desired)")
         ax.plot(run.t, actual[:, i], color="tab:blue", lw=1.1, label=f"${name}$ (vessel)")
-        ax.set_ylabel(f"${sub[0]}_{{{sub[1]}{i + 1}}}$ = ${name}$ ({unit})")
-        ax.legend(loc="upper right", fontsize=8)
+        ax.set_ylabel(f"${sub[0]}_{{{sub[1]}{i + 1}}} = {name}$ ({unit})\n{arr}[{i}]")
+        ax.legend(**_LEGEND)
     _finish(axes)
     return fig
 
 
 def fig1(run: Run) -> Figure:
-    """Figure 1: ``x1 = eta`` against ``x_d``."""
-    return _compare(run, run.eta, run.eta_d, _POS, r"Fig. 1: position and heading $x_1$ vs. $x_d$", ("x", "1"))
+    """Figure 1: ``x1 = eta`` against ``x_d`` (``x`` north, ``y`` east, ``psi`` from north, clockwise)."""
+    fig = _compare(run, run.eta, run.eta_d, _POS, r"Fig. 1: position and heading $x_1$ vs. $x_d$", ("x", "1"), "eta")
+    fig.supxlabel(FRAME_NOTE, fontsize=8)
+    return fig
 
 
 def fig2(run: Run) -> Figure:
     """Figure 2: ``x2 = nu`` against ``x_2d = J(psi_d)^T x_d'``."""
-    return _compare(run, run.nu, run.nu_d, _VEL, r"Fig. 2: body velocities $x_2$ vs. $x_{2d}$", ("x", "2"))
+    return _compare(run, run.nu, run.nu_d, _VEL, r"Fig. 2: body velocities $x_2$ vs. $x_{2d}$", ("x", "2"), "nu")
 
 
-def _bounded(run: Run, z: np.ndarray, bound: Sequence[float], labels: Any, title: str, sym: str) -> Figure:
+def _short_exits(run: Run, prefix: str) -> dict[int, tuple[float, float]]:
+    """Components whose exit from the bound is too short to see at full scale (< 5 % of the run)."""
+    out = {}
+    for e in run.events:
+        if e.signal.startswith(prefix + "[") and e.first_t is not None and e.last_t is not None:
+            if e.last_t - e.first_t < 0.05 * max(run.t_end, 1e-12):
+                out[int(e.signal[len(prefix) + 1])] = (e.first_t, e.last_t)
+    return out
+
+
+def _fine(run: Run, t_stop: float) -> Run:
+    """The run's first ``t_stop`` seconds at every step, for an inset. The integration is causal and
+    deterministic, so this is the same trajectory as the run's, only recorded densely."""
+    dt = run.scenario.dt
+    n = max(1, math.ceil(t_stop / dt - 1e-9))
+    if run.scenario.record_every == 1 or n >= round(run.scenario.duration / dt):
+        return run
+    from ._sim import simulate
+
+    return simulate(dataclasses.replace(run.scenario, duration=n * dt, record_every=1))
+
+
+def _inset(ax: Axes, run: Run, arr: str, i: int, b: float, window: tuple[float, float], lim: float) -> None:
+    """An inset above the data (the y range is extended to make room) zooming on a short exit."""
+    first, last = window
+    span = max(last - first, 5 * run.scenario.dt)
+    lo, hi = max(0.0, first - span), min(run.t_end, last + span)
+    fine = _fine(run, hi)
+    sel = (fine.t >= lo) & (fine.t <= hi)
+    t, z = fine.t[sel], getattr(fine, arr)[sel, i]
+    ax.set_ylim(-lim, -lim + 2 * lim / 0.55)  # the data in the lower 55 %, the inset above it
+    inset = ax.inset_axes((0.3, 0.6, 0.42, 0.28))
+    inset.axhline(b, color="tab:green", lw=1.0, ls="--")
+    inset.axhline(-b, color="tab:green", lw=1.0, ls="--")
+    inset.plot(t, z, color="tab:blue", lw=1.1)
+    out = np.abs(z) >= b
+    inset.plot(t[out], z[out], ".", color="tab:red", ms=3)
+    inset.set_xlim(lo, hi)
+    zlo, zhi = float(np.min(z)), float(np.max(z))
+    pad = 0.15 * max(zhi - zlo, 1e-12)
+    inset.set_ylim(min(zlo, b if zhi > 0 else -b) - pad, max(zhi, b if zhi > 0 else -b) + pad)
+    inset.tick_params(labelsize=7)
+    inset.set_title(f"zoom: outside from t = {first:.3f} to {last:.3f} s ({1e3 * (last - first):.0f} ms)", fontsize=7)
+    inset.grid(True, alpha=0.3)
+    ax.indicate_inset_zoom(inset, edgecolor="0.4")
+
+
+def _bounded(
+    run: Run, z: np.ndarray, bound: Sequence[float], labels: Any, title: str, sym: str, arr: str, inset: bool
+) -> Figure:
     fig, axes = _figure(3, title)
+    exits = _short_exits(run, arr) if inset and len(run) else {}
     for i, ax in enumerate(axes):
         _, unit = labels[i]
         b = bound[i]
@@ -73,78 +146,195 @@ def _bounded(run: Run, z: np.ndarray, bound: Sequence[float], labels: Any, title
         ax.axhline(b, color="tab:green", lw=1.0, ls="--", label=f"$\\pm b = \\pm{b:g}$")
         ax.axhline(-b, color="tab:green", lw=1.0, ls="--")
         label = f"${sym[0]}_{{{sym[2]}{i + 1}}}$"
-        ax.plot(run.t, z[:, i], color="tab:blue", lw=1.1, label=label)
+        ax.plot(run.t, z[:, i], color="tab:blue", lw=1.1, label=f"{label} ({arr}[{i}])")
         outside = np.abs(z[:, i]) >= b
         if outside.any():
             ax.plot(run.t[outside], z[outside, i], ".", color="tab:red", ms=3, label="outside the bound")
-        lim = max(1.15 * b, 1.05 * float(np.max(np.abs(z[:, i]))) if len(z) else b)
+        e = next((ev for ev in run.events if ev.signal == f"{arr}[{i}]"), None)
+        peak = e.max_abs if e is not None else (float(np.max(np.abs(z[:, i]))) if len(z) else b)
+        lim = max(1.15 * b, 1.05 * peak)
         ax.set_ylim(-lim, lim)
         ax.set_ylabel(f"{label} ({unit})")
-        ax.legend(loc="upper right", fontsize=8, ncol=2)
+        if i in exits:
+            _inset(ax, run, arr, i, b, exits[i], lim)
+        ax.legend(**_LEGEND)
     _finish(axes)
     return fig
 
 
-def fig3(run: Run) -> Figure:
-    """Figure 3: ``z1 = eta - x_d`` with its bounds ``b1``."""
+def fig3(run: Run, inset: bool = True) -> Figure:
+    """Figure 3: ``z1 = eta - x_d`` with its bounds ``b1``. A component that leaves its bound only
+    briefly (the paper run: ``z1[2]`` for 31 ms near t = 0.06 s) gets an inset of that exit,
+    drawn from the run's first fraction of a second re-simulated at every step (``inset=False``
+    to leave it out)."""
     c = run.scenario.controller
-    return _bounded(run, run.z1, c.b1, _POS, r"Fig. 3: tracking error $z_1 = x_1 - x_d$", "z_1")
+    return _bounded(run, run.z1, c.b1, _POS, r"Fig. 3: tracking error $z_1 = x_1 - x_d$", "z_1", "z1", inset)
 
 
-def fig4(run: Run) -> Figure:
-    """Figure 4: ``z2 = nu - alpha`` with its bounds ``b2``."""
+def fig4(run: Run, inset: bool = True) -> Figure:
+    """Figure 4: ``z2 = nu - alpha`` with its bounds ``b2`` (insets as in :func:`fig3`)."""
     c = run.scenario.controller
-    return _bounded(run, run.z2, c.b2, _VEL, r"Fig. 4: velocity error $z_2 = x_2 - \alpha$", "z_2")
+    return _bounded(run, run.z2, c.b2, _VEL, r"Fig. 4: velocity error $z_2 = x_2 - \alpha$", "z_2", "z2", inset)
 
 
 def fig5(run: Run) -> Figure:
-    """Figure 5: applied ``sat(tau)`` with the limits (and the commanded ``tau`` faintly)."""
-    fig, axes = _figure(3, r"Fig. 5: control input sat$(\tau)$")
+    """Figure 5: the applied ``sat(tau)`` with its limits, beside the commanded ``tau`` (the law's
+    output before saturation). The y range covers the commanded peaks up to 4 limits; a larger
+    peak is marked off scale with its value."""
+    fig, axes = _figure(3, r"Fig. 5: control input: commanded $\tau$ and applied sat$(\tau)$")
     tau_max = run.scenario.saturation.tau_max
     for i, ax in enumerate(axes):
         name, unit = _TAU[i]
         lim = tau_max[i]
-        ax.plot(run.t, run.tau_sat[:, i], color="tab:blue", lw=1.0, label=f"sat$({name})$ (applied)")
+        ax.plot(run.t, run.tau[:, i], color="tab:orange", lw=0.8, alpha=0.8, label=f"${name}$ (commanded, tau[{i}])")
+        ax.plot(run.t, run.tau_sat[:, i], color="tab:blue", lw=1.0, label=f"sat$({name})$ (applied, tau_sat[{i}])")
+        peak = float(np.max(np.abs(run.tau[:, i]))) if len(run) else 0.0
         if np.isfinite(lim):
             ax.axhline(lim, color="tab:red", lw=1.0, ls="--", label=f"$\\pm\\tau_{{{i + 1},max}} = \\pm{lim:g}$")
             ax.axhline(-lim, color="tab:red", lw=1.0, ls="--")
-            ax.set_ylim(-1.25 * lim, 1.25 * lim)
-        ax.set_ylabel(f"sat$({name})$ ({unit})")
-        ax.legend(loc="upper right", fontsize=8)
+            top = min(max(1.25 * lim, 1.05 * peak), 4.0 * lim)
+            ax.set_ylim(-top, top)
+            if peak > top:
+                ax.text(0.01, 0.97, f"commanded peak |{name}| = {peak:.3g} {unit} (off scale)",
+                        transform=ax.transAxes, va="top", fontsize=7)  # fmt: skip
+        ax.set_ylabel(f"${name}$ ({unit})")
+        ax.legend(**_LEGEND)
     _finish(axes)
     return fig
 
 
-def path(run: Run) -> Figure:
-    """The x-y path of vessel and reference."""
-    from matplotlib.figure import Figure
+def hull_outline(north: float, east: float, psi: float, scale: float = 1.0) -> np.ndarray:
+    """The CyberShip II hull (1.255 m x 0.29 m, pointed bow) at ``(north, east)`` with heading
+    ``psi`` (from north, clockwise), as ``(k, 2)`` points ``(east, north)`` for plotting."""
+    half_l, half_b = 0.5 * HULL_LENGTH * scale, 0.5 * HULL_BEAM * scale
+    body = np.array(
+        [(half_l, 0.0), (0.45 * half_l, half_b), (-half_l, half_b), (-half_l, -half_b), (0.45 * half_l, -half_b)]
+    )
+    c, s = math.cos(psi), math.sin(psi)
+    n = north + c * body[:, 0] - s * body[:, 1]  # eta' = J(psi) nu: body x along psi, body y to starboard
+    e = east + s * body[:, 0] + c * body[:, 1]
+    return np.column_stack([e, n])
 
-    fig = Figure(figsize=(7.0, 5.0), layout="constrained")
-    ax = fig.subplots()
-    ax.plot(run.eta_d[:, 0], run.eta_d[:, 1], "--", color="tab:red", lw=1.4, label="reference $(x_d, y_d)$")
-    ax.plot(run.eta[:, 0], run.eta[:, 1], color="tab:blue", lw=1.1, label="vessel $(x, y)$")
-    if len(run):
-        ax.plot(run.eta[0, 0], run.eta[0, 1], "o", color="tab:blue", label="start")
-        ax.plot(run.eta[-1, 0], run.eta[-1, 1], "s", color="tab:blue", label="end")
-    ax.set_xlabel("x (m)")
-    ax.set_ylabel("y (m)")
-    ax.set_aspect("equal", adjustable="datalim")
+
+def _path_axes(ax: Axes, adjustable: Literal["box", "datalim"] = "datalim") -> None:
+    ax.set_xlabel("y, east (m)")
+    ax.set_ylabel("x, north (m)")
+    ax.set_aspect("equal", adjustable=adjustable)
     ax.grid(True, alpha=0.3)
-    ax.legend(loc="best", fontsize=8)
+
+
+def path(run: Run, hulls: int = 8) -> Figure:
+    """The path of vessel and reference, north up and east to the right (NED seen from above), with
+    ``hulls`` hull outlines spread over the run showing the heading."""
+    from matplotlib.figure import Figure
+    from matplotlib.patches import Polygon
+
+    fig = Figure(figsize=(7.5, 6.5), layout="constrained")
+    ax = fig.subplots()
+    ax.plot(run.eta_d[:, 1], run.eta_d[:, 0], "--", color="tab:red", lw=1.4, label="reference $(x_d, y_d)$")
+    ax.plot(run.eta[:, 1], run.eta[:, 0], color="tab:blue", lw=1.1, label="vessel $(x, y)$")
+    if len(run):
+        n = as_int("hulls", hulls, minimum=0, maximum=1000)
+        for j, k in enumerate(np.linspace(0, len(run) - 1, n).astype(int) if n else []):
+            x, y, psi = run.eta[k]
+            ax.add_patch(Polygon(hull_outline(x, y, psi), closed=True, fill=False, ec="0.35", lw=0.8,
+                                 label="hull, heading $\\psi$" if j == 0 else None))  # fmt: skip
+        ax.plot(run.eta[0, 1], run.eta[0, 0], "o", color="tab:blue", label="start")
+        ax.plot(run.eta[-1, 1], run.eta[-1, 0], "s", color="tab:blue", label="end")
+    _path_axes(ax)
+    ax.legend(**_LEGEND)
     ax.set_title(f"Path ({run.scenario.name}, {run.t_end:g} s)")
+    fig.supxlabel(MAP_NOTE, fontsize=8)
     return fig
 
 
 FIGURES = {"fig1": fig1, "fig2": fig2, "fig3": fig3, "fig4": fig4, "fig5": fig5, "path": path}
 
 
-def save_all(run: Run, directory: str | os.PathLike[str], dpi: int = 130) -> list[str]:
-    """Write every figure as PNG into ``directory`` (each written to a temporary name, then renamed)."""
+def save_all(run: Run, directory: str | os.PathLike[str], dpi: int = 130, format: str = "png") -> list[str]:
+    """Write every figure as ``NAME.FORMAT`` (``png``, ``pdf`` or ``svg``; ``dpi`` sets the raster
+    resolution) into ``directory``, each written to a temporary name, then renamed."""
+    fmt = as_choice("format", format, FORMATS)
+    dots = as_int("dpi", dpi, minimum=10, maximum=2400)
     out = []
     for name, make in FIGURES.items():
-        target = os.path.join(os.fspath(directory), f"{name}.png")
+        target = os.path.join(os.fspath(directory), f"{name}.{fmt}")
         fig = make(run)
         with atomic_write(target, "wb") as fh:
-            fig.savefig(fh, format="png", dpi=dpi)
+            fig.savefig(fh, format=fmt, dpi=dots)
         out.append(target)
     return out
+
+
+def animate(
+    run: Run,
+    filename: str | os.PathLike[str],
+    fps: int = 15,
+    speed: float = 4.0,
+    trail: float = 5.0,
+    dpi: int = 80,
+) -> int:
+    """Write an animation of the vessel on its path: the hull outline with its heading, the
+    reference point, a trail of the last ``trail`` seconds and a time stamp, north up and east to
+    the right. ``speed`` is simulated seconds per second of animation; frames are taken at the
+    recorded sample nearest to each frame time. ``.gif`` is written with Pillow (matplotlib's
+    ``PillowWriter``), ``.mp4`` with ffmpeg (needs ``ffmpeg`` on the ``PATH``). Returns the
+    number of frames written."""
+    from matplotlib import animation
+    from matplotlib.figure import Figure
+    from matplotlib.patches import Polygon
+
+    p = os.fspath(filename)
+    ext = os.path.splitext(p)[1].lower()
+    if ext not in (".gif", ".mp4"):
+        raise bad("filename", p, "the animation must be a .gif (Pillow) or .mp4 (ffmpeg) file")
+    if ext == ".mp4" and shutil.which("ffmpeg") is None:
+        raise bad("filename", p, "writing .mp4 needs ffmpeg on the PATH; write a .gif instead")
+    if len(run) < 2:
+        raise bad("run", run, "has fewer than 2 recorded samples (was it run with record='metrics'?)")
+    fps = as_int("fps", fps, minimum=1, maximum=120)
+    speed = as_float("speed", speed)
+    if speed <= 0:
+        raise bad("speed", speed, "must be > 0")
+    trail = as_float("trail", trail)
+    n_frames = max(2, math.floor(run.t_end / speed * fps) + 1)
+    frame_t = np.linspace(run.t[0], run.t[-1], n_frames)
+    index = np.clip(np.searchsorted(run.t, frame_t), 0, len(run) - 1)
+
+    fig = Figure(figsize=(5.5, 6.0), layout="constrained")
+    ax = fig.subplots()
+    ax.plot(run.eta_d[:, 1], run.eta_d[:, 0], "--", color="tab:red", lw=0.8, alpha=0.5, label="reference path")
+    north, east = run.eta[:, 0], run.eta[:, 1]
+    margin = HULL_LENGTH
+    ax.set_xlim(min(east.min(), run.eta_d[:, 1].min()) - margin, max(east.max(), run.eta_d[:, 1].max()) + margin)
+    ax.set_ylim(min(north.min(), run.eta_d[:, 0].min()) - margin, max(north.max(), run.eta_d[:, 0].max()) + margin)
+    _path_axes(ax, adjustable="box")
+    (trail_line,) = ax.plot([], [], color="tab:blue", lw=1.2, label=f"vessel, last {trail:g} s")
+    (ref_point,) = ax.plot([], [], "o", color="tab:red", ms=5, label="reference point $x_d$")
+    hull = Polygon(hull_outline(north[0], east[0], run.eta[0, 2]), closed=True, fc="tab:blue", alpha=0.6, ec="k")
+    ax.add_patch(hull)
+    stamp = ax.text(0.02, 0.98, "", transform=ax.transAxes, va="top", family="monospace", fontsize=9)
+    ax.legend(loc="lower center", bbox_to_anchor=(0.5, 1.01), ncol=3, fontsize=7, borderaxespad=0.0)
+    fig.supxlabel(MAP_NOTE.replace("; ", "\n"), fontsize=7)
+
+    def draw(f: int) -> list[Any]:
+        k = int(index[f])
+        t = run.t[k]
+        start = int(np.searchsorted(run.t, t - trail))
+        trail_line.set_data(east[start : k + 1], north[start : k + 1])
+        ref_point.set_data([run.eta_d[k, 1]], [run.eta_d[k, 0]])
+        hull.set_xy(hull_outline(north[k], east[k], run.eta[k, 2]))
+        stamp.set_text(f"t = {t:6.2f} s")
+        return [trail_line, ref_point, hull, stamp]
+
+    anim = animation.FuncAnimation(fig, draw, frames=n_frames, blit=False)
+    writer: Any = animation.PillowWriter(fps=fps) if ext == ".gif" else animation.FFMpegWriter(fps=fps)
+    directory = os.path.dirname(os.path.abspath(p))
+    tmp = os.path.join(directory, f".usvdyn-anim-{os.getpid()}{ext}")
+    try:
+        anim.save(tmp, writer=writer, dpi=dpi)
+        os.replace(tmp, p)
+    finally:
+        if os.path.exists(tmp):
+            os.unlink(tmp)
+    return n_frames
