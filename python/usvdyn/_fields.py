@@ -10,9 +10,10 @@ way.
 from __future__ import annotations
 
 import dataclasses
+import difflib
 import math
 import numbers
-from collections.abc import Iterable, Mapping
+from collections.abc import Iterable, Mapping, Sequence
 from typing import Any, ClassVar, TypeVar
 
 from .errors import InvalidParameterError, ScenarioFileError
@@ -24,6 +25,31 @@ def bad(path: str, value: object, reason: str) -> InvalidParameterError:
     return InvalidParameterError(
         f"invalid parameter `{path}` = {value!r}: {reason}", field=path, value=repr(value), reason=reason
     )
+
+
+def suggest(name: object, choices: Iterable[str], prefix: str = "") -> str:
+    """`` (did you mean `k1`?)`` for a near miss among ``choices``, else an empty string."""
+    if not isinstance(name, str):
+        return ""
+    close = difflib.get_close_matches(name, list(choices), n=1, cutoff=0.6)
+    return f" (did you mean `{prefix}{close[0]}`?)" if close else ""
+
+
+def combine(problems: Sequence[InvalidParameterError]) -> InvalidParameterError:
+    """One error for several problems, each on its own line; ``.problems`` lists them. A single
+    problem is returned as it is."""
+    flat: list[InvalidParameterError] = []
+    for p in problems:
+        flat.extend(p.problems or (p,))
+    if len(flat) == 1:
+        return flat[0]
+    cls = ScenarioFileError if any(isinstance(p, ScenarioFileError) for p in flat) else InvalidParameterError
+    lines = "\n".join(f"  - {p}" for p in flat)
+    err = cls(
+        f"{len(flat)} problems:\n{lines}", field=flat[0].field, value=flat[0].value, reason=f"{len(flat)} problems"
+    )
+    err.problems = tuple(flat)
+    return err
 
 
 def as_float(path: str, v: object, *, allow_inf: bool = False) -> float:
@@ -63,7 +89,7 @@ def as_vec(path: str, v: object, n: int, *, allow_inf: bool = False) -> tuple[fl
 
 def as_choice(path: str, v: object, choices: tuple[str, ...]) -> str:
     if not isinstance(v, str) or v not in choices:
-        raise bad(path, v, "must be one of " + ", ".join(repr(c) for c in choices))
+        raise bad(path, v, "must be one of " + ", ".join(repr(c) for c in choices) + suggest(v, choices))
     return v
 
 
@@ -128,9 +154,15 @@ class Section:
         return f"{self.section}.{name}" if self.section else name
 
     def __post_init__(self) -> None:
+        problems: list[InvalidParameterError] = []
         for f in dataclasses.fields(self):  # type: ignore[arg-type]
             if "kind" in f.metadata:
-                object.__setattr__(self, f.name, coerce(self._path(f.name), f, getattr(self, f.name)))
+                try:
+                    object.__setattr__(self, f.name, coerce(self._path(f.name), f, getattr(self, f.name)))
+                except InvalidParameterError as e:
+                    problems.append(e)
+        if problems:
+            raise combine(problems)
 
     def to_dict(self) -> dict[str, Any]:
         out: dict[str, Any] = {}
@@ -154,6 +186,33 @@ class Section:
         return cls(**{n: d[n] for n in names})
 
 
+def _frozen_hint(obj: object, name: str) -> str:
+    section = getattr(obj, "section", "")
+    path = f"{section}.{name}" if section else name
+    return (
+        f"cannot assign to field {name!r}: {type(obj).__name__} is frozen (a scenario stays what was "
+        f"run); make a changed copy with dataclasses.replace(obj, {name}=...), or from the scenario "
+        f"with scenario.with_values({{{path!r}: ...}})"
+    )
+
+
+def hint_frozen(namespace: Mapping[str, Any], module: str) -> None:
+    """Give the frozen dataclasses defined in ``module`` a ``FrozenInstanceError`` that says what
+    to do instead (``dataclasses.replace`` / ``Scenario.with_values``)."""
+
+    def setattr_(self: object, name: str, value: Any) -> None:
+        raise dataclasses.FrozenInstanceError(_frozen_hint(self, name))
+
+    def delattr_(self: object, name: str) -> None:
+        raise dataclasses.FrozenInstanceError(_frozen_hint(self, name))
+
+    for obj in list(namespace.values()):
+        params = getattr(obj, "__dataclass_params__", None)
+        if isinstance(obj, type) and obj.__module__ == module and params is not None and params.frozen:
+            obj.__setattr__ = setattr_  # type: ignore[assignment]
+            obj.__delattr__ = delattr_  # type: ignore[assignment]
+
+
 def check_keys(d: object, path: str, required: Iterable[str], optional: Iterable[str]) -> None:
     """Raise :class:`ScenarioFileError` for a non-table, unknown keys or missing keys."""
     where = path or "the top level"
@@ -163,16 +222,28 @@ def check_keys(d: object, path: str, required: Iterable[str], optional: Iterable
         )
     req = list(required)
     allowed = set(req) | set(optional)
+    problems: list[InvalidParameterError] = []
+    prefix = f"{path}." if path else ""
+    missing = [k for k in req if k not in d]
     for k in d:
         if k not in allowed:
-            full = f"{path}.{k}" if path else str(k)
-            raise ScenarioFileError(
-                f"unknown key `{full}` (allowed in {where}: {', '.join(sorted(allowed))})",
-                field=full,
-                value=repr(d[k]),
-                reason="unknown key",
+            full = f"{prefix}{k}"
+            close = difflib.get_close_matches(str(k), missing, n=1, cutoff=0.6)
+            if close:  # a misspelt required key: one problem, not an unknown and a missing one
+                missing.remove(close[0])
+                hint = f" (did you mean `{prefix}{close[0]}`, which is missing?)"
+            else:
+                hint = suggest(k, allowed, prefix)
+            problems.append(
+                ScenarioFileError(
+                    f"unknown key `{full}`{hint} (allowed in {where}: {', '.join(sorted(allowed))})",
+                    field=full,
+                    value=repr(d[k]),
+                    reason="unknown key",
+                )
             )
-    for k in req:
-        if k not in d:
-            full = f"{path}.{k}" if path else k
-            raise ScenarioFileError(f"missing key `{full}`", field=full, reason="missing key")
+    for k in missing:
+        full = f"{prefix}{k}"
+        problems.append(ScenarioFileError(f"missing key `{full}`", field=full, reason="missing key"))
+    if problems:
+        raise combine(problems)

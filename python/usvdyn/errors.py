@@ -36,10 +36,13 @@ class UsvError(Exception):
 class InvalidParameterError(UsvError, ValueError):
     """A field of a scenario (or an argument) is invalid.
 
-    Attributes: ``field`` (full path, e.g. ``controller.k1[2]``), ``value`` (as text), ``reason``.
+    Attributes: ``field`` (full path, e.g. ``controller.k1[2]``), ``value`` (as text), ``reason``;
+    ``problems``: when several fields are wrong at once (a scenario file), each of them (the
+    attributes above are then the first one's).
     """
 
     _fields = ("field", "value", "reason")
+    problems: tuple[InvalidParameterError, ...] = ()
 
     def __init__(self, message: str, field: str, value: str = "", reason: str = "") -> None:
         super().__init__(message)

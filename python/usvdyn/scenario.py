@@ -27,8 +27,25 @@ import numpy as np
 import numpy.typing as npt
 
 from . import _core
-from ._fields import Section, as_choice, as_float, as_int, as_vec, bad, check_keys, choice, integer, num, text, vec
-from .errors import ScenarioFileError
+from ._fields import (
+    Section,
+    as_choice,
+    as_float,
+    as_int,
+    as_vec,
+    bad,
+    check_keys,
+    choice,
+    coerce,
+    combine,
+    hint_frozen,
+    integer,
+    num,
+    suggest,
+    text,
+    vec,
+)
+from .errors import InvalidParameterError, ScenarioFileError
 
 if sys.version_info >= (3, 11):
     import tomllib
@@ -489,7 +506,8 @@ def _section_from(table: Mapping[str, Any], path: str, registry: Mapping[str, ty
     kind = table["kind"]
     if not isinstance(kind, str) or kind not in registry:
         raise ScenarioFileError(
-            f"invalid parameter `{path}.kind` = {kind!r}: must be one of " + ", ".join(repr(k) for k in registry),
+            f"invalid parameter `{path}.kind` = {kind!r}{suggest(kind, registry)}: must be one of "
+            + ", ".join(repr(k) for k in registry),
             field=f"{path}.kind",
             value=repr(kind),
             reason="unknown kind",
@@ -568,16 +586,38 @@ class Scenario:
     @classmethod
     def from_dict(cls, d: Mapping[str, Any]) -> Scenario:
         """Inverse of :meth:`to_dict`. Unknown and missing keys are errors naming their path."""
-        check_keys(d, "", required=[*cls._TOP, *cls._SECTIONS], optional=[])
-        return cls(
-            **{k: d[k] for k in cls._TOP},
-            vessel=Vessel.from_dict(d["vessel"], "vessel"),
-            initial=Initial.from_dict(d["initial"], "initial"),
-            saturation=Saturation.from_dict(d["saturation"], "saturation"),
-            reference=_section_from(d["reference"], "reference", _REFERENCES),
-            disturbance=_section_from(d["disturbance"], "disturbance", _DISTURBANCES),
-            controller=_section_from(d["controller"], "controller", _CONTROLLERS),
-        )
+        problems: list[InvalidParameterError] = []
+        try:
+            check_keys(d, "", required=[*cls._TOP, *cls._SECTIONS], optional=[])
+        except InvalidParameterError as e:
+            if not isinstance(d, Mapping):
+                raise
+            problems.append(e)
+        builders: dict[str, Any] = {
+            "vessel": Vessel.from_dict,
+            "initial": Initial.from_dict,
+            "saturation": Saturation.from_dict,
+            "reference": lambda t, p: _section_from(t, p, _REFERENCES),
+            "disturbance": lambda t, p: _section_from(t, p, _DISTURBANCES),
+            "controller": lambda t, p: _section_from(t, p, _CONTROLLERS),
+        }
+        parts: dict[str, Any] = {}
+        for name, build in builders.items():
+            if name in d:
+                try:
+                    parts[name] = build(d[name], name)
+                except InvalidParameterError as e:
+                    problems.append(e)
+        top = {f.name: f for f in dataclasses.fields(cls) if f.name in cls._TOP}
+        for k in cls._TOP:
+            if k in d:
+                try:
+                    coerce(k, top[k], d[k])
+                except InvalidParameterError as e:
+                    problems.append(e)
+        if problems:
+            raise combine(problems)  # every problem of the file at once, not only the first
+        return cls(**{k: d[k] for k in cls._TOP}, **parts)
 
     def to_toml(self) -> str:
         """The complete scenario as TOML (every key written; :meth:`from_toml_str` reads it back)."""
@@ -661,8 +701,9 @@ def _set_path(d: dict[str, Any], path: str, value: Any) -> None:
                 raise bad(path, value, f"bad index [{idx}]") from None
         last = i == len(parts) - 1
         if not isinstance(node, dict) or (p not in node and not (last and node is vessel_table)):
+            hint = suggest(p, node, ".".join(parts[:i]) + "." if i else "") if isinstance(node, dict) else ""
             raise ScenarioFileError(
-                f"unknown field path `{path}`", field=path, value=repr(value), reason="unknown field"
+                f"unknown field path `{path}`{hint}", field=path, value=repr(value), reason="unknown field"
             )
         if last:
             if index is None:
@@ -677,3 +718,6 @@ def _set_path(d: dict[str, Any], path: str, value: Any) -> None:
                 node[p] = seq
         else:
             node = node[p]
+
+
+hint_frozen(globals(), __name__)
