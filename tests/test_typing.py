@@ -24,7 +24,7 @@ def test_mypy_strict() -> None:
 
 
 def test_ruff() -> None:
-    r = run("ruff", "check", "python", "tests")
+    r = run("ruff", "check", "python", "tests", "examples")
     assert r.returncode == 0, r.stdout + r.stderr
-    r = run("ruff", "format", "--check", "python", "tests")
+    r = run("ruff", "format", "--check", "python", "tests", "examples")
     assert r.returncode == 0, r.stdout + r.stderr
