@@ -94,7 +94,7 @@ def test_save_all_writes_each_format(short_run: usvdyn.Run, tmp_path: Path, fmt:
 
 def test_dpi_sets_the_raster_size(short_run: usvdyn.Run, tmp_path: Path) -> None:
     sizes = []
-    for dpi in (50, 100):
+    for dpi in (30, 60):
         (tmp_path / str(dpi)).mkdir()
         plot.save_all(short_run, tmp_path / str(dpi), dpi=dpi)
         with Image.open(tmp_path / str(dpi) / "fig1.png") as im:
