@@ -15,6 +15,7 @@ import os
 
 import numpy as np
 from matplotlib.figure import Figure
+from matplotlib.ticker import MaxNLocator
 
 import usvdyn
 
@@ -46,10 +47,12 @@ def main() -> None:
     left.axvline(base.controller.b1[2], color="tab:green", ls="--", label="bound $b_{13}$ = 0.14 rad")
     left.set_xlabel(r"max $|z_{13}|$ = max |z1[2]| (rad)")
     left.set_ylabel("runs")
-    left.legend(fontsize=8)
+    left.xaxis.set_major_locator(MaxNLocator(5))
+    left.legend(fontsize=8, loc="upper left")
     rms = ok["rms_z1_second_half_1"].to_numpy()
     right.hist(rms, bins=20, color="tab:orange", alpha=0.8)
     right.set_xlabel(r"second-half RMS of $z_{12}$ = z1[1] (m)")
+    right.xaxis.set_major_locator(MaxNLocator(5))
     fig.suptitle(f"{len(ok)} runs, |H| <= 10, {args.duration:g} s each ({len(frame) - len(ok)} failed)")
     fig.savefig(os.path.join(args.out, "monte_carlo.png"), dpi=110)
 

@@ -105,8 +105,12 @@ def _fine(run: Run, t_stop: float) -> Run:
     if run.scenario.record_every == 1 or n >= round(run.scenario.duration / dt):
         return run
     from ._sim import simulate
+    from .errors import UsvError
 
-    return simulate(dataclasses.replace(run.scenario, duration=n * dt, record_every=1))
+    try:
+        return simulate(dataclasses.replace(run.scenario, duration=n * dt, record_every=1))
+    except UsvError:  # pragma: no cover - the prefix of a run that completed completes too
+        return run
 
 
 def _inset(ax: Axes, run: Run, arr: str, i: int, b: float, window: tuple[float, float], lim: float) -> None:
@@ -297,6 +301,8 @@ def animate(
     if speed <= 0:
         raise bad("speed", speed, "must be > 0")
     trail = as_float("trail", trail)
+    if trail < 0:
+        raise bad("trail", trail, "must be >= 0 (seconds of path behind the vessel)")
     n_frames = max(2, math.floor(run.t_end / speed * fps) + 1)
     frame_t = np.linspace(run.t[0], run.t[-1], n_frames)
     index = np.clip(np.searchsorted(run.t, frame_t), 0, len(run) - 1)
