@@ -47,6 +47,7 @@ nav:
       - Results and files: guide/results.md
       - Figures and animation: guide/figures.md
       - Monte Carlo, sweeps and Dask: guide/many-runs.md
+      - Your own controller, stepping, RL: guide/open-loop.md
       - The Rust crate: guide/rust.md
       - Choices the paper leaves open: guide/choices.md
       - Development loop: guide/development.md
@@ -55,5 +56,6 @@ nav:
       - Scenarios: api/scenario.md
       - Results: api/run.md
       - Figures: api/plot.md
+      - Plant and batches: api/plant.md
       - Errors: api/errors.md
   - About these docs: about.md
