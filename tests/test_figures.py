@@ -169,3 +169,13 @@ def test_cli_set_errors_name_the_field(
     err = capsys.readouterr().err
     assert message in err and len(err.strip().splitlines()) == 1
     assert not (tmp_path / "o").exists()
+
+
+def test_the_inset_of_a_user_law_uses_the_recorded_samples() -> None:
+    # the scenario says BLF, but the run was of another law: re-simulating would draw the wrong one
+    def hold(t: float, eta: np.ndarray, nu: np.ndarray, ref: object) -> list[float]:
+        return [0.0, 0.0, 0.0]
+
+    run = usvdyn.simulate(usvdyn.Scenario.paper(duration=1.0), controller=hold)
+    assert plot._fine(run, 0.5) is run  # never re-simulated with the scenario's own law
+    plot.fig3(run)  # and the figure still draws

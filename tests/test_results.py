@@ -221,3 +221,17 @@ def test_progress_bar_is_quiet_when_stderr_is_not_a_terminal(arg: str) -> None:
         assert r.stderr == ""  # a log file gets no bar at all
     else:
         assert "60/60" in r.stderr and "usvdyn" in r.stderr  # tqdm's bar, when asked for
+
+
+def test_a_run_of_a_user_law_round_trips_and_says_so(tmp_path: Path) -> None:
+    def hold(t: float, eta: np.ndarray, nu: np.ndarray, ref: object) -> list[float]:
+        return [20.0, 0.0, 0.0]
+
+    run = usvdyn.simulate(short(), controller=hold)
+    assert run.user_controller is not None and "hold" in run.user_controller
+    for ext in ("npz", "json"):
+        run.save(tmp_path / f"u.{ext}")
+        back = usvdyn.Run.load(tmp_path / f"u.{ext}")
+        assert back.user_controller == run.user_controller
+        assert np.array_equal(back.eta, run.eta) and back.controller_state.shape == (len(run), 0)
+    assert usvdyn.simulate(short()).user_controller is None

@@ -49,7 +49,10 @@ def simulate(scenario: Scenario, controller: Controller | None = None) -> Run:
         if not callable(controller):
             raise bad("controller", controller, "must be callable as controller(t, eta, nu, ref) -> tau")
         raw = _core.simulate_with(scenario._to_core(), controller, True)
-    return Run(scenario, raw, time.perf_counter() - t0)
+    run = Run(scenario, raw, time.perf_counter() - t0)
+    if controller is not None:
+        run.user_controller = str(getattr(controller, "__qualname__", type(controller).__qualname__))
+    return run
 
 
 class RunFailure:

@@ -102,8 +102,8 @@ def _fine(run: Run, t_stop: float) -> Run:
     deterministic, so this is the same trajectory as the run's, only recorded densely."""
     dt = run.scenario.dt
     n = max(1, math.ceil(t_stop / dt - 1e-9))
-    if run.scenario.record_every == 1 or n >= round(run.scenario.duration / dt):
-        return run
+    if run.scenario.record_every == 1 or n >= round(run.scenario.duration / dt) or run.user_controller is not None:
+        return run  # already dense, or a user's law that cannot be re-run from the scenario alone
     from ._sim import simulate
     from .errors import UsvError
 
@@ -169,8 +169,8 @@ def _bounded(
 def fig3(run: Run, inset: bool = True) -> Figure:
     """Figure 3: ``z1 = eta - x_d`` with its bounds ``b1``. A component that leaves its bound only
     briefly (the paper run: ``z1[2]`` for 31 ms near t = 0.06 s) gets an inset of that exit,
-    drawn from the run's first fraction of a second re-simulated at every step (``inset=False``
-    to leave it out)."""
+    drawn from the run's first fraction of a second re-simulated at every step (from the recorded
+    samples for a run of a user-supplied law; ``inset=False`` to leave it out)."""
     c = run.scenario.controller
     return _bounded(run, run.z1, c.b1, _POS, r"Fig. 3: tracking error $z_1 = x_1 - x_d$", "z_1", "z1", inset)
 

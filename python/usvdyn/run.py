@@ -131,6 +131,9 @@ class Run:
         self._adaptive = adaptive
         #: The versions that wrote a run read by :meth:`load` (``None`` for a fresh run).
         self.saved_with: dict[str, str] | None = None
+        #: The name of the user-supplied law of ``simulate(scenario, controller=f)``, ``None`` when
+        #: the scenario's own controller ran.
+        self.user_controller: str | None = None
 
     def __len__(self) -> int:
         return len(self.t)
@@ -285,6 +288,7 @@ class Run:
             "events": [e.to_dict() for e in self.events],
             "metrics": self._raw_metrics,
             "final_xc": self._final_xc,
+            "user_controller": self.user_controller,
         }
 
     def _arrays(self) -> dict[str, FloatArray]:
@@ -420,6 +424,7 @@ class Run:
         }
         run = cls(scenario, raw, meta["wall_time_s"])
         run.saved_with = dict(meta["versions"])
+        run.user_controller = meta.get("user_controller")
         return run
 
 
