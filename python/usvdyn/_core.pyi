@@ -9,6 +9,8 @@ import numpy.typing as npt
 _F = npt.NDArray[np.float64]
 
 __all__ = [
+    "MAX_BATCH_RECORD_BYTES",
+    "MAX_THREADS",
     "VERSION",
     "Plant",
     "PlantBatch",
@@ -16,6 +18,7 @@ __all__ = [
     "Reference",
     "_bench_rust_batch",
     "_panic_for_test",
+    "check_batch",
     "dissipativity",
     "paper_spec",
     "simulate",
@@ -26,6 +29,8 @@ __all__ = [
 ]
 
 VERSION: str
+MAX_THREADS: int
+MAX_BATCH_RECORD_BYTES: int
 
 def simulate(spec: Any, record: bool = True) -> dict[str, Any]: ...
 def simulate_many(
@@ -34,6 +39,7 @@ def simulate_many(
     record: bool = True,
     progress: Callable[[int, int], object] | None = None,
 ) -> list[Any]: ...
+def check_batch(specs: list[Any], threads: int = 0, record: bool = True) -> None: ...
 def validate(spec: Any) -> None: ...
 def vessel_preset(name: str) -> dict[str, float]: ...
 def paper_spec() -> dict[str, Any]: ...

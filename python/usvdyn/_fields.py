@@ -12,22 +12,65 @@ from __future__ import annotations
 import dataclasses
 import math
 import numbers
-from collections.abc import Iterable, Mapping
+import reprlib
+from collections.abc import Iterable, Mapping, Set
 from typing import Any, ClassVar, TypeVar
+
+import numpy as np
 
 from .errors import InvalidParameterError, ScenarioFileError
 
 T = TypeVar("T", bound="Section")
 
+#: Longest representation of a value shown in a message (longer ones are cut with ``...``).
+MAX_REPR = 80
+
+_repr = reprlib.Repr()
+_repr.maxlevel = 3
+_repr.maxstring = MAX_REPR
+_repr.maxother = MAX_REPR
+_repr.maxlist = _repr.maxtuple = _repr.maxdict = _repr.maxset = 6
+
+
+def short(value: object) -> str:
+    """A bounded repr (at most :data:`MAX_REPR` characters) for messages: a 10 MB string or a
+    deeply nested list is shown by its beginning."""
+    try:
+        r = _repr.repr(value)
+    except Exception:  # a broken __repr__ must not hide the real error
+        r = f"<{type(value).__name__} object>"
+    return r if len(r) <= MAX_REPR else r[: MAX_REPR - 3] + "..."
+
+
+def clip(text: str) -> str:
+    """``text`` cut to :data:`MAX_REPR` characters (for names and paths shown in messages)."""
+    return text if len(text) <= MAX_REPR else text[: MAX_REPR - 3] + "..."
+
 
 def bad(path: str, value: object, reason: str) -> InvalidParameterError:
     return InvalidParameterError(
-        f"invalid parameter `{path}` = {value!r}: {reason}", field=path, value=repr(value), reason=reason
+        f"invalid parameter `{clip(path)}` = {short(value)}: {reason}",
+        field=path,
+        value=short(value),
+        reason=reason,
     )
 
 
+def is_bool(v: object) -> bool:
+    """A Python or numpy boolean."""
+    return isinstance(v, (bool, np.bool_))
+
+
+def as_bool(path: str, v: object) -> bool:
+    if not is_bool(v):
+        raise bad(path, v, "must be true or false")
+    return bool(v)
+
+
 def as_float(path: str, v: object, *, allow_inf: bool = False) -> float:
-    if isinstance(v, bool) or not isinstance(v, numbers.Real):
+    if isinstance(v, np.ndarray) and v.ndim == 0 and v.dtype.kind in "fiu":
+        v = v.item()  # a 0-d array holds one number
+    if is_bool(v) or not isinstance(v, numbers.Real):
         raise bad(path, v, "must be a number")
     try:
         x = float(v)
@@ -41,7 +84,9 @@ def as_float(path: str, v: object, *, allow_inf: bool = False) -> float:
 
 
 def as_int(path: str, v: object, *, minimum: int = 0, maximum: int = 2**64 - 1) -> int:
-    if isinstance(v, bool) or not isinstance(v, numbers.Integral):
+    if isinstance(v, np.ndarray) and v.ndim == 0 and v.dtype.kind in "iu":
+        v = v.item()
+    if is_bool(v) or not isinstance(v, numbers.Integral):
         raise bad(path, v, "must be an integer")
     i = int(v)
     if i < minimum or i > maximum:
@@ -50,6 +95,8 @@ def as_int(path: str, v: object, *, minimum: int = 0, maximum: int = 2**64 - 1) 
 
 
 def as_vec(path: str, v: object, n: int, *, allow_inf: bool = False) -> tuple[float, ...]:
+    if isinstance(v, Set):
+        raise bad(path, v, f"must be an ordered list of {n} numbers, not a {type(v).__name__} (its order is arbitrary)")
     if isinstance(v, (str, bytes, Mapping)) or not isinstance(v, Iterable):
         raise bad(path, v, f"must be a list of {n} numbers")
     try:
@@ -64,7 +111,7 @@ def as_vec(path: str, v: object, n: int, *, allow_inf: bool = False) -> tuple[fl
 def as_choice(path: str, v: object, choices: tuple[str, ...]) -> str:
     if not isinstance(v, str) or v not in choices:
         raise bad(path, v, "must be one of " + ", ".join(repr(c) for c in choices))
-    return v
+    return str(v)  # a numpy str_ becomes a str
 
 
 def as_str(path: str, v: object) -> str:
@@ -74,7 +121,7 @@ def as_str(path: str, v: object) -> str:
         v.encode("utf-8")
     except UnicodeEncodeError:
         raise bad(path, v, "must be valid Unicode text (no lone surrogates)") from None
-    return v
+    return str(v)
 
 
 def num(default: float, doc: str = "", *, allow_inf: bool = False) -> Any:
@@ -112,9 +159,7 @@ def coerce(path: str, f: dataclasses.Field[Any], v: object) -> object:
     if kind == "str":
         return as_str(path, v)
     if kind == "bool":
-        if not isinstance(v, bool):
-            raise bad(path, v, "must be true or false")
-        return v
+        return as_bool(path, v)
     return v
 
 
@@ -159,7 +204,7 @@ def check_keys(d: object, path: str, required: Iterable[str], optional: Iterable
     where = path or "the top level"
     if not isinstance(d, Mapping):
         raise ScenarioFileError(
-            f"`{where}` must be a table, got {type(d).__name__}", field=path, value=repr(d), reason="must be a table"
+            f"`{where}` must be a table, got {type(d).__name__}", field=path, value=short(d), reason="must be a table"
         )
     req = list(required)
     allowed = set(req) | set(optional)
@@ -167,9 +212,9 @@ def check_keys(d: object, path: str, required: Iterable[str], optional: Iterable
         if k not in allowed:
             full = f"{path}.{k}" if path else str(k)
             raise ScenarioFileError(
-                f"unknown key `{full}` (allowed in {where}: {', '.join(sorted(allowed))})",
+                f"unknown key `{clip(full)}` (allowed in {where}: {', '.join(sorted(allowed))})",
                 field=full,
-                value=repr(d[k]),
+                value=short(d[k]),
                 reason="unknown key",
             )
     for k in req:

@@ -7,11 +7,11 @@ import concurrent.futures
 import itertools
 import sys
 import time
-from collections.abc import Callable, Iterable, Mapping, Sequence
+from collections.abc import Callable, Iterable, Mapping, Sequence, Set
 from typing import Any, Literal
 
 from . import _core
-from ._fields import as_int, bad
+from ._fields import as_int, bad, is_bool, short
 from .errors import UsvError
 from .run import Run
 from .scenario import Scenario
@@ -89,10 +89,8 @@ def run_chunk(specs: list[dict[str, Any]], record: bool) -> list[Any]:
 def _progress_callback(progress: bool | Progress | None, total: int) -> Progress | None:
     if progress is None:
         return _TextBar(total) if (sys.stderr.isatty() and total >= 50) else None
-    if progress is True:
-        return _TextBar(total)
-    if progress is False:
-        return None
+    if is_bool(progress):
+        return _TextBar(total) if progress else None
     if callable(progress):
         return progress
     raise bad("progress", progress, "must be None, a bool or a callable(done, total)")
@@ -108,13 +106,25 @@ def _run_on_executor(
     n = len(specs)
     size = chunk_size if chunk_size is not None else max(1, min(64, n // 16 or 1))
     chunks = [(i, specs[i : i + size]) for i in range(0, n, size)]
-    futures = {executor.submit(run_chunk, chunk, record): (start, len(chunk)) for start, chunk in chunks}
+    futures: dict[concurrent.futures.Future[Any], tuple[int, int]] = {}
     results: list[Any] = [None] * n
     done = 0
     try:
+        for start, chunk in chunks:
+            fut = executor.submit(run_chunk, chunk, record)
+            if not isinstance(fut, concurrent.futures.Future):
+                raise bad("executor", executor, f"its submit() returned {short(fut)}, not a concurrent.futures.Future")
+            futures[fut] = (start, len(chunk))
         for fut in concurrent.futures.as_completed(futures):
             start, count = futures[fut]
-            results[start : start + count] = fut.result()
+            part = fut.result()
+            if not isinstance(part, list) or len(part) != count:
+                raise bad(
+                    "executor",
+                    executor,
+                    f"a task returned {short(part)} instead of the list of {count} results run_chunk returns",
+                )
+            results[start : start + count] = part
             done += count
             if callback is not None:
                 callback(done, n)
@@ -147,12 +157,18 @@ def simulate_many(
     ``chunk_size`` (default: about 16 chunks, at most 64 scenarios each), each chunk runs on one
     thread of a worker, and the results are merged in input order; they are identical to the
     in-process run. ``threads`` is ignored then.
+
+    Limits, checked on both paths before any run starts or is sent: ``threads`` <= 256
+    (``usvdyn._core.MAX_THREADS``; never more threads than scenarios are started), and with
+    ``record="full"`` the recordings of the whole batch <= 4 GiB (:class:`~usvdyn.ResourceLimitError`).
     """
+    if isinstance(scenarios, Scenario) or not isinstance(scenarios, Iterable):
+        raise bad("scenarios", scenarios, "must be a list (or other iterable) of usvdyn.Scenario")
     items = list(scenarios)
     for i, s in enumerate(items):
         if not isinstance(s, Scenario):
             raise bad(f"scenarios[{i}]", s, "must be a usvdyn.Scenario")
-    n_threads = 0 if threads is None else as_int("threads", threads, minimum=1, maximum=4096)
+    n_threads = 0 if threads is None else as_int("threads", threads, minimum=1, maximum=_core.MAX_THREADS)
     if record not in ("full", "metrics"):
         raise bad("record", record, "must be 'full' or 'metrics'")
     if chunk_size is not None:
@@ -163,8 +179,9 @@ def simulate_many(
     specs = [s._to_core() for s in items]
     t0 = time.perf_counter()
     if executor is None:
-        raw = _core.simulate_many(specs, n_threads, record == "full", callback)
+        raw = _core.simulate_many(specs, n_threads, record == "full", callback)  # checks the limits first
     else:
+        _core.check_batch(specs, n_threads, record == "full")
         raw = _run_on_executor(executor, specs, record == "full", chunk_size, callback)
     wall = time.perf_counter() - t0
     out: list[Run | RunFailure] = []
@@ -195,8 +212,18 @@ def sweep(
     """
     if not isinstance(base, Scenario):
         raise bad("base", base, "must be a usvdyn.Scenario")
+    if not isinstance(grid, Mapping):
+        raise bad("grid", grid, "must be a mapping of field paths to lists of values")
     keys = list(grid)
-    values: list[Sequence[Any]] = [list(grid[k]) for k in keys]
+    values: list[Sequence[Any]] = []
+    for k in keys:
+        v = grid[k]
+        if not isinstance(k, str):
+            raise bad("grid", k, "keys must be field paths (str) such as 'controller.k2[0]'")
+        if isinstance(v, (str, bytes, Mapping, Set)) or not isinstance(v, Iterable):
+            what = "an unordered set" if isinstance(v, Set) else f"a {type(v).__name__}"
+            raise bad(f"grid[{k!r}]", v, f"must be a list of values to sweep, not {what} (for one value use [value])")
+        values.append(list(v))
     combos = list(itertools.product(*values))
     scenarios = [base.with_values(dict(zip(keys, c, strict=True))) for c in combos]
     runs = simulate_many(scenarios, threads=threads, record="metrics", progress=progress, executor=executor)

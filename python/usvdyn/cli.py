@@ -2,8 +2,11 @@
 
 ``usvdyn reproduce --out DIR`` runs the paper's simulation section; ``usvdyn run FILE.toml --out
 DIR`` runs any scenario file; ``usvdyn scenario paper`` prints a complete scenario file to start
-from. Outputs are written under temporary names and renamed into place only when everything
-succeeded; existing results are never overwritten without ``--force``.
+from. Outputs are all or nothing: everything is written into a staging directory first, every
+entry that will be replaced is checked before the first rename, ``summary.json``
+(``comparison.md`` for ``compare``) is renamed into place last and marks a complete set, and a
+failure part way restores the previous set. Existing results are never overwritten without
+``--force``. Files get the permissions the umask gives.
 
 Exit codes: 0 success, 1 the simulation failed (strict-mode constraint exit, non-finite state),
 2 a usage or input error, 130 interrupted (Ctrl-C).
@@ -14,18 +17,25 @@ from __future__ import annotations
 import argparse
 import json
 import os
+import secrets
 import shutil
 import sys
-import tempfile
 import time
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 
-from .errors import ConstraintViolation, NumericalError, UsvError
+from . import _core
+from ._fields import clip
+from .errors import ConstraintViolation, InvalidParameterError, NumericalError, UsvError
 from .run import Run
 from .scenario import Scenario
 
 OUTPUTS = ("fig1.png", "fig2.png", "fig3.png", "fig4.png", "fig5.png", "path.png",
            "run.npz", "run.csv", "summary.json", "scenario.toml")  # fmt: skip
+
+
+def _q(path: object) -> str:
+    """A path quoted for a message, cut to a bounded length."""
+    return repr(clip(str(path)))
 
 
 class UsageError(Exception):
@@ -51,8 +61,13 @@ def _parser() -> argparse.ArgumentParser:
     cmp.add_argument("--out", required=True, help="output directory (created if missing)")
     cmp.add_argument("--seeds", type=int, default=10, help="random-disturbance seeds per case (default 10)")
     cmp.add_argument("--duration", type=float, default=40.0, help="simulated time in s (default 40)")
-    cmp.add_argument("--threads", type=int, default=None, help="worker threads (default: one per core)")
+    cmp.add_argument("--threads", type=int, default=None, help="worker threads (default: one per core; at most 256)")
     cmp.add_argument("--sea", action="store_true", help="add a sea-state case (current and JONSWAP waves)")
+    cmp.add_argument(
+        "--allow-large",
+        action="store_true",
+        help="allow a comparison beyond the budget (20000 runs, 1e9 RK4 steps)",
+    )
     cmp.add_argument("--force", action="store_true", help="overwrite an existing comparison in --out")
     sc = sub.add_parser("scenario", help="print a complete scenario file to start from")
     sc.add_argument("name", choices=["paper"], help="which built-in scenario")
@@ -63,35 +78,126 @@ COMPARE_OUTPUTS = ("comparison.md", "comparison.csv", "z1_overlay.png", "tau_ove
 
 
 def _prepare_out(out: str, force: bool, outputs: Sequence[str] = OUTPUTS) -> None:
+    """Refuse, before any work, an --out that cannot receive the outputs."""
+    q = _q(out)
     if os.path.exists(out) and not os.path.isdir(out):
-        raise UsageError(f"--out {out!r} exists and is not a directory")
-    existing = [f for f in outputs if os.path.exists(os.path.join(out, f))]
-    if existing and not force:
-        raise UsageError(
-            f"{out!r} already holds results ({', '.join(existing)}); refusing to overwrite them (use --force)"
-        )
+        raise UsageError(f"--out {q} exists and is not a directory")
+    if os.path.isdir(out):
+        in_the_way = [f for f in outputs if os.path.isdir(os.path.join(out, f))]
+        if in_the_way:
+            raise UsageError(f"{q} holds a directory where an output file goes ({', '.join(in_the_way)})")
+        existing = [f for f in outputs if os.path.lexists(os.path.join(out, f))]
+        if existing and not force:
+            raise UsageError(
+                f"{q} already holds results ({', '.join(existing)}); refusing to overwrite them (use --force)"
+            )
+        if not os.access(out, os.W_OK | os.X_OK):
+            raise UsageError(f"output directory {q} is not writable")
+        return
     parent = os.path.dirname(os.path.abspath(out))
-    if not os.path.isdir(out) and not os.path.isdir(parent):
-        raise UsageError(f"cannot create output directory {out!r}: its parent {parent!r} does not exist")
-    if not os.access(out if os.path.isdir(out) else parent, os.W_OK):
-        raise UsageError(f"output directory {out!r} is not writable")
+    if not os.path.isdir(parent):
+        ancestor = parent
+        while not os.path.lexists(ancestor) and os.path.dirname(ancestor) != ancestor:
+            ancestor = os.path.dirname(ancestor)
+        if os.path.lexists(ancestor) and not os.path.isdir(ancestor):
+            raise UsageError(f"cannot create output directory {q}: {_q(ancestor)} is a file, not a directory")
+        raise UsageError(f"cannot create output directory {q}: its parent {_q(parent)} does not exist")
+    if not os.access(parent, os.W_OK | os.X_OK):
+        raise UsageError(f"cannot create output directory {q}: its parent {_q(parent)} is not writable")
 
 
-def _make_out(out: str) -> None:
-    """Create the output directory, only once there is something to write into it."""
+def _new_dir(parent: str, prefix: str) -> str:
+    """A new directory under a random name (mode 0o777 filtered by the umask, unlike mkdtemp's 0o700)."""
+    while True:
+        path = os.path.join(parent, prefix + secrets.token_hex(6))
+        try:
+            os.mkdir(path)
+            return path
+        except FileExistsError:  # pragma: no cover - 48 random bits
+            continue
+
+
+def _staging_parent(out: str) -> str:
+    """Stage beside --out (in its parent) so that a new --out appears with one rename; inside
+    --out when the parent is not writable or is on another file system (--out a mount point)."""
+    parent = os.path.dirname(os.path.abspath(out))
+    if not os.path.isdir(out):
+        return parent
+    same_fs = os.stat(parent).st_dev == os.stat(out).st_dev
+    return parent if same_fs and os.access(parent, os.W_OK | os.X_OK) else out
+
+
+def _publish(out: str, write: Callable[[str], object], marker: str) -> None:
+    """Write an output set all or nothing: ``write(staging)`` creates every file in a staging
+    directory; then either the staging directory becomes ``out`` (one rename, when ``out`` does
+    not exist), or every file is renamed into ``out`` after every entry it replaces was checked,
+    with the old set moved aside first (``marker`` first) and ``marker`` placed last. Any
+    failure restores the old set; OS errors become one-line :class:`UsageError`s."""
+    staging: str | None = None
     try:
-        os.makedirs(out, exist_ok=True)
+        staging = _new_dir(_staging_parent(out), ".usvdyn-staging-")
+        write(staging)
+        if not os.path.isdir(out):
+            os.rename(staging, out)
+            staging = None
+            return
+        names = sorted(os.listdir(staging))
+        order = [n for n in names if n != marker] + ([marker] if marker in names else [])
+        for n in order:
+            target = os.path.join(out, n)
+            if os.path.isdir(target) and not os.path.islink(target):
+                raise UsageError(f"cannot replace {_q(target)}: it is a directory; {_q(out)} is unchanged")
+        _swap_in(staging, out, order, marker)
     except OSError as e:
-        raise UsageError(f"cannot create output directory {out!r}: {e.strerror}") from None
+        where = f": {_q(e.filename)}" if e.filename else ""
+        raise UsageError(f"cannot write the outputs: {e.strerror or e}{where}; {_q(out)} is unchanged") from None
+    finally:
+        if staging is not None:
+            shutil.rmtree(staging, ignore_errors=True)
+
+
+def _swap_in(staging: str, out: str, order: Sequence[str], marker: str) -> None:
+    """Move the old entries of ``order`` aside (into ``staging``), then the new ones in; on an
+    OS error put everything back as it was and re-raise."""
+    old = _new_dir(staging, ".old-")
+    moved: list[str] = []
+    placed: list[str] = []
+    try:
+        # The old marker goes first: from here until the new one is placed, no set is marked complete.
+        for n in sorted(order, key=lambda n: n != marker):
+            if os.path.lexists(os.path.join(out, n)):
+                os.replace(os.path.join(out, n), os.path.join(old, n))
+                moved.append(n)
+        for n in order:
+            os.replace(os.path.join(staging, n), os.path.join(out, n))
+            placed.append(n)
+    except OSError as e:
+        failed: list[str] = []
+        for n in placed:
+            try:
+                os.unlink(os.path.join(out, n))
+            except OSError:
+                failed.append(n)
+        for n in reversed(moved):
+            try:
+                os.replace(os.path.join(old, n), os.path.join(out, n))
+            except OSError:
+                failed.append(n)
+        if failed:  # pragma: no cover - needs a second failure during the rollback
+            kept = os.path.join(os.path.dirname(os.path.abspath(out)), "usvdyn-previous-" + secrets.token_hex(4))
+            shutil.move(old, kept)
+            raise UsageError(
+                f"cannot write the outputs ({e.strerror}) and could not restore {', '.join(failed)}; "
+                f"the previous files are in {_q(kept)}"
+            ) from None
+        raise
 
 
 def _write_outputs(run: Run, out: str) -> None:
-    """Write everything into a staging directory inside ``out``, then rename each file into place."""
+    """Write the figures, run.npz, run.csv, scenario.toml and summary.json (the marker) all or nothing."""
     from . import plot
 
-    _make_out(out)
-    staging = tempfile.mkdtemp(prefix=".usvdyn-staging-", dir=out)
-    try:
+    def write(staging: str) -> None:
         plot.save_all(run, staging)
         run.save(os.path.join(staging, "run.npz"))
         run.save(os.path.join(staging, "run.csv"))
@@ -100,11 +206,8 @@ def _write_outputs(run: Run, out: str) -> None:
         with open(os.path.join(staging, "summary.json"), "w", encoding="utf-8") as fh:
             json.dump(run.summary(), fh, indent=2)
             fh.write("\n")
-        # summary.json last: its presence means the set is complete.
-        for name in sorted(OUTPUTS, key=lambda n: n == "summary.json"):
-            os.replace(os.path.join(staging, name), os.path.join(out, name))
-    finally:
-        shutil.rmtree(staging, ignore_errors=True)
+
+    _publish(out, write, marker="summary.json")
 
 
 def fmt(xs: Sequence[float]) -> str:
@@ -160,20 +263,29 @@ def _execute(args: argparse.Namespace) -> int:
 def _compare(args: argparse.Namespace) -> int:
     from . import comparison
 
+    if args.threads is not None and not 1 <= args.threads <= _core.MAX_THREADS:
+        raise UsageError(f"--threads must lie in [1, {_core.MAX_THREADS}], got {args.threads}")
     if args.seeds < 0:
         raise UsageError(f"--seeds must be >= 0, got {args.seeds}")
-    Scenario.paper(duration=args.duration)  # validates --duration before any work
-    _prepare_out(args.out, args.force, COMPARE_OUTPUTS)
-    t0 = time.perf_counter()
-    table = comparison.compare(seeds=args.seeds, duration=args.duration, threads=args.threads, sea=args.sea)
-    _make_out(args.out)
-    staging = tempfile.mkdtemp(prefix=".usvdyn-staging-", dir=args.out)
     try:
-        comparison.write_report(table, staging, args.seeds, args.duration)
-        for name in sorted(COMPARE_OUTPUTS, key=lambda n: n == "comparison.md"):
-            os.replace(os.path.join(staging, name), os.path.join(args.out, name))
-    finally:
-        shutil.rmtree(staging, ignore_errors=True)
+        size = comparison.plan(args.seeds, args.duration, sea=args.sea, allow_large=args.allow_large)
+    except InvalidParameterError as e:
+        if e.field not in ("duration", "dt"):
+            raise
+        raise UsageError(f"--duration {args.duration:g}: {e.reason}") from None
+    _prepare_out(args.out, args.force, COMPARE_OUTPUTS)
+    print(
+        f"usvdyn: comparing {len(comparison.CONTROLLERS)} controllers on {size['cases']} cases: "
+        f"{size['runs']} runs, {size['steps']:.3g} RK4 steps...",
+        flush=True,
+    )
+    t0 = time.perf_counter()
+    table = comparison.compare(
+        seeds=args.seeds, duration=args.duration, threads=args.threads, sea=args.sea, allow_large=args.allow_large
+    )
+    _publish(
+        args.out, lambda staging: comparison.write_report(table, staging, args.seeds, args.duration), "comparison.md"
+    )
     runs = sum(r["runs"] for r in table)
     print(f"usvdyn: compared {len(comparison.CONTROLLERS)} controllers on {len(table)} cases ({runs} runs) "
           f"in {time.perf_counter() - t0:.1f} s")  # fmt: skip
@@ -200,6 +312,10 @@ def main(argv: Sequence[str] | None = None) -> int:
         code = 1 if isinstance(e, (NumericalError, ConstraintViolation)) else 2
         print(f"usvdyn: error: {e}", file=sys.stderr)
         return code
+    except OSError as e:  # anything the file system refused that no check foresaw
+        where = f": {_q(e.filename)}" if e.filename else ""
+        print(f"usvdyn: error: {e.strerror or e}{where}", file=sys.stderr)
+        return 2
 
 
 if __name__ == "__main__":  # pragma: no cover

@@ -19,7 +19,10 @@ from typing import Any
 
 import numpy as np
 
+from . import _core
+from ._fields import as_bool, as_int, bad, is_bool
 from ._sim import RunFailure, simulate_many
+from .errors import ResourceLimitError
 from .run import Run, atomic_write
 from .scenario import (
     BacksteppingController,
@@ -35,7 +38,23 @@ from .scenario import (
     Waves,
 )
 
-__all__ = ["COLUMNS", "CONTROLLERS", "DISTURBANCE", "compare", "scenarios", "write_report"]
+__all__ = [
+    "COLUMNS",
+    "CONTROLLERS",
+    "DISTURBANCE",
+    "MAX_RUNS",
+    "MAX_STEPS",
+    "compare",
+    "plan",
+    "scenarios",
+    "write_report",
+]
+
+#: Budget of one comparison without ``allow_large=True``: at most this many runs ...
+MAX_RUNS = 20_000
+#: ... and this many RK4 steps in all (about 4 minutes of the 2-core machine of BENCHMARKS.md at
+#: 2.2 M steps/s per core; the default comparison takes 4.4e6).
+MAX_STEPS = 1_000_000_000
 
 #: The laws compared, by name. Each is documented in its class.
 CONTROLLERS: dict[str, Controller] = {
@@ -68,6 +87,49 @@ COLUMNS = (
 
 #: The sea-state case (``sea=True``): a 0.1 m/s current and JONSWAP waves (seed varied per run).
 SEA = SeaDisturbance(current=Current(velocity=(0.1, 0.05)), waves=Waves())
+
+
+def plan(
+    seeds: int = 10,
+    duration: float = 40.0,
+    controllers: Mapping[str, Controller] | None = None,
+    sea: bool = False,
+    allow_large: bool = False,
+) -> dict[str, int]:
+    """Validate the arguments of :func:`compare` and return its size, before anything is built
+    or run: ``runs``, ``steps`` (RK4 steps in all), ``cases``. Raises
+    :class:`~usvdyn.InvalidParameterError` naming a bad argument, and
+    :class:`~usvdyn.ResourceLimitError` beyond :data:`MAX_RUNS` runs or :data:`MAX_STEPS` steps
+    unless ``allow_large``."""
+    n_seeds = as_int("seeds", seeds, minimum=0, maximum=2**63 - 1)
+    probe = Scenario.paper(duration=duration)  # validates duration (type, range, step limit)
+    ctrls = CONTROLLERS if controllers is None else controllers
+    if not isinstance(ctrls, Mapping) or not ctrls:
+        raise bad("controllers", ctrls, "must be a non-empty mapping of names to usvdyn controllers")
+    for name, c in ctrls.items():
+        if not isinstance(name, str):
+            raise bad("controllers", name, "keys must be names (str)")
+        if not isinstance(c, (BacksteppingController, PidController)):
+            raise bad(f"controllers[{name!r}]", c, "must be a usvdyn.BacksteppingController or PidController")
+    with_sea = as_bool("sea", sea)
+    as_bool("allow_large", allow_large)
+    per_case = 1 + n_seeds * (2 if with_sea else 1)
+    runs = len(VESSELS) * len(ctrls) * per_case
+    steps_per_run = max(1, round(probe.duration / probe.dt))
+    steps = runs * steps_per_run
+    if not allow_large:
+        for what, needed, limit in (("runs", runs, MAX_RUNS), ("RK4 steps", steps, MAX_STEPS)):
+            if needed > limit:
+                raise ResourceLimitError(
+                    f"resource limit: comparison {what} (seeds = {n_seeds}, duration = {probe.duration:g} s, "
+                    f"{len(ctrls)} controllers x {len(VESSELS)} vessels): needs {needed}, limit {limit}; "
+                    "lower seeds or duration, or pass allow_large=True (CLI: --allow-large)",
+                    what=f"comparison {what}",
+                    needed=needed,
+                    limit=limit,
+                )
+    cases = len(VESSELS) * len(ctrls) * (1 + (n_seeds > 0) * (1 + with_sea))
+    return {"runs": runs, "steps": steps, "cases": cases}
 
 
 def scenarios(
@@ -126,8 +188,13 @@ def compare(
     progress: bool | None = None,
     controllers: Mapping[str, Controller] | None = None,
     sea: bool = False,
+    allow_large: bool = False,
 ) -> list[dict[str, Any]]:
     """Run the comparison and return one row per (controller, vessel, disturbance) case.
+
+    Every argument is checked before anything runs (as by ``usvdyn compare``): a comparison
+    beyond :data:`MAX_RUNS` runs or :data:`MAX_STEPS` RK4 steps is refused with
+    :class:`~usvdyn.ResourceLimitError` unless ``allow_large=True`` (:func:`plan` gives the size).
 
     Each row has ``controller``, ``vessel``, ``disturbance`` (``"none"``, ``"random"``, and
     ``"sea"``, current and waves, when ``sea``), ``runs``, ``failed`` (runs that ended in an
@@ -135,6 +202,11 @@ def compare(
     :data:`COLUMNS` its mean (``name``) and its standard deviation over the seeds
     (``name_std``; 0 for the deterministic case; NaN if no run completed).
     """
+    plan(seeds, duration, controllers, sea, allow_large)
+    if threads is not None:
+        as_int("threads", threads, minimum=1, maximum=_core.MAX_THREADS)
+    if progress is not None and not is_bool(progress):
+        raise bad("progress", progress, "must be None or a bool")
     pairs = scenarios(seeds, duration, controllers, sea)
     runs = simulate_many([sc for _, sc in pairs], threads=threads, record="metrics", progress=progress)
     groups: dict[tuple[str, str, str], list[Run | RunFailure]] = {}

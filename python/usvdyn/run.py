@@ -5,7 +5,7 @@ from __future__ import annotations
 import json
 import math
 import os
-import tempfile
+import secrets
 from collections.abc import Iterator, Mapping
 from contextlib import contextmanager
 from dataclasses import asdict, dataclass
@@ -250,11 +250,25 @@ def _json_number(x: float) -> float | None:
     return None if math.isnan(x) else x
 
 
+def _create_exclusive(directory: str, prefix: str, suffix: str = "") -> tuple[int, str]:
+    """Create a new file under a random name in ``directory`` with mode 0o666 filtered by the
+    umask (like ``open``; ``tempfile.mkstemp`` would make it owner-only)."""
+    flags = os.O_WRONLY | os.O_CREAT | os.O_EXCL | getattr(os, "O_CLOEXEC", 0) | getattr(os, "O_BINARY", 0)
+    for _ in range(100):
+        path = os.path.join(directory, f"{prefix}{secrets.token_hex(6)}{suffix}")
+        try:
+            return os.open(path, flags, 0o666), path
+        except FileExistsError:
+            continue
+    raise FileExistsError(f"no free temporary name in {directory!r}")  # pragma: no cover
+
+
 @contextmanager
 def atomic_write(path: str, mode: str = "w") -> Iterator[IO[Any]]:
-    """Open a temporary file beside ``path``; rename it onto ``path`` only if the block succeeds."""
+    """Open a temporary file beside ``path``; rename it onto ``path`` only if the block succeeds.
+    The file gets the permissions ``open`` would give it (0o666 filtered by the umask)."""
     directory = os.path.dirname(os.path.abspath(path))
-    fd, tmp = tempfile.mkstemp(prefix=".usvdyn-", suffix=".tmp", dir=directory)
+    fd, tmp = _create_exclusive(directory, ".usvdyn-", ".tmp")
     try:
         fh: IO[Any] = os.fdopen(fd, mode) if "b" in mode else os.fdopen(fd, mode, encoding="utf-8", newline="")
         with fh:

@@ -17,6 +17,7 @@ from __future__ import annotations
 
 import dataclasses
 import functools
+import math
 import os
 import sys
 from collections.abc import Mapping
@@ -27,8 +28,23 @@ import numpy as np
 import numpy.typing as npt
 
 from . import _core
-from ._fields import Section, as_choice, as_float, as_int, as_vec, bad, check_keys, choice, integer, num, text, vec
-from .errors import ScenarioFileError
+from ._fields import (
+    Section,
+    as_choice,
+    as_float,
+    as_int,
+    as_vec,
+    bad,
+    check_keys,
+    choice,
+    clip,
+    integer,
+    num,
+    short,
+    text,
+    vec,
+)
+from .errors import InvalidParameterError, ScenarioFileError, UsvError
 
 if sys.version_info >= (3, 11):
     import tomllib
@@ -84,15 +100,15 @@ class Vessel:
 
     def __post_init__(self) -> None:
         s = self.section
-        as_choice(f"{s}.preset", self.preset, VESSEL_PRESETS)
-        as_choice(f"{s}.coriolis", self.coriolis, ("skew_symmetric", "printed"))
+        object.__setattr__(self, "preset", as_choice(f"{s}.preset", self.preset, VESSEL_PRESETS))
+        object.__setattr__(self, "coriolis", as_choice(f"{s}.coriolis", self.coriolis, ("skew_symmetric", "printed")))
         if not isinstance(self.overrides, Mapping):
             raise bad(f"{s}.overrides", self.overrides, "must be a mapping of coefficient names to numbers")
         clean: dict[str, float] = {}
         for k, v in self.overrides.items():
             if k not in VESSEL_COEFFICIENTS:
                 raise bad(f"{s}.{k}", v, "unknown vessel coefficient (known: " + ", ".join(VESSEL_COEFFICIENTS) + ")")
-            clean[k] = as_float(f"{s}.{k}", v)
+            clean[str(k)] = as_float(f"{s}.{k}", v)
         if self.preset == "custom":
             missing = [k for k in VESSEL_COEFFICIENTS if k not in clean]
             if missing:
@@ -117,9 +133,36 @@ class Vessel:
         (smallest ``nu^T D nu / |nu|^2``), ``argmin`` (where) and ``min_diag`` (smallest ``d_ii``
         per axis; negative = anti-damped). The paper's set: ``min_diag[2] <= -4`` (anti-damped yaw)."""
         hw = as_vec("half_width", half_width, 3)
-        r = dict(_core.dissipativity(self.params(), list(hw), as_int("n", n, minimum=2, maximum=201)))
+        points = as_int("n", n, minimum=2, maximum=201)
+        try:
+            r = dict(_core.dissipativity(self.params(), list(hw), points))
+        except InvalidParameterError as e:
+            raise self._blame(e) from None
         r["dissipative"] = r["min_ratio"] > 0.0
         return r
+
+    #: The coefficients each inertia check of the core involves, by the field the core names.
+    _INERTIA_GROUPS: ClassVar[dict[str, tuple[str, ...]]] = {
+        "x_du": ("m", "x_du"),
+        "n_dv": ("y_dr", "n_dv"),
+        "n_dr": ("m", "iz", "xg", "y_dv", "y_dr", "n_dv", "n_dr"),
+    }
+
+    def _blame(self, e: InvalidParameterError) -> InvalidParameterError:
+        """The core names one coefficient of a failed inertia check (e.g. ``n_dr`` for the
+        sway-yaw block); if the user did not set that one, name the one they set."""
+        name = e.field.removeprefix(f"{self.section}.")
+        group = self._INERTIA_GROUPS.get(name)
+        if not e.field.startswith(f"{self.section}.") or group is None or name in self.overrides:
+            return e
+        mine = [k for k in self.overrides if k in group]
+        if not mine or self.preset == "custom":
+            return e
+        k = mine[0]
+        others = ", ".join(c for c in group if c != k)
+        return bad(
+            f"{self.section}.{k}", self.overrides[k], f"{e.reason} (with {others} of the {self.preset!r} preset)"
+        )
 
     def params(self) -> dict[str, float]:
         """All 23 coefficients (preset merged with overrides)."""
@@ -444,11 +487,15 @@ class PidController(Section):
     @classmethod
     def tuned(cls, omega_n: float, **changes: Any) -> PidController:
         """Critically damped per axis at natural frequency ``omega_n`` (rad/s) on CyberShip II's inertia."""
-        w = as_float("controller.omega_n", omega_n)
+        w = as_float("omega_n", omega_n)
+        if w <= 0.0:
+            raise bad("omega_n", omega_n, "must be > 0")
         m = (25.8, 33.8, 2.76)
         kp = (m[0] * w * w, m[1] * w * w, m[2] * w * w)
         kd = (2.0 * m[0] * w, 2.0 * m[1] * w, 2.0 * m[2] * w)
         ki = (kp[0] * w / 10.0, kp[1] * w / 10.0, kp[2] * w / 10.0)
+        if not all(math.isfinite(g) and g > 0.0 for g in (*kp, *kd, *ki)):
+            raise bad("omega_n", omega_n, "the gains m omega_n^2, 2 m omega_n, m omega_n^3 / 10 must be finite and > 0")
         return cls(kp=kp, kd=kd, ki=ki, **changes)
 
     def _to_core(self) -> dict[str, Any]:
@@ -489,9 +536,9 @@ def _section_from(table: Mapping[str, Any], path: str, registry: Mapping[str, ty
     kind = table["kind"]
     if not isinstance(kind, str) or kind not in registry:
         raise ScenarioFileError(
-            f"invalid parameter `{path}.kind` = {kind!r}: must be one of " + ", ".join(repr(k) for k in registry),
+            f"invalid parameter `{path}.kind` = {short(kind)}: must be one of " + ", ".join(repr(k) for k in registry),
             field=f"{path}.kind",
-            value=repr(kind),
+            value=short(kind),
             reason="unknown kind",
         )
     return registry[kind].from_dict(table, path)
@@ -537,7 +584,10 @@ class Scenario:
             v = getattr(self, name)
             if not isinstance(v, types):
                 raise bad(name, v, "must be one of " + ", ".join(t.__name__ for t in types))
-        _core.validate(self._to_core())
+        try:
+            _core.validate(self._to_core())
+        except InvalidParameterError as e:
+            raise self.vessel._blame(e) from None
 
     def _path(self, name: str) -> str:
         return name
@@ -587,11 +637,35 @@ class Scenario:
 
     @classmethod
     def from_toml_str(cls, source: str, origin: str = "<string>") -> Scenario:
+        """Read a scenario from TOML text. Any failure, of the parser or of a value, raises a
+        :class:`~usvdyn.UsvError` whose message starts with ``origin`` (the file name for
+        :meth:`from_toml`); parser errors give the line."""
+        if not isinstance(origin, str):
+            raise bad("origin", origin, "must be a string naming where the text came from")
+        if not isinstance(source, str):
+            hint = (
+                " (decode bytes first, or use Scenario.from_toml(path))"
+                if isinstance(source, (bytes, bytearray))
+                else ""
+            )
+            raise bad("source", source, f"must be TOML text (a str), not {type(source).__name__}{hint}")
         try:
             d = tomllib.loads(source)
         except tomllib.TOMLDecodeError as e:
             raise ScenarioFileError(f"{origin} is not valid TOML: {e}", field=origin, reason=str(e)) from None
-        return cls.from_dict(d)
+        except RecursionError:
+            reason = "nested too deeply to parse"
+            raise ScenarioFileError(f"{origin} is not a scenario file: {reason}", field=origin, reason=reason) from None
+        except Exception as e:  # any other parser failure (e.g. MemoryError subclasses, ValueError)
+            reason = f"{type(e).__name__}: {short(str(e))}"
+            raise ScenarioFileError(f"{origin} cannot be parsed: {reason}", field=origin, reason=reason) from None
+        try:
+            return cls.from_dict(d)
+        except RecursionError:
+            reason = "nested too deeply"
+            raise ScenarioFileError(f"{origin}: {reason}", field=origin, reason=reason) from None
+        except UsvError as e:
+            raise _in_file(e, origin) from None
 
     @classmethod
     def from_toml(cls, path: str | os.PathLike[str]) -> Scenario:
@@ -606,8 +680,9 @@ class Scenario:
             raise ScenarioFileError(f"cannot read scenario file {p!r}: {e.strerror}", field=p, reason=str(e)) from None
         try:
             text_ = raw.decode("utf-8")
-        except UnicodeDecodeError:
-            raise ScenarioFileError(f"{p!r} is not UTF-8 text", field=p, reason="not UTF-8") from None
+        except UnicodeDecodeError as e:
+            line = raw[: e.start].count(b"\n") + 1
+            raise ScenarioFileError(f"{p!r} is not UTF-8 text (line {line})", field=p, reason="not UTF-8") from None
         return cls.from_toml_str(text_, origin=repr(p))
 
     def save_toml(self, path: str | os.PathLike[str]) -> None:
@@ -645,6 +720,14 @@ class Scenario:
         }
 
 
+def _in_file(e: UsvError, origin: str) -> UsvError:
+    """The same error, its message prefixed with the file (or text) it came from."""
+    cls, args = e.__reduce__()
+    made = cls(f"{origin}: {args[0]}", *args[1:])
+    made.__dict__.update(e.__dict__)
+    return made
+
+
 def _set_path(d: dict[str, Any], path: str, value: Any) -> None:
     if not isinstance(path, str) or not path:
         raise bad("path", path, "must be a dotted field path such as 'controller.k2'")
@@ -662,7 +745,7 @@ def _set_path(d: dict[str, Any], path: str, value: Any) -> None:
         last = i == len(parts) - 1
         if not isinstance(node, dict) or (p not in node and not (last and node is vessel_table)):
             raise ScenarioFileError(
-                f"unknown field path `{path}`", field=path, value=repr(value), reason="unknown field"
+                f"unknown field path `{clip(path)}`", field=path, value=short(value), reason="unknown field"
             )
         if last:
             if index is None:

@@ -9,6 +9,10 @@ use crate::error::{Result, UsvError};
 use crate::sim::Recording;
 use crate::spec::{ScenarioSpec, SpecRun};
 
+/// Largest `threads` accepted by [`par_map`] and [`run_batch`]. No more threads than items are
+/// started in any case (results do not depend on the thread count).
+pub const MAX_THREADS: usize = 256;
+
 /// Map `f` over `items` on `threads` worker threads (`0` = one per core), in input order.
 /// `done` (if given) is incremented after each item, for progress reporting.
 pub fn par_map<T, R, F>(items: &[T], threads: usize, done: Option<&AtomicUsize>, f: F) -> Result<Vec<R>>
@@ -17,8 +21,11 @@ where
     R: Send,
     F: Fn(&T) -> R + Sync,
 {
+    check_threads(threads)?;
+    let cores = std::thread::available_parallelism().map_or(1, |n| n.get());
+    let wanted = if threads == 0 { cores } else { threads };
     let pool = rayon::ThreadPoolBuilder::new()
-        .num_threads(threads)
+        .num_threads(wanted.min(items.len()).max(1))
         .build()
         .map_err(|e| UsvError::invalid("threads", threads, format!("cannot start thread pool: {e}")))?;
     Ok(pool.install(|| {
@@ -49,6 +56,32 @@ pub fn run_batch(
     cancel: Option<&AtomicBool>,
     done: Option<&AtomicUsize>,
 ) -> Result<Vec<Result<SpecRun>>> {
+    check_batch(specs, threads, record)?;
+    par_map(specs, threads, done, |spec| {
+        if cancel.is_some_and(|c| c.load(Ordering::Relaxed)) {
+            return Err(UsvError::Cancelled { t: 0.0 });
+        }
+        spec.run(record, cancel)
+    })
+}
+
+/// `threads` must not exceed [`MAX_THREADS`].
+pub fn check_threads(threads: usize) -> Result<()> {
+    if threads > MAX_THREADS {
+        return Err(UsvError::invalid(
+            "threads",
+            threads,
+            format!("must lie in [0, {MAX_THREADS}] (0 = one per core)"),
+        ));
+    }
+    Ok(())
+}
+
+/// The limits of a batch, checked before any run starts (also by callers that send the runs
+/// elsewhere, e.g. the Python executor path): the thread count, and with `record` the total
+/// recording memory ([`MAX_BATCH_RECORD_BYTES`]).
+pub fn check_batch(specs: &[ScenarioSpec], threads: usize, record: bool) -> Result<()> {
+    check_threads(threads)?;
     if record {
         // Refuse before allocating anything if the recordings together would not fit.
         let mut total: u64 = 0;
@@ -68,10 +101,5 @@ pub fn run_batch(
             });
         }
     }
-    par_map(specs, threads, done, |spec| {
-        if cancel.is_some_and(|c| c.load(Ordering::Relaxed)) {
-            return Err(UsvError::Cancelled { t: 0.0 });
-        }
-        spec.run(record, cancel)
-    })
+    Ok(())
 }

@@ -33,7 +33,7 @@ pub enum UsvError {
         reason: String,
     },
     /// Strict barrier mode: a constrained error reached or left its bound.
-    #[error("constraint violated: |{signal}| = {value:.6e} >= bound {bound} at t = {t:.6} s")]
+    #[error("constraint violated: |{signal}| = {value:.6e} >= bound {bound} at t = {} s", Time(*.t))]
     ConstraintViolated {
         t: f64,
         signal: Signal,
@@ -41,39 +41,73 @@ pub enum UsvError {
         bound: f64,
     },
     /// A state or signal became NaN or infinite.
-    #[error("non-finite value in `{what}` at t = {t:.6} s")]
+    #[error("non-finite value in `{what}` at t = {} s", Time(*.t))]
     NonFinite { t: f64, what: String },
     /// A linear solve inside a control law was singular (e.g. the algebraic-loop solve).
-    #[error("singular {what} at t = {t:.6} s (denominator {denominator:.3e})")]
+    #[error("singular {what} at t = {} s (denominator {denominator:.3e})", Time(*.t))]
     Singular {
         t: f64,
         what: &'static str,
         denominator: f64,
     },
     /// The caller's output buffer is too small or the run would exceed a documented limit.
-    #[error("resource limit: {what}: needs {needed}, limit {limit}")]
+    #[error("resource limit: {what}: needs {}, limit {limit}", needed_text(*.needed))]
     ResourceLimit { what: String, needed: u64, limit: u64 },
     /// A law, planner or model supplied by the user (e.g. a [`crate::controller::StateFeedback`])
     /// failed at time `t`; `message` is its own account.
     #[error("the user-supplied {what} failed at t = {t:.6} s: {message}")]
     External { t: f64, what: String, message: String },
     /// The run was cancelled by the caller (e.g. Ctrl-C forwarded from Python).
-    #[error("cancelled at t = {t:.6} s")]
+    #[error("cancelled at t = {} s", Time(*.t))]
     Cancelled { t: f64 },
 }
 
 impl UsvError {
     /// Shorthand for [`UsvError::InvalidParameter`].
+    /// A number whose plain decimal form is long (`1e200` is 201 digits) is shown in `e` notation.
     pub fn invalid(name: impl Into<String>, value: impl fmt::Display, reason: impl Into<String>) -> Self {
+        let mut value = value.to_string();
+        if value.len() > 24 {
+            if let Ok(x) = value.parse::<f64>() {
+                value = format!("{x:e}");
+            }
+        }
         UsvError::InvalidParameter {
             name: name.into(),
-            value: value.to_string(),
+            value,
             reason: reason.into(),
         }
     }
 }
 
+/// A time in messages: microseconds for ordinary times, `e` notation beyond 1e9 s.
+struct Time(f64);
+
+impl fmt::Display for Time {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        if self.0.abs() < 1e9 {
+            write!(f, "{:.6}", self.0)
+        } else {
+            write!(f, "{:e}", self.0)
+        }
+    }
+}
+
+/// `needed` as shown in messages: a count that saturated at `u64::MAX` is shown as "more than".
+fn needed_text(needed: u64) -> String {
+    if needed == u64::MAX {
+        format!("more than {:.1e}", u64::MAX as f64)
+    } else {
+        needed.to_string()
+    }
+}
+
 pub type Result<T> = std::result::Result<T, UsvError>;
+
+/// Range of a parameter whose square (or the reciprocal of its square) enters the equations
+/// (barrier bounds `b1`, `b2`, `eps`, `delta`, `rho`): `[1e-100, 1e100]`, so that squares,
+/// reciprocal squares and their products with the other terms stay within the 64-bit range.
+pub const SQUARED_PARAMETER_RANGE: (f64, f64) = (1e-100, 1e100);
 
 /// Validation helpers used by all constructors.
 impl UsvError {
@@ -118,6 +152,29 @@ pub(crate) mod check {
         } else {
             Err(UsvError::invalid(name, v, "must be >= 0"))
         }
+    }
+
+    /// Positive, within [`super::SQUARED_PARAMETER_RANGE`] (the value is squared in the law).
+    pub fn squarable(name: &str, v: f64) -> Result<f64> {
+        positive(name, v)?;
+        let (lo, hi) = super::SQUARED_PARAMETER_RANGE;
+        if (lo..=hi).contains(&v) {
+            Ok(v)
+        } else {
+            Err(UsvError::invalid(
+                name,
+                v,
+                format!("must lie in [{lo:e}, {hi:e}] (its square enters the equations)"),
+            ))
+        }
+    }
+
+    /// Names the component (`name[i]`) on failure; allocates nothing on success.
+    pub fn squarable3(name: &str, v: &Vector3<f64>) -> Result<()> {
+        for i in 0..3 {
+            squarable("", v[i]).map_err(|e| e.renamed(format!("{name}[{i}]")))?;
+        }
+        Ok(())
     }
 
     /// Names the component (`name[i]`) on failure; allocates nothing on success (hot paths call it).

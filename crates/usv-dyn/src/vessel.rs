@@ -179,11 +179,20 @@ impl VesselParams {
             ("n_vr", self.n_vr),
             ("n_rr", self.n_rr),
         ];
+        let (_, max) = crate::error::SQUARED_PARAMETER_RANGE;
         for (name, v) in fields {
             check::finite(&format!("{prefix}{name}"), v)?;
+            // Products of three coefficients (det M, M^-1) must stay within the 64-bit range.
+            if v.abs() > max {
+                return Err(UsvError::invalid(
+                    format!("{prefix}{name}"),
+                    v,
+                    format!("|{name}| must not exceed {max:e} (products of coefficients enter M^-1)"),
+                ));
+            }
         }
-        check::positive(&format!("{prefix}m"), self.m)?;
-        check::positive(&format!("{prefix}iz"), self.iz)?;
+        check::squarable(&format!("{prefix}m"), self.m)?;
+        check::squarable(&format!("{prefix}iz"), self.iz)?;
         if self.y_dr != self.n_dv {
             return Err(UsvError::invalid(
                 format!("{prefix}n_dv"),
@@ -253,14 +262,24 @@ impl VesselParams {
                 for l in 0..n {
                     let nu = Vector3::new(step(i, 0), step(j, 1), step(l, 2));
                     let d = self.damping(&nu);
+                    if !d.iter().all(|x| x.is_finite()) {
+                        return Err(UsvError::invalid(
+                            "half_width",
+                            format!("[{:e}, {:e}, {:e}]", half_width[0], half_width[1], half_width[2]),
+                            format!("D(nu) overflows at nu = [{:e}, {:e}, {:e}]", nu[0], nu[1], nu[2]),
+                        ));
+                    }
                     for k in 0..3 {
                         report.min_diag[k] = report.min_diag[k].min(d[(k, k)]);
                     }
-                    let n2 = nu.norm_squared();
-                    if n2 == 0.0 {
+                    // nu^T D nu / |nu|^2 = w^T D w / |w|^2 with w = nu / max|nu_i|: no square of
+                    // nu is formed, so neither tiny nor huge boxes underflow or overflow.
+                    let scale = nu.amax();
+                    if scale == 0.0 {
                         continue;
                     }
-                    let ratio = nu.dot(&(d * nu)) / n2;
+                    let w = nu / scale;
+                    let ratio = w.dot(&(d * w)) / w.norm_squared();
                     if ratio < report.min_ratio {
                         report.min_ratio = ratio;
                         report.argmin = nu;

@@ -260,21 +260,21 @@ fn strict_mode_rejects_an_initial_state_outside_the_barrier() {
     init.eta[1] = 3.0;
     assert_invalid(
         Simulation::new(strict_system(), init, SimConfig::new(1e-3, 1.0)),
-        "initial.eta",
+        "initial.eta[1]",
     );
     // On the bound exactly is outside too (the set is open).
     let mut init = InitialState::paper();
     init.eta[2] = 0.14; // psi_d(0) = 0
     assert_invalid(
         Simulation::new(strict_system(), init, SimConfig::new(1e-3, 1.0)),
-        "initial.eta",
+        "initial.eta[2]",
     );
     // A huge surge error violates z2[0] (b2[0] = 5.8).
     let mut init = InitialState::paper();
     init.nu[0] = 50.0;
     assert_invalid(
         Simulation::new(strict_system(), init, SimConfig::new(1e-3, 1.0)),
-        "initial.nu",
+        "initial.nu[0]",
     );
     // Guarded mode accepts the same states.
     let ctrl = BlfController::new(paper_vessel(), BlfGains::paper(), guarded()).unwrap();
@@ -456,7 +456,8 @@ fn divergent_plant_ends_in_non_finite_not_in_silent_nan() {
     match sim.run(&mut rec, None) {
         Err(UsvError::NonFinite { t, what }) => {
             assert!(t > 0.0 && t < 1.0, "t = {t}");
-            assert!(what.starts_with("eta[") || what.starts_with("nu["), "what = {what}");
+            let named = ["eta[", "nu[", "nu'["].iter().any(|p| what.starts_with(p));
+            assert!(named, "what = {what}");
         }
         other => panic!("expected NonFinite, got {other:?}"),
     }

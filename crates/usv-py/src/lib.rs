@@ -250,6 +250,18 @@ fn simulate_many<'py>(
     Ok(out)
 }
 
+/// The limits of a batch (thread count, total recording memory), checked before any run is
+/// sent anywhere: `simulate_many` calls it on the executor path too.
+#[pyfunction]
+#[pyo3(signature = (specs, threads = 0, record = true))]
+fn check_batch(py: Python<'_>, specs: &Bound<'_, PyList>, threads: usize, record: bool) -> PyResult<()> {
+    let mut parsed = Vec::with_capacity(specs.len());
+    for (i, s) in specs.iter().enumerate() {
+        parsed.push(parse_spec(py, &s, &format!("scenarios[{i}]"))?);
+    }
+    usv_dyn::batch::check_batch(&parsed, threads, record).map_err(|e| usv_error_to_py(py, e))
+}
+
 /// Validate a scenario without running it (raises the same errors `simulate` would).
 #[pyfunction]
 fn validate(py: Python<'_>, spec: &Bound<'_, PyAny>) -> PyResult<()> {
@@ -348,7 +360,8 @@ fn _panic_for_test(py: Python<'_>) -> PyResult<()> {
 mod _core {
     #[pymodule_export]
     use super::{
-        _bench_rust_batch, _panic_for_test, dissipativity, paper_spec, simulate, simulate_many, validate, vessel_preset,
+        _bench_rust_batch, _panic_for_test, check_batch, dissipativity, paper_spec, simulate, simulate_many, validate,
+        vessel_preset,
     };
 
     #[pymodule_export]
@@ -360,4 +373,12 @@ mod _core {
 
     #[pymodule_export]
     const VERSION: &str = env!("CARGO_PKG_VERSION");
+
+    /// Largest `threads` of a batch.
+    #[pymodule_export]
+    const MAX_THREADS: usize = usv_dyn::batch::MAX_THREADS;
+
+    /// Largest total recording memory of a recorded batch (bytes).
+    #[pymodule_export]
+    const MAX_BATCH_RECORD_BYTES: u64 = usv_dyn::batch::MAX_BATCH_RECORD_BYTES;
 }

@@ -131,12 +131,12 @@ impl BlfGains {
     pub fn validate(&self) -> Result<()> {
         check::positive3("controller.k1", &self.k1)?;
         check::positive3("controller.k2", &self.k2)?;
-        check::positive3("controller.b1", &self.b1)?;
-        check::positive3("controller.b2", &self.b2)?;
+        check::squarable3("controller.b1", &self.b1)?;
+        check::squarable3("controller.b2", &self.b2)?;
         check::positive("controller.gamma0", self.gamma0)?;
         check::positive("controller.beta0", self.beta0)?;
-        check::positive("controller.eps", self.eps)?;
-        check::positive("controller.delta", self.delta)?;
+        check::squarable("controller.eps", self.eps)?;
+        check::squarable("controller.delta", self.delta)?;
         Ok(())
     }
 }
@@ -155,6 +155,10 @@ pub struct BlfController {
     a_prev: Vector3<f64>,
 }
 
+/// Smallest guard margin: below it `(1 - margin) b` is within rounding of `b` and the barrier
+/// terms `1/(b^2 - z^2)` at the clamp overflow.
+pub const MIN_MARGIN: f64 = 1e-9;
+
 /// Smallest `|1 + q^T p|` accepted by the Sherman–Morrison solve.
 const MIN_SM_DENOMINATOR: f64 = 1e-9;
 
@@ -165,11 +169,18 @@ impl BlfController {
         match options.pseudo_inverse {
             PseudoInverse::Exact => {}
             PseudoInverse::Damped { rho } => {
-                check::positive("controller.rho", rho)?;
+                check::squarable("controller.rho", rho)?;
             }
         }
         if let BarrierMode::Guarded { margin } = options.barrier {
             check::in_open_unit("controller.margin", margin)?;
+            if margin < MIN_MARGIN {
+                return Err(UsvError::invalid(
+                    "controller.margin",
+                    margin,
+                    format!("must be >= {MIN_MARGIN:e} (a smaller guard clamps within rounding of the bound)"),
+                ));
+            }
         }
         check::non_negative("controller.leakage", options.leakage)?;
         Ok(BlfController {

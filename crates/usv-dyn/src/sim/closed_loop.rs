@@ -108,7 +108,22 @@ impl<C: Controller, R: Reference, D: Disturbance> ClosedLoop<C, R, D> {
             return Err(UsvError::NonFinite { t, what: "tau".into() });
         }
         let tau_sat = self.plant.saturation.apply(&out.tau);
-        dx.plant = self.plant.rates(t, &x.plant, j, &tau_sat); // eqs. (4)-(5)
+        let h = self.plant.force(t, &x.plant);
+        if !h.iter().all(|v| v.is_finite()) {
+            return Err(UsvError::NonFinite {
+                t,
+                what: "disturbance force H".into(),
+            });
+        }
+        dx.plant = self.plant.rates_with_force(t, &x.plant, j, &tau_sat, &h); // eqs. (4)-(5)
+                                                                              // Caught here, the stage that overflowed is named (a NaN would otherwise reach the next
+                                                                              // stage's control law and surface as an unrelated failure, e.g. a singular solve).
+        if let Some(i) = dx.plant.iter().skip(3).position(|v| !v.is_finite()) {
+            return Err(UsvError::NonFinite {
+                t,
+                what: format!("nu'[{i}] (acceleration)"),
+            });
+        }
         dx.xc = out.dxc;
         Ok(())
     }

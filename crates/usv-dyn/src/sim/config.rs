@@ -87,7 +87,7 @@ impl SimConfig {
         let n = (self.duration / self.dt).round();
         if n > MAX_STEPS as f64 {
             return Err(UsvError::ResourceLimit {
-                what: format!("steps (duration / dt = {} / {})", self.duration, self.dt),
+                what: format!("steps (duration / dt = {:e} / {:e} = {n:e})", self.duration, self.dt),
                 needed: n as u64,
                 limit: MAX_STEPS,
             });

@@ -52,6 +52,13 @@ impl<C: Controller, R: Reference, D: Disturbance> Simulation<C, R, D> {
         check::finite3("initial.eta", &initial.eta)?;
         check::finite3("initial.nu", &initial.nu)?;
         let rf = system.reference.sample(config.t0);
+        if !(rf.pos.iter().chain(rf.vel.iter()).chain(rf.acc.iter())).all(|v| v.is_finite()) {
+            return Err(UsvError::invalid(
+                "reference",
+                format!("x_d'' = [{:e}, {:e}, {:e}]", rf.acc[0], rf.acc[1], rf.acc[2]),
+                "x_d, x_d' or x_d'' is not finite at t0: the reference's parameters overflow the 64-bit range",
+            ));
+        }
         let xc0 = system.controller.initial_state();
         if !xc0.all_finite() {
             return Err(UsvError::invalid(
@@ -77,16 +84,17 @@ impl<C: Controller, R: Reference, D: Disturbance> Simulation<C, R, D> {
             Some(Err(UsvError::ConstraintViolated {
                 signal, value, bound, ..
             })) => {
-                let field = match signal {
-                    Signal::Z1(_) => "initial.eta",
-                    Signal::Z2(_) => "initial.nu",
+                // Name the state component the user set, with its own value; the error is the reason.
+                let (field, i, x, error) = match signal {
+                    Signal::Z1(i) => ("initial.eta", i, initial.eta[i], "eta - x_d(t0)"),
+                    Signal::Z2(i) => ("initial.nu", i, initial.nu[i], "nu - alpha(t0)"),
                 };
                 return Err(UsvError::invalid(
-                    field,
-                    format!("{value}"),
+                    format!("{field}[{i}]"),
+                    x,
                     format!(
-                        "initial error |{signal}| = {:.6} is not strictly inside its bound {bound} (strict barrier mode)",
-                        value.abs()
+                        "the initial error {signal} = {error} = {value:.6} is not strictly inside its bound \
+                         {bound} (strict barrier mode)"
                     ),
                 ));
             }
