@@ -6,7 +6,7 @@ use std::sync::atomic::{AtomicBool, AtomicUsize, Ordering};
 use rayon::prelude::*;
 
 use crate::error::{Result, UsvError};
-use crate::sim::Recording;
+use crate::sim::{Recording, DEFAULT_MAX_RECORD_BYTES};
 use crate::spec::{ScenarioSpec, SpecRun};
 
 /// Largest `threads` accepted by [`par_map`] and [`run_batch`]. No more threads than items are
@@ -78,17 +78,27 @@ pub fn check_threads(threads: usize) -> Result<()> {
 }
 
 /// The limits of a batch, checked before any run starts (also by callers that send the runs
-/// elsewhere, e.g. the Python executor path): the thread count, and with `record` the total
-/// recording memory ([`MAX_BATCH_RECORD_BYTES`]).
+/// elsewhere, e.g. the Python executor path): the thread count, and with `record` each run's
+/// recording memory ([`DEFAULT_MAX_RECORD_BYTES`]) and the batch's ([`MAX_BATCH_RECORD_BYTES`]).
 pub fn check_batch(specs: &[ScenarioSpec], threads: usize, record: bool) -> Result<()> {
     check_threads(threads)?;
     if record {
         // Refuse before allocating anything if the recordings together would not fit.
         let mut total: u64 = 0;
-        for spec in specs {
-            if let Ok(n) = spec.config().samples() {
-                total = total.saturating_add(n.saturating_mul(Recording::bytes_per_sample(3)));
+        for (i, spec) in specs.iter().enumerate() {
+            let Ok(n) = spec.config().samples() else { continue };
+            let bytes = n.saturating_mul(Recording::bytes_per_sample(spec.controller_state_dim()));
+            // The limit each run checks before it allocates, checked here before any run starts.
+            if bytes > DEFAULT_MAX_RECORD_BYTES {
+                return Err(UsvError::ResourceLimit {
+                    what: format!(
+                        "recording memory in bytes of scenarios[{i}] ({n} samples; raise record_every or shorten the run)"
+                    ),
+                    needed: bytes,
+                    limit: DEFAULT_MAX_RECORD_BYTES,
+                });
             }
+            total = total.saturating_add(bytes);
         }
         if total > MAX_BATCH_RECORD_BYTES {
             return Err(UsvError::ResourceLimit {

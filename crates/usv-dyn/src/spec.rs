@@ -518,6 +518,14 @@ impl ScenarioSpec {
         }
     }
 
+    /// Dimension of the controller's own state (`[kappa_hat, mu_hat]` or the PID integrators).
+    pub fn controller_state_dim(&self) -> usize {
+        match self.controller {
+            ControllerSpec::Blf(_) | ControllerSpec::Qlf(_) => 2,
+            ControllerSpec::Pid(_) => 3,
+        }
+    }
+
     /// The simulation config this spec describes.
     pub fn config(&self) -> SimConfig {
         SimConfig::new(self.dt, self.duration)
