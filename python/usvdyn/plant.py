@@ -34,8 +34,8 @@ FloatArray = npt.NDArray[np.float64]
 
 #: Vessels in a batch below which :class:`PlantBatch` steps on one thread by default.
 THREADED_FROM = 512
-#: Most threads a :class:`PlantBatch` may start.
-MAX_THREADS = 256
+#: Most threads a :class:`PlantBatch` may start (the batch runners' limit).
+MAX_THREADS = _core.MAX_THREADS
 
 
 def _scenario(
