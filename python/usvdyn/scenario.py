@@ -159,10 +159,8 @@ class Vessel:
         if not mine or self.preset == "custom":
             return e
         k = mine[0]
-        others = ", ".join(c for c in group if c != k)
-        return bad(
-            f"{self.section}.{k}", self.overrides[k], f"{e.reason} (with {others} of the {self.preset!r} preset)"
-        )
+        reason = f"{e.reason} (you set {', '.join(mine)}; the other coefficients are the {self.preset!r} preset's)"
+        return bad(f"{self.section}.{k}", self.overrides[k], reason)
 
     def params(self) -> dict[str, float]:
         """All 23 coefficients (preset merged with overrides)."""
@@ -656,7 +654,7 @@ class Scenario:
         except RecursionError:
             reason = "nested too deeply to parse"
             raise ScenarioFileError(f"{origin} is not a scenario file: {reason}", field=origin, reason=reason) from None
-        except Exception as e:  # any other parser failure (e.g. MemoryError subclasses, ValueError)
+        except Exception as e:  # any other failure of the parser
             reason = f"{type(e).__name__}: {short(str(e))}"
             raise ScenarioFileError(f"{origin} cannot be parsed: {reason}", field=origin, reason=reason) from None
         try:

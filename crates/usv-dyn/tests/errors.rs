@@ -532,3 +532,37 @@ fn error_messages_name_the_problem() {
     };
     assert!(e.to_string().contains("z1[2]"));
 }
+
+/// Issue 13, numbers at the edges: values whose squares overflow are refused by name, the
+/// dissipativity check computes without forming `|nu|^2`, and a count beyond 64 bits is not shown
+/// as `u64::MAX`.
+#[test]
+fn edge_numbers_are_refused_by_name_or_computed_without_overflow() {
+    let mut gains = BlfGains::paper();
+    gains.b1[0] = 1e200;
+    assert_invalid(
+        BlfController::new(paper_vessel(), gains, BlfOptions::default()),
+        "controller.b1[0]",
+    );
+    let mut gains = BlfGains::paper();
+    gains.eps = 1e-160;
+    assert_invalid(
+        BlfController::new(paper_vessel(), gains, BlfOptions::default()),
+        "controller.eps",
+    );
+    let mut p = VesselParams::cybership2_paper();
+    p.m = 1e160;
+    assert_invalid(p.validate("vessel."), "vessel.m");
+
+    let paper = VesselParams::cybership2_paper();
+    let tiny = paper.dissipativity(&Vector3::repeat(1e-200), 5).unwrap();
+    let small = paper.dissipativity(&Vector3::repeat(1e-3), 5).unwrap();
+    assert!(!tiny.is_dissipative() && (tiny.min_ratio - small.min_ratio).abs() < 1e-2);
+    assert_invalid(paper.dissipativity(&Vector3::repeat(1e200), 5), "half_width");
+
+    let e = SimConfig::new(1e-300, 1e300).steps().unwrap_err();
+    let msg = e.to_string();
+    assert!(matches!(e, UsvError::ResourceLimit { needed: u64::MAX, .. }), "{e:?}");
+    assert!(msg.contains("more than 1.8e19") && !msg.contains(&u64::MAX.to_string()), "{msg}");
+    assert!(msg.len() < 200, "{msg}");
+}
