@@ -563,6 +563,9 @@ fn edge_numbers_are_refused_by_name_or_computed_without_overflow() {
     let e = SimConfig::new(1e-300, 1e300).steps().unwrap_err();
     let msg = e.to_string();
     assert!(matches!(e, UsvError::ResourceLimit { needed: u64::MAX, .. }), "{e:?}");
-    assert!(msg.contains("more than 1.8e19") && !msg.contains(&u64::MAX.to_string()), "{msg}");
+    assert!(
+        msg.contains("more than 1.8e19") && !msg.contains(&u64::MAX.to_string()),
+        "{msg}"
+    );
     assert!(msg.len() < 200, "{msg}");
 }
