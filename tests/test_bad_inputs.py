@@ -275,6 +275,26 @@ def test_a_rename_failing_part_way_restores_the_old_set(
     assert leftovers(out, out.parent) == []
 
 
+def test_ctrl_c_during_the_renames_puts_the_old_set_back(
+    old_set: tuple[Path, Path, dict[str, bytes]], capsys: pytest.CaptureFixture[str], monkeypatch: pytest.MonkeyPatch
+) -> None:
+    f, out, before = old_set
+    real_replace = os.replace
+    calls = []
+
+    def interrupted_replace(src: Any, dst: Any) -> None:
+        calls.append(dst)
+        if len(calls) == len(cli.OUTPUTS) + 3:  # the old set is aside, three new files are in
+            raise KeyboardInterrupt
+        real_replace(src, dst)
+
+    monkeypatch.setattr(os, "replace", interrupted_replace)
+    assert cli.main(["run", str(f), "--out", str(out), "--force"]) == 130
+    assert "interrupted" in capsys.readouterr().err
+    assert snapshot(out) == before
+    assert leftovers(out, out.parent) == []
+
+
 def test_an_os_error_while_writing_is_one_line_and_leaves_nothing(
     tmp_path: Path, capsys: pytest.CaptureFixture[str], monkeypatch: pytest.MonkeyPatch
 ) -> None:
@@ -510,6 +530,15 @@ def test_from_toml_str_names_a_non_text_source(source: Any) -> None:
     assert ("decode" in str(info.value)) == isinstance(source, bytes)
 
 
+@pytest.mark.parametrize("path", [None, 3, ["scenario.toml"]])
+def test_file_methods_name_a_bad_path(path: Any, tmp_path: Path) -> None:
+    with pytest.raises(usvdyn.InvalidParameterError) as info:
+        S.from_toml(path)
+    assert info.value.field == "path"
+    with pytest.raises(usvdyn.InvalidParameterError):
+        S.paper().save_toml(path)
+
+
 class OddExecutor(concurrent.futures.Executor):
     def __init__(self, returns: str) -> None:
         self.returns = returns
@@ -704,6 +733,16 @@ def test_a_huge_bad_value_is_shown_by_its_beginning(tmp_path: Path, edit_line: t
     msg = str(info.value)
     assert len(msg) < 500 and str(f) in msg and "..." in msg
     assert len(getattr(info.value, "value", "")) <= 80
+
+
+@pytest.mark.parametrize("source", ["big", "/dev/zero"])
+def test_a_scenario_file_is_not_read_beyond_16_mib(tmp_path: Path, source: str) -> None:
+    f = Path(source) if source.startswith("/") else tmp_path / "big.toml"
+    if source == "big":
+        f.write_text(S.paper().to_toml() + "# " + "x" * (17 << 20) + "\n", encoding="utf-8")
+    with pytest.raises(usvdyn.ScenarioFileError, match="larger than 16 MiB") as info:
+        S.from_toml(f)
+    assert str(f) in str(info.value)
 
 
 def test_a_bad_value_in_a_file_names_the_file(tmp_path: Path) -> None:

@@ -157,8 +157,8 @@ def _publish(out: str, write: Callable[[str], object], marker: str) -> None:
 
 
 def _swap_in(staging: str, out: str, order: Sequence[str], marker: str) -> None:
-    """Move the old entries of ``order`` aside (into ``staging``), then the new ones in; on an
-    OS error put everything back as it was and re-raise."""
+    """Move the old entries of ``order`` aside (into ``staging``), then the new ones in; on any
+    failure (an OS error, Ctrl-C) put everything back as it was and re-raise."""
     old = _new_dir(staging, ".old-")
     moved: list[str] = []
     placed: list[str] = []
@@ -171,7 +171,7 @@ def _swap_in(staging: str, out: str, order: Sequence[str], marker: str) -> None:
         for n in order:
             os.replace(os.path.join(staging, n), os.path.join(out, n))
             placed.append(n)
-    except OSError as e:
+    except BaseException as e:
         failed: list[str] = []
         for n in placed:
             try:
@@ -187,7 +187,8 @@ def _swap_in(staging: str, out: str, order: Sequence[str], marker: str) -> None:
             kept = os.path.join(os.path.dirname(os.path.abspath(out)), "usvdyn-previous-" + secrets.token_hex(4))
             shutil.move(old, kept)
             raise UsageError(
-                f"cannot write the outputs ({e.strerror}) and could not restore {', '.join(failed)}; "
+                f"cannot write the outputs ({getattr(e, 'strerror', None) or type(e).__name__}) and could not "
+                f"restore {', '.join(failed)}; "
                 f"the previous files are in {_q(kept)}"
             ) from None
         raise

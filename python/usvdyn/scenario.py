@@ -80,6 +80,8 @@ VESSEL_COEFFICIENTS: tuple[str, ...] = (
     "y_v", "y_vv", "y_rv", "y_r", "y_vr", "y_rr", "n_v", "n_vv", "n_rv", "n_r", "n_vr", "n_rr",
 )  # fmt: skip
 VESSEL_PRESETS = ("paper", "skjetne2004", "custom")
+#: Largest scenario file :meth:`Scenario.from_toml` reads.
+MAX_SCENARIO_FILE_BYTES = 16 << 20
 
 
 # ----------------------------------------------------------------------------------------- vessel
@@ -668,14 +670,17 @@ class Scenario:
     @classmethod
     def from_toml(cls, path: str | os.PathLike[str]) -> Scenario:
         """Load a scenario file (every key is required; see :meth:`to_toml` for a complete one)."""
-        p = os.fspath(path)
+        p = _path_arg(path)
         try:
             with open(p, "rb") as fh:
-                raw = fh.read()
+                raw = fh.read(MAX_SCENARIO_FILE_BYTES + 1)  # /dev/zero or a 10 GB file: not read whole
         except FileNotFoundError:
             raise ScenarioFileError(f"scenario file {p!r} does not exist", field=p, reason="no such file") from None
         except OSError as e:
             raise ScenarioFileError(f"cannot read scenario file {p!r}: {e.strerror}", field=p, reason=str(e)) from None
+        if len(raw) > MAX_SCENARIO_FILE_BYTES:
+            reason = f"larger than {MAX_SCENARIO_FILE_BYTES >> 20} MiB (a scenario file is a few kB)"
+            raise ScenarioFileError(f"scenario file {p!r} is {reason}", field=p, reason=reason)
         try:
             text_ = raw.decode("utf-8")
         except UnicodeDecodeError as e:
@@ -684,7 +689,7 @@ class Scenario:
         return cls.from_toml_str(text_, origin=repr(p))
 
     def save_toml(self, path: str | os.PathLike[str]) -> None:
-        with open(path, "w", encoding="utf-8") as fh:
+        with open(_path_arg(path), "w", encoding="utf-8") as fh:
             fh.write(self.to_toml())
 
     # ---- paths
@@ -716,6 +721,12 @@ class Scenario:
             "disturbance": dist,
             "controller": self.controller._to_core(),
         }
+
+
+def _path_arg(path: object) -> str:
+    if not isinstance(path, (str, bytes, os.PathLike)):
+        raise bad("path", path, "must be a file path (str, bytes or os.PathLike)")
+    return os.fsdecode(os.fspath(path))
 
 
 def _in_file(e: UsvError, origin: str) -> UsvError:
