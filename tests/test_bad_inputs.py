@@ -539,6 +539,15 @@ def test_file_methods_name_a_bad_path(path: Any, tmp_path: Path) -> None:
         S.paper().save_toml(path)
 
 
+def test_factories_name_what_they_do_not_know() -> None:
+    with pytest.raises(usvdyn.InvalidParameterError) as info:
+        S.paper(speed=3.0)
+    assert info.value.field == "speed" and "known: name" in info.value.reason
+    with pytest.raises(usvdyn.InvalidParameterError) as info:
+        S.paper().with_values([("dt", 1e-3)])  # type: ignore[arg-type]
+    assert info.value.field == "values"
+
+
 class OddExecutor(concurrent.futures.Executor):
     def __init__(self, returns: str) -> None:
         self.returns = returns

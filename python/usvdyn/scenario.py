@@ -604,6 +604,10 @@ class Scenario:
         completes: the paper's own run leaves and re-enters the constraint set on z1[2].
         Keyword arguments replace top-level fields or sections (e.g. ``duration=10``).
         """
+        known = [f.name for f in dataclasses.fields(cls)]
+        for k, v in changes.items():
+            if k not in known:
+                raise bad(k, v, "unknown field of Scenario (known: " + ", ".join(known) + ")")
         base = cls(name="paper")
         return dataclasses.replace(base, **changes) if changes else base
 
@@ -696,6 +700,8 @@ class Scenario:
     def with_values(self, values: Mapping[str, Any]) -> Scenario:
         """A copy with fields replaced by dotted path, e.g. ``{"controller.k2": [1, 40, 0.01],
         "disturbance.seed": 3, "initial.eta[2]": 0.1}``. Paths name TOML keys."""
+        if not isinstance(values, Mapping):
+            raise bad("values", values, "must be a mapping of field paths to values")
         d = self.to_dict()
         for path, value in values.items():
             _set_path(d, path, value)
