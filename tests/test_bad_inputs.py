@@ -744,11 +744,13 @@ def test_a_huge_bad_value_is_shown_by_its_beginning(tmp_path: Path, edit_line: t
     assert len(getattr(info.value, "value", "")) <= 80
 
 
-@pytest.mark.parametrize("source", ["big", "/dev/zero"])
-def test_a_scenario_file_is_not_read_beyond_16_mib(tmp_path: Path, source: str) -> None:
-    f = Path(source) if source.startswith("/") else tmp_path / "big.toml"
-    if source == "big":
-        f.write_text(S.paper().to_toml() + "# " + "x" * (17 << 20) + "\n", encoding="utf-8")
+@pytest.mark.parametrize("extra", [17 << 20, 40 << 20])
+def test_a_scenario_file_is_not_read_beyond_16_mib(tmp_path: Path, extra: int) -> None:
+    # (Not /dev/zero: were the limit ever lost, that test would eat the machine's memory.)
+    f = tmp_path / "big.toml"
+    with open(f, "w", encoding="utf-8") as fh:
+        fh.write(S.paper().to_toml() + "# ")
+        fh.write("x" * extra)
     with pytest.raises(usvdyn.ScenarioFileError, match="larger than 16 MiB") as info:
         S.from_toml(f)
     assert str(f) in str(info.value)
