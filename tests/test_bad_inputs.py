@@ -432,7 +432,7 @@ def test_threads_are_capped(threads: int) -> None:
         usvdyn.compare(seeds=0, duration=0.1, threads=threads)
 
 
-def test_the_thread_cap_is_the_cores_too() -> None:
+def test_the_thread_cap_holds_in_the_core_too() -> None:
     with pytest.raises(usvdyn.InvalidParameterError, match="threads"):
         usvdyn._core.check_batch([S.paper()._to_core()], 257, False)
     # At the cap, one scenario runs (on one thread: never more threads than scenarios).
