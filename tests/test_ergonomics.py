@@ -28,7 +28,7 @@ def test_a_file_with_several_problems_reports_them_all() -> None:
     e = info.value
     fields = [p.field for p in e.problems]
     assert fields == ["extra", "vessel.coriolis", "initial.speed", "disturbance.kind", "controller.gama0"]
-    assert e.field == "extra" and str(e).startswith("5 problems:")
+    assert e.field == "extra" and str(e).startswith("<string>: 5 problems:")  # the origin first
     assert len(str(e).splitlines()) == 6
     text = str(e)
     assert "`vessel.coriolis` = 'printd'" in text and "(did you mean `printed`?)" in text
@@ -88,6 +88,6 @@ def test_the_cli_prints_every_problem_and_writes_nothing(tmp_path: Path, capsys:
     f.write_text(broken())
     assert main(["run", str(f), "--out", str(tmp_path / "o")]) == 2
     err = capsys.readouterr().err
-    assert err.startswith("usvdyn: error: 5 problems:")
+    assert err.startswith(f"usvdyn: error: {str(f)!r}: 5 problems:")  # the file named first
     assert len(err.strip().splitlines()) == 6
     assert not (tmp_path / "o").exists()

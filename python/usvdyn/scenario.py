@@ -17,6 +17,7 @@ from __future__ import annotations
 
 import dataclasses
 import functools
+import math
 import os
 import sys
 from collections.abc import Mapping
@@ -36,16 +37,18 @@ from ._fields import (
     bad,
     check_keys,
     choice,
+    clip,
     coerce,
     combine,
     hint_frozen,
     integer,
     num,
+    short,
     suggest,
     text,
     vec,
 )
-from .errors import InvalidParameterError, ScenarioFileError
+from .errors import InvalidParameterError, ScenarioFileError, UsvError
 
 if sys.version_info >= (3, 11):
     import tomllib
@@ -81,6 +84,8 @@ VESSEL_COEFFICIENTS: tuple[str, ...] = (
     "y_v", "y_vv", "y_rv", "y_r", "y_vr", "y_rr", "n_v", "n_vv", "n_rv", "n_r", "n_vr", "n_rr",
 )  # fmt: skip
 VESSEL_PRESETS = ("paper", "skjetne2004", "custom")
+#: Largest scenario file :meth:`Scenario.from_toml` reads.
+MAX_SCENARIO_FILE_BYTES = 16 << 20
 
 
 # ----------------------------------------------------------------------------------------- vessel
@@ -101,15 +106,15 @@ class Vessel:
 
     def __post_init__(self) -> None:
         s = self.section
-        as_choice(f"{s}.preset", self.preset, VESSEL_PRESETS)
-        as_choice(f"{s}.coriolis", self.coriolis, ("skew_symmetric", "printed"))
+        object.__setattr__(self, "preset", as_choice(f"{s}.preset", self.preset, VESSEL_PRESETS))
+        object.__setattr__(self, "coriolis", as_choice(f"{s}.coriolis", self.coriolis, ("skew_symmetric", "printed")))
         if not isinstance(self.overrides, Mapping):
             raise bad(f"{s}.overrides", self.overrides, "must be a mapping of coefficient names to numbers")
         clean: dict[str, float] = {}
         for k, v in self.overrides.items():
             if k not in VESSEL_COEFFICIENTS:
                 raise bad(f"{s}.{k}", v, "unknown vessel coefficient (known: " + ", ".join(VESSEL_COEFFICIENTS) + ")")
-            clean[k] = as_float(f"{s}.{k}", v)
+            clean[str(k)] = as_float(f"{s}.{k}", v)
         if self.preset == "custom":
             missing = [k for k in VESSEL_COEFFICIENTS if k not in clean]
             if missing:
@@ -134,9 +139,34 @@ class Vessel:
         (smallest ``nu^T D nu / |nu|^2``), ``argmin`` (where) and ``min_diag`` (smallest ``d_ii``
         per axis; negative = anti-damped). The paper's set: ``min_diag[2] <= -4`` (anti-damped yaw)."""
         hw = as_vec("half_width", half_width, 3)
-        r = dict(_core.dissipativity(self.params(), list(hw), as_int("n", n, minimum=2, maximum=201)))
+        points = as_int("n", n, minimum=2, maximum=201)
+        try:
+            r = dict(_core.dissipativity(self.params(), list(hw), points))
+        except InvalidParameterError as e:
+            raise self._blame(e) from None
         r["dissipative"] = r["min_ratio"] > 0.0
         return r
+
+    #: The coefficients each inertia check of the core involves, by the field the core names.
+    _INERTIA_GROUPS: ClassVar[dict[str, tuple[str, ...]]] = {
+        "x_du": ("m", "x_du"),
+        "n_dv": ("y_dr", "n_dv"),
+        "n_dr": ("m", "iz", "xg", "y_dv", "y_dr", "n_dv", "n_dr"),
+    }
+
+    def _blame(self, e: InvalidParameterError) -> InvalidParameterError:
+        """The core names one coefficient of a failed inertia check (e.g. ``n_dr`` for the
+        sway-yaw block); if the user did not set that one, name the one they set."""
+        name = e.field.removeprefix(f"{self.section}.")
+        group = self._INERTIA_GROUPS.get(name)
+        if not e.field.startswith(f"{self.section}.") or group is None or name in self.overrides:
+            return e
+        mine = [k for k in self.overrides if k in group]
+        if not mine or self.preset == "custom":
+            return e
+        k = mine[0]
+        reason = f"{e.reason} (you set {', '.join(mine)}; the other coefficients are the {self.preset!r} preset's)"
+        return bad(f"{self.section}.{k}", self.overrides[k], reason)
 
     def params(self) -> dict[str, float]:
         """All 23 coefficients (preset merged with overrides)."""
@@ -461,11 +491,15 @@ class PidController(Section):
     @classmethod
     def tuned(cls, omega_n: float, **changes: Any) -> PidController:
         """Critically damped per axis at natural frequency ``omega_n`` (rad/s) on CyberShip II's inertia."""
-        w = as_float("controller.omega_n", omega_n)
+        w = as_float("omega_n", omega_n)
+        if w <= 0.0:
+            raise bad("omega_n", omega_n, "must be > 0")
         m = (25.8, 33.8, 2.76)
         kp = (m[0] * w * w, m[1] * w * w, m[2] * w * w)
         kd = (2.0 * m[0] * w, 2.0 * m[1] * w, 2.0 * m[2] * w)
         ki = (kp[0] * w / 10.0, kp[1] * w / 10.0, kp[2] * w / 10.0)
+        if not all(math.isfinite(g) and g > 0.0 for g in (*kp, *kd, *ki)):
+            raise bad("omega_n", omega_n, "the gains m omega_n^2, 2 m omega_n, m omega_n^3 / 10 must be finite and > 0")
         return cls(kp=kp, kd=kd, ki=ki, **changes)
 
     def _to_core(self) -> dict[str, Any]:
@@ -506,10 +540,10 @@ def _section_from(table: Mapping[str, Any], path: str, registry: Mapping[str, ty
     kind = table["kind"]
     if not isinstance(kind, str) or kind not in registry:
         raise ScenarioFileError(
-            f"invalid parameter `{path}.kind` = {kind!r}{suggest(kind, registry)}: must be one of "
+            f"invalid parameter `{path}.kind` = {short(kind)}{suggest(kind, registry)}: must be one of "
             + ", ".join(repr(k) for k in registry),
             field=f"{path}.kind",
-            value=repr(kind),
+            value=short(kind),
             reason="unknown kind",
         )
     return registry[kind].from_dict(table, path)
@@ -555,7 +589,10 @@ class Scenario:
             v = getattr(self, name)
             if not isinstance(v, types):
                 raise bad(name, v, "must be one of " + ", ".join(t.__name__ for t in types))
-        _core.validate(self._to_core())
+        try:
+            _core.validate(self._to_core())
+        except InvalidParameterError as e:
+            raise self.vessel._blame(e) from None
 
     def _path(self, name: str) -> str:
         return name
@@ -572,6 +609,10 @@ class Scenario:
         completes: the paper's own run leaves and re-enters the constraint set on z1[2].
         Keyword arguments replace top-level fields or sections (e.g. ``duration=10``).
         """
+        known = [f.name for f in dataclasses.fields(cls)]
+        for k, v in changes.items():
+            if k not in known:
+                raise bad(k, v, "unknown field of Scenario (known: " + ", ".join(known) + ")")
         base = cls(name="paper")
         return dataclasses.replace(base, **changes) if changes else base
 
@@ -627,37 +668,67 @@ class Scenario:
 
     @classmethod
     def from_toml_str(cls, source: str, origin: str = "<string>") -> Scenario:
+        """Read a scenario from TOML text. Any failure, of the parser or of a value, raises a
+        :class:`~usvdyn.UsvError` whose message starts with ``origin`` (the file name for
+        :meth:`from_toml`); parser errors give the line."""
+        if not isinstance(origin, str):
+            raise bad("origin", origin, "must be a string naming where the text came from")
+        if not isinstance(source, str):
+            hint = (
+                " (decode bytes first, or use Scenario.from_toml(path))"
+                if isinstance(source, (bytes, bytearray))
+                else ""
+            )
+            raise bad("source", source, f"must be TOML text (a str), not {type(source).__name__}{hint}")
         try:
             d = tomllib.loads(source)
         except tomllib.TOMLDecodeError as e:
             raise ScenarioFileError(f"{origin} is not valid TOML: {e}", field=origin, reason=str(e)) from None
-        return cls.from_dict(d)
+        except RecursionError:
+            reason = "nested too deeply to parse"
+            raise ScenarioFileError(f"{origin} is not a scenario file: {reason}", field=origin, reason=reason) from None
+        except Exception as e:  # any other failure of the parser
+            reason = f"{type(e).__name__}: {short(str(e))}"
+            raise ScenarioFileError(f"{origin} cannot be parsed: {reason}", field=origin, reason=reason) from None
+        try:
+            return cls.from_dict(d)
+        except RecursionError:
+            reason = "nested too deeply"
+            raise ScenarioFileError(f"{origin}: {reason}", field=origin, reason=reason) from None
+        except UsvError as e:
+            raise _in_file(e, origin) from None
 
     @classmethod
     def from_toml(cls, path: str | os.PathLike[str]) -> Scenario:
         """Load a scenario file (every key is required; see :meth:`to_toml` for a complete one)."""
-        p = os.fspath(path)
+        p = _path_arg(path)
         try:
             with open(p, "rb") as fh:
-                raw = fh.read()
+                raw = fh.read(MAX_SCENARIO_FILE_BYTES + 1)  # /dev/zero or a 10 GB file: not read whole
         except FileNotFoundError:
             raise ScenarioFileError(f"scenario file {p!r} does not exist", field=p, reason="no such file") from None
         except OSError as e:
             raise ScenarioFileError(f"cannot read scenario file {p!r}: {e.strerror}", field=p, reason=str(e)) from None
+        if len(raw) > MAX_SCENARIO_FILE_BYTES:
+            reason = f"larger than {MAX_SCENARIO_FILE_BYTES >> 20} MiB (a scenario file is a few kB)"
+            raise ScenarioFileError(f"scenario file {p!r} is {reason}", field=p, reason=reason)
         try:
             text_ = raw.decode("utf-8")
-        except UnicodeDecodeError:
-            raise ScenarioFileError(f"{p!r} is not UTF-8 text", field=p, reason="not UTF-8") from None
+        except UnicodeDecodeError as e:
+            line = raw[: e.start].count(b"\n") + 1
+            raise ScenarioFileError(f"{p!r} is not UTF-8 text (line {line})", field=p, reason="not UTF-8") from None
         return cls.from_toml_str(text_, origin=repr(p))
 
     def save_toml(self, path: str | os.PathLike[str]) -> None:
-        with open(path, "w", encoding="utf-8") as fh:
+        with open(_path_arg(path), "w", encoding="utf-8") as fh:
             fh.write(self.to_toml())
 
     # ---- paths
     def with_values(self, values: Mapping[str, Any]) -> Scenario:
         """A copy with fields replaced by dotted path, e.g. ``{"controller.k2": [1, 40, 0.01],
         "disturbance.seed": 3, "initial.eta[2]": 0.1}``. Paths name TOML keys."""
+        if not isinstance(values, Mapping):
+            raise bad("values", values, "must be a mapping of field paths to values")
         d = self.to_dict()
         for path, value in values.items():
             _set_path(d, path, value)
@@ -685,6 +756,20 @@ class Scenario:
         }
 
 
+def _path_arg(path: object) -> str:
+    if not isinstance(path, (str, bytes, os.PathLike)):
+        raise bad("path", path, "must be a file path (str, bytes or os.PathLike)")
+    return os.fsdecode(os.fspath(path))
+
+
+def _in_file(e: UsvError, origin: str) -> UsvError:
+    """The same error, its message prefixed with the file (or text) it came from."""
+    cls, args = e.__reduce__()
+    made = cls(f"{origin}: {args[0]}", *args[1:])
+    made.__dict__.update(e.__dict__)
+    return made
+
+
 def _set_path(d: dict[str, Any], path: str, value: Any) -> None:
     if not isinstance(path, str) or not path:
         raise bad("path", path, "must be a dotted field path such as 'controller.k2'")
@@ -703,7 +788,7 @@ def _set_path(d: dict[str, Any], path: str, value: Any) -> None:
         if not isinstance(node, dict) or (p not in node and not (last and node is vessel_table)):
             hint = suggest(p, node, ".".join(parts[:i]) + "." if i else "") if isinstance(node, dict) else ""
             raise ScenarioFileError(
-                f"unknown field path `{path}`{hint}", field=path, value=repr(value), reason="unknown field"
+                f"unknown field path `{clip(path)}`{hint}", field=path, value=short(value), reason="unknown field"
             )
         if last:
             if index is None:

@@ -260,21 +260,21 @@ fn strict_mode_rejects_an_initial_state_outside_the_barrier() {
     init.eta[1] = 3.0;
     assert_invalid(
         Simulation::new(strict_system(), init, SimConfig::new(1e-3, 1.0)),
-        "initial.eta",
+        "initial.eta[1]",
     );
     // On the bound exactly is outside too (the set is open).
     let mut init = InitialState::paper();
     init.eta[2] = 0.14; // psi_d(0) = 0
     assert_invalid(
         Simulation::new(strict_system(), init, SimConfig::new(1e-3, 1.0)),
-        "initial.eta",
+        "initial.eta[2]",
     );
     // A huge surge error violates z2[0] (b2[0] = 5.8).
     let mut init = InitialState::paper();
     init.nu[0] = 50.0;
     assert_invalid(
         Simulation::new(strict_system(), init, SimConfig::new(1e-3, 1.0)),
-        "initial.nu",
+        "initial.nu[0]",
     );
     // Guarded mode accepts the same states.
     let ctrl = BlfController::new(paper_vessel(), BlfGains::paper(), guarded()).unwrap();
@@ -456,7 +456,8 @@ fn divergent_plant_ends_in_non_finite_not_in_silent_nan() {
     match sim.run(&mut rec, None) {
         Err(UsvError::NonFinite { t, what }) => {
             assert!(t > 0.0 && t < 1.0, "t = {t}");
-            assert!(what.starts_with("eta[") || what.starts_with("nu["), "what = {what}");
+            let named = ["eta[", "nu[", "nu'["].iter().any(|p| what.starts_with(p));
+            assert!(named, "what = {what}");
         }
         other => panic!("expected NonFinite, got {other:?}"),
     }
@@ -530,4 +531,41 @@ fn error_messages_name_the_problem() {
         bound: 0.14,
     };
     assert!(e.to_string().contains("z1[2]"));
+}
+
+/// Issue 13, numbers at the edges: values whose squares overflow are refused by name, the
+/// dissipativity check computes without forming `|nu|^2`, and a count beyond 64 bits is not shown
+/// as `u64::MAX`.
+#[test]
+fn edge_numbers_are_refused_by_name_or_computed_without_overflow() {
+    let mut gains = BlfGains::paper();
+    gains.b1[0] = 1e200;
+    assert_invalid(
+        BlfController::new(paper_vessel(), gains, BlfOptions::default()),
+        "controller.b1[0]",
+    );
+    let mut gains = BlfGains::paper();
+    gains.eps = 1e-160;
+    assert_invalid(
+        BlfController::new(paper_vessel(), gains, BlfOptions::default()),
+        "controller.eps",
+    );
+    let mut p = VesselParams::cybership2_paper();
+    p.m = 1e160;
+    assert_invalid(p.validate("vessel."), "vessel.m");
+
+    let paper = VesselParams::cybership2_paper();
+    let tiny = paper.dissipativity(&Vector3::repeat(1e-200), 5).unwrap();
+    let small = paper.dissipativity(&Vector3::repeat(1e-3), 5).unwrap();
+    assert!(!tiny.is_dissipative() && (tiny.min_ratio - small.min_ratio).abs() < 1e-2);
+    assert_invalid(paper.dissipativity(&Vector3::repeat(1e200), 5), "half_width");
+
+    let e = SimConfig::new(1e-300, 1e300).steps().unwrap_err();
+    let msg = e.to_string();
+    assert!(matches!(e, UsvError::ResourceLimit { needed: u64::MAX, .. }), "{e:?}");
+    assert!(
+        msg.contains("more than 1.8e19") && !msg.contains(&u64::MAX.to_string()),
+        "{msg}"
+    );
+    assert!(msg.len() < 200, "{msg}");
 }
