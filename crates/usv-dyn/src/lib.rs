@@ -73,6 +73,7 @@ pub mod batch;
 pub mod controller;
 pub mod disturbance;
 pub mod error;
+pub mod guidance;
 pub mod integrator;
 pub mod plant;
 pub mod plant_batch;

@@ -1,0 +1,168 @@
+//! Line-of-sight steering (Fossen 2021, sec. 12.4): the heading that points at a spot a
+//! lookahead distance `Delta` ahead of the vessel's projection on the path,
+//!
+//! ```text
+//! LOS   psi_los = gamma_k - atan(e / Delta)                                  (12.78)
+//! ILOS  psi_los = gamma_k - atan((e + sigma e_i) / Delta),                    (12.108)
+//!       e_i'    = Delta e / (Delta^2 + (e + sigma e_i)^2)
+//! ```
+//!
+//! with `gamma_k` the path angle and `e` the cross-track error of the active segment
+//! ([`super::path`]). ILOS is the integral LOS of Børhaug, Pavlov and Pettersen (2008): its
+//! integral state `e_i` is part of the closed-loop state, integrated with the plant. The
+//! denominator makes `e_i'` bounded by `1/2` (anti-windup by construction).
+//!
+//! Physics the tests check (a vessel that turns instantly to `psi_los`, speed `U`, body-frame
+//! sideslip velocity `v_c`, straight path): `e' = U sin(psi - gamma) + v_c cos(psi - gamma)`, so
+//! - LOS without sideslip: `e' = -U e / sqrt(Delta^2 + e^2)`;
+//! - LOS with sideslip: `e` settles at `e_ss = Delta v_c / U` (it steers as if on the path);
+//! - ILOS with sideslip: `e -> 0` and `sigma e_i -> Delta v_c / U` (the crab angle is learnt).
+//!
+//! The lookahead is constant, or shrinks with the cross-track error (Fossen 2021, eq. 12.80):
+//! `Delta(e) = (Delta_max - Delta_min) exp(-gamma_e e^2) + Delta_min`, steering harder when far
+//! from the path and gently near it.
+
+use crate::error::{check, Result, UsvError};
+
+/// Largest lookahead distance (m), so that every square formed from it stays finite.
+pub const MAX_LOOKAHEAD: f64 = 1.0e9;
+
+/// The lookahead distance `Delta`.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum Lookahead {
+    /// `Delta` fixed.
+    Constant { delta: f64 },
+    /// `Delta(e) = (max - min) exp(-gamma e^2) + min`.
+    CrossTrack { min: f64, max: f64, gamma: f64 },
+}
+
+impl Lookahead {
+    /// Validate; `prefix` names the section (e.g. `"reference."`).
+    pub fn validated(self, prefix: &str) -> Result<Self> {
+        let bounded = |name: &str, v: f64| -> Result<()> {
+            check::positive(&format!("{prefix}{name}"), v)?;
+            if v > MAX_LOOKAHEAD {
+                return Err(UsvError::invalid(
+                    format!("{prefix}{name}"),
+                    v,
+                    format!("must not exceed {MAX_LOOKAHEAD:e} m"),
+                ));
+            }
+            Ok(())
+        };
+        match self {
+            Lookahead::Constant { delta } => bounded("lookahead", delta)?,
+            Lookahead::CrossTrack { min, max, gamma } => {
+                bounded("lookahead", max)?;
+                bounded("lookahead_min", min)?;
+                if min > max {
+                    return Err(UsvError::invalid(
+                        format!("{prefix}lookahead_min"),
+                        min,
+                        format!("must not exceed lookahead = {max}"),
+                    ));
+                }
+                check::non_negative(&format!("{prefix}lookahead_gamma"), gamma)?;
+            }
+        }
+        Ok(self)
+    }
+
+    /// `Delta(e)`.
+    #[inline]
+    pub fn delta(&self, e: f64) -> f64 {
+        match *self {
+            Lookahead::Constant { delta } => delta,
+            // exp of a non-positive number: in (0, 1], never overflows.
+            Lookahead::CrossTrack { min, max, gamma } => (max - min) * (-gamma * e * e).exp() + min,
+        }
+    }
+}
+
+/// Which steering law.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum LosLaw {
+    /// Proportional LOS: no state.
+    Los,
+    /// Integral LOS with gain `sigma > 0` on the integral state.
+    Ilos { sigma: f64 },
+}
+
+/// A LOS law with its lookahead.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct LineOfSight {
+    pub law: LosLaw,
+    pub lookahead: Lookahead,
+}
+
+impl LineOfSight {
+    /// Validate; `prefix` names the section.
+    pub fn new(law: LosLaw, lookahead: Lookahead, prefix: &str) -> Result<Self> {
+        if let LosLaw::Ilos { sigma } = law {
+            check::positive(&format!("{prefix}ilos_gain"), sigma)?;
+            if sigma > 1.0e6 {
+                return Err(UsvError::invalid(format!("{prefix}ilos_gain"), sigma, "must not exceed 1e6"));
+            }
+        }
+        Ok(LineOfSight {
+            law,
+            lookahead: lookahead.validated(prefix)?,
+        })
+    }
+
+    /// `(psi_los, e_i')` for path angle `gamma`, cross-track error `e` and integral state `e_i`.
+    #[inline]
+    pub fn command(&self, gamma: f64, e: f64, e_i: f64) -> (f64, f64) {
+        let delta = self.lookahead.delta(e);
+        match self.law {
+            LosLaw::Los => (gamma - (e / delta).atan(), 0.0),
+            LosLaw::Ilos { sigma } => {
+                let w = e + sigma * e_i;
+                // Delta e / (Delta^2 + w^2) = (Delta / h)(e / h), h = hypot(Delta, w): no overflow.
+                let h = delta.hypot(w);
+                (gamma - (w / delta).atan(), (delta / h) * (e / h))
+            }
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn lookahead_shrinks_with_the_cross_track_error() {
+        let l = Lookahead::CrossTrack {
+            min: 1.0,
+            max: 5.0,
+            gamma: 0.5,
+        };
+        assert_eq!(l.delta(0.0), 5.0);
+        assert!((l.delta(2.0) - (4.0 * (-2.0f64).exp() + 1.0)).abs() < 1e-15);
+        assert!((l.delta(1e200) - 1.0).abs() < 1e-15);
+    }
+
+    #[test]
+    fn steering_points_back_at_the_path() {
+        let los = LineOfSight::new(LosLaw::Los, Lookahead::Constant { delta: 2.0 }, "r.").unwrap();
+        // Left of an eastward path (e > 0): steer right (psi < 0), at 45 deg when e = Delta.
+        let (psi, _) = los.command(0.0, 2.0, 0.0);
+        assert!((psi + std::f64::consts::FRAC_PI_4).abs() < 1e-15);
+        let ilos = LineOfSight::new(LosLaw::Ilos { sigma: 0.5 }, Lookahead::Constant { delta: 2.0 }, "r.").unwrap();
+        let (_, rate) = ilos.command(0.0, 1e300, 1e300);
+        assert!(rate.is_finite() && rate.abs() <= 0.5);
+    }
+
+    #[test]
+    fn bad_lookaheads_name_their_field() {
+        let e = |l: Lookahead| l.validated("reference.").unwrap_err().to_string();
+        assert!(e(Lookahead::Constant { delta: 0.0 }).contains("reference.lookahead"));
+        assert!(e(Lookahead::Constant { delta: f64::NAN }).contains("reference.lookahead"));
+        let m = e(Lookahead::CrossTrack {
+            min: 3.0,
+            max: 2.0,
+            gamma: 1.0,
+        });
+        assert!(m.contains("reference.lookahead_min"), "{m}");
+    }
+}
