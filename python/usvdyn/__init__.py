@@ -46,6 +46,7 @@ from .scenario import (
     SeaDisturbance,
     SinusoidalDisturbance,
     Vessel,
+    WaypointsReference,
     Waves,
     Wind,
 )
@@ -88,6 +89,7 @@ __all__ = [
     "StateError",
     "UsvError",
     "Vessel",
+    "WaypointsReference",
     "Waves",
     "Wind",
     "__version__",

@@ -6,7 +6,7 @@ A :class:`Scenario` is made of sections that mirror its TOML file one to one::
     [initial]      eta, nu
     [saturation]   tau_max
     [vessel]       preset, coriolis, and any coefficient overriding the preset
-    [reference]    kind = "paper" | "circle" | "line", and its fields
+    [reference]    kind = "paper" | "circle" | "line" | "waypoints", and its fields
     [disturbance]  kind = "none" | "constant" | "sinusoidal" | "gauss_markov", and its fields
     [controller]   kind = "blf" | "qlf", gains, bounds and the paper's open options
 
@@ -20,7 +20,7 @@ import functools
 import math
 import os
 import sys
-from collections.abc import Mapping
+from collections.abc import Iterable, Mapping
 from dataclasses import dataclass, field
 from typing import Any, ClassVar, NamedTuple, Union
 
@@ -75,6 +75,7 @@ __all__ = [
     "SeaDisturbance",
     "SinusoidalDisturbance",
     "Vessel",
+    "WaypointsReference",
     "Waves",
     "Wind",
 ]
@@ -249,8 +250,73 @@ class LineReference(_TimeReference):
     kind: ClassVar[str] = "line"
 
 
-Reference = Union[PaperReference, CircleReference, LineReference]  # noqa: UP007 (runtime alias on 3.10)
-_REFERENCES: dict[str, type[Section]] = {c.kind: c for c in (PaperReference, CircleReference, LineReference)}
+LAWNMOWER: tuple[tuple[float, float], ...] = ((0.0, 0.0), (12.0, 0.0), (12.0, 3.0), (0.0, 3.0), (0.0, 6.0), (12.0, 6.0))
+
+
+@dataclass(frozen=True)
+class WaypointsReference(Section):
+    """Waypoint guidance: a target point moving along the polyline ``points`` at ``speed``, the
+    heading from line-of-sight (``guidance = "los"``) or integral LOS (``"ilos"``), both through a
+    third-order reference model (``model_omega``, ``model_zeta`` per axis ``x, y, psi``) that
+    makes ``x_d`` C^2. See the README section "Waypoints and line-of-sight" for the equations.
+    The default is a lawnmower survey of six waypoints (three 12 m legs, 3 m apart)."""
+
+    points: tuple[tuple[float, float], ...] = LAWNMOWER
+    speed: float = num(0.4, "target-point speed U (m/s)")
+    speed_profile: str = choice("slow_down", ("constant", "slow_down"), "slow down before the last waypoint?")
+    slow_down_distance: float = num(2.0, "slow-down distance before the last waypoint (m)")
+    guidance: str = choice("los", ("los", "ilos"), "steering law")
+    ilos_gain: float = num(0.2, "ILOS integral gain sigma (ilos)")
+    lookahead_kind: str = choice("constant", ("constant", "cross_track"), "lookahead law")
+    lookahead: float = num(2.0, "lookahead Delta, or Delta_max for cross_track (m)")
+    lookahead_min: float = num(1.0, "Delta_min (m, cross_track)")
+    lookahead_gamma: float = num(0.5, "gamma in exp(-gamma e^2) (1/m^2, cross_track)")
+    acceptance_radius: float = num(0.5, "acceptance radius R (m)")
+    switching: str = choice("circle", ("circle", "along_track"), "when the next leg becomes active")
+    model_omega: tuple[float, float, float] = vec((1.0, 1.0, 1.0), "reference-model natural frequencies (rad/s)")
+    model_zeta: tuple[float, float, float] = vec((1.0, 1.0, 1.0), "reference-model damping")
+    model_start: str = choice("vessel", ("vessel", "command"), "reference model starts at the vessel or at p_0")
+    section: ClassVar[str] = "reference"
+    kind: ClassVar[str] = "waypoints"
+
+    def __post_init__(self) -> None:
+        Section.__post_init__(self)
+        path = f"{self.section}.points"
+        pts = self.points
+        if isinstance(pts, (str, bytes, Mapping)) or not isinstance(pts, Iterable):
+            raise bad(path, pts, "must be a list of [x, y] points")
+        try:
+            items = list(pts)
+        except TypeError:  # e.g. a 0-d numpy array
+            raise bad(path, pts, "must be a list of [x, y] points") from None
+        if len(items) < 2:
+            raise bad(path, items, f"needs at least two waypoints, got {len(items)}")
+        clean = tuple(_pair(as_vec(f"{path}[{i}]", p, 2)) for i, p in enumerate(items))
+        for i in range(1, len(clean)):
+            if clean[i] == clean[i - 1]:
+                raise bad(f"{path}[{i}]", list(clean[i]), f"repeats waypoint {i - 1} (consecutive waypoints must differ)")
+        object.__setattr__(self, "points", clean)
+
+    def to_dict(self) -> dict[str, Any]:
+        d = Section.to_dict(self)
+        d["points"] = [list(p) for p in self.points]
+        return d
+
+    @classmethod
+    def from_dict(cls, d: Mapping[str, Any], path: str) -> WaypointsReference:
+        names = ["points", *cls.field_names()]
+        check_keys(d, path, required=[*names, "kind"], optional=[])
+        return cls(**{n: d[n] for n in names})
+
+
+def _pair(v: tuple[float, ...]) -> tuple[float, float]:
+    return (v[0], v[1])
+
+
+Reference = Union[PaperReference, CircleReference, LineReference, WaypointsReference]  # noqa: UP007 (3.10)
+_REFERENCES: dict[str, type[Section]] = {
+    c.kind: c for c in (PaperReference, CircleReference, LineReference, WaypointsReference)
+}
 
 
 # ------------------------------------------------------------------------------------ disturbance

@@ -14,6 +14,10 @@ use crate::disturbance::{
     SinusoidalDisturbance,
 };
 use crate::error::{Result, UsvError};
+use crate::guidance::{
+    HeadingError, LineOfSight, Lookahead, LosLaw, ModelStart, Path, ReferenceModel, SpeedProfile, Switching,
+    WaypointGuidance,
+};
 use crate::integrator::ControllerState;
 use crate::plant::PlantModel;
 use crate::reference::{AnyReference, Circle, PaperReference, StraightLine};
@@ -35,8 +39,8 @@ pub struct VesselSpec {
     pub coriolis: CoriolisForm,
 }
 
-/// Reference trajectory.
-#[derive(Debug, Clone, Copy, PartialEq)]
+/// Reference trajectory: time-only (paper, circle, line) or guided by waypoints.
+#[derive(Debug, Clone, PartialEq)]
 #[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
 #[cfg_attr(
     feature = "serde",
@@ -60,6 +64,129 @@ pub enum ReferenceSpec {
         heading: f64,
         speed: f64,
     },
+    /// Waypoints with LOS/ILOS heading and a reference model ([`crate::guidance`]).
+    Waypoints(WaypointsSpec),
+}
+
+/// Speed profile of the target point, flat form ([`SpeedProfile`]).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+#[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
+#[cfg_attr(feature = "serde", serde(rename_all = "snake_case"))]
+pub enum SpeedProfileKind {
+    #[default]
+    Constant,
+    SlowDown,
+}
+
+/// Steering law, flat form ([`LosLaw`]).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+#[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
+#[cfg_attr(feature = "serde", serde(rename_all = "snake_case"))]
+pub enum LosKind {
+    #[default]
+    Los,
+    Ilos,
+}
+
+/// Lookahead law, flat form ([`Lookahead`]).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+#[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
+#[cfg_attr(feature = "serde", serde(rename_all = "snake_case"))]
+pub enum LookaheadKind {
+    #[default]
+    Constant,
+    CrossTrack,
+}
+
+/// [`WaypointGuidance`] parameters (the `[reference]` table with `kind = "waypoints"`).
+#[derive(Debug, Clone, PartialEq)]
+#[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
+#[cfg_attr(feature = "serde", serde(deny_unknown_fields))]
+pub struct WaypointsSpec {
+    /// `[[x, y], ...]` (m), at least two, no two consecutive equal.
+    pub points: Vec<[f64; 2]>,
+    /// Target-point speed `U` (m/s).
+    pub speed: f64,
+    pub speed_profile: SpeedProfileKind,
+    /// Slow-down distance before the last waypoint (m; used with `slow_down`).
+    pub slow_down_distance: f64,
+    pub guidance: LosKind,
+    /// ILOS integral gain `sigma` (used with `ilos`).
+    pub ilos_gain: f64,
+    pub lookahead_kind: LookaheadKind,
+    /// `Delta` (constant), or `Delta_max` (cross-track dependent) (m).
+    pub lookahead: f64,
+    /// `Delta_min` (m; cross-track dependent).
+    pub lookahead_min: f64,
+    /// `gamma_e` in `exp(-gamma_e e^2)` (1/m^2; cross-track dependent).
+    pub lookahead_gamma: f64,
+    /// Acceptance radius `R` (m).
+    pub acceptance_radius: f64,
+    pub switching: Switching,
+    /// Reference-model natural frequencies `[x, y, psi]` (rad/s).
+    pub model_omega: [f64; 3],
+    /// Reference-model damping `[x, y, psi]`.
+    pub model_zeta: [f64; 3],
+    pub model_start: ModelStart,
+}
+
+impl WaypointsSpec {
+    /// A lawnmower survey of six waypoints: three 12 m legs, 3 m apart, at 0.4 m/s, LOS.
+    pub fn lawnmower() -> Self {
+        WaypointsSpec {
+            points: vec![[0.0, 0.0], [12.0, 0.0], [12.0, 3.0], [0.0, 3.0], [0.0, 6.0], [12.0, 6.0]],
+            speed: 0.4,
+            speed_profile: SpeedProfileKind::SlowDown,
+            slow_down_distance: 2.0,
+            guidance: LosKind::Los,
+            ilos_gain: 0.2,
+            lookahead_kind: LookaheadKind::Constant,
+            lookahead: 2.0,
+            lookahead_min: 1.0,
+            lookahead_gamma: 0.5,
+            acceptance_radius: 0.5,
+            switching: Switching::Circle,
+            model_omega: [1.0, 1.0, 1.0],
+            model_zeta: [1.0, 1.0, 1.0],
+            model_start: ModelStart::Vessel,
+        }
+    }
+
+    /// Validate and build (errors name `reference.<field>`).
+    pub fn build(&self) -> Result<WaypointGuidance> {
+        let p = "reference.";
+        let path = Path::new("reference.points", &self.points)?;
+        let speed = match self.speed_profile {
+            SpeedProfileKind::Constant => SpeedProfile::Constant { speed: self.speed },
+            SpeedProfileKind::SlowDown => SpeedProfile::SlowDown {
+                speed: self.speed,
+                distance: self.slow_down_distance,
+            },
+        };
+        let law = match self.guidance {
+            LosKind::Los => LosLaw::Los,
+            LosKind::Ilos => LosLaw::Ilos { sigma: self.ilos_gain },
+        };
+        let lookahead = match self.lookahead_kind {
+            LookaheadKind::Constant => Lookahead::Constant { delta: self.lookahead },
+            LookaheadKind::CrossTrack => Lookahead::CrossTrack {
+                min: self.lookahead_min,
+                max: self.lookahead,
+                gamma: self.lookahead_gamma,
+            },
+        };
+        let los = LineOfSight::new(law, lookahead, p)?;
+        let model = ReferenceModel::new(self.model_omega.into(), self.model_zeta.into(), "reference.model_")?;
+        WaypointGuidance::new(
+            path,
+            speed,
+            los,
+            self.acceptance_radius,
+            self.switching,
+            model,
+            self.model_start,
+        )
+    }
 }
 
 impl ReferenceSpec {

@@ -179,6 +179,6 @@ impl<R: Reference> Guidance for Smoothed<R> {
     }
 
     fn check_step(&self, dt: f64) -> Result<()> {
-        self.model.check_step(dt, "reference.model.")
+        self.model.check_step(dt, "reference.model_")
     }
 }

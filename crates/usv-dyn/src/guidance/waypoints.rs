@@ -239,6 +239,6 @@ impl Guidance for WaypointGuidance {
     }
 
     fn check_step(&self, dt: f64) -> Result<()> {
-        self.model.check_step(dt, "reference.")
+        self.model.check_step(dt, "reference.model_")
     }
 }
