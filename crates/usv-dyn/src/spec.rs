@@ -15,7 +15,7 @@ use crate::disturbance::{
 };
 use crate::error::{Result, UsvError};
 use crate::guidance::{
-    HeadingError, LineOfSight, Lookahead, LosLaw, ModelStart, Path, ReferenceModel, SpeedProfile, Switching,
+    Guidance, HeadingError, LineOfSight, Lookahead, LosLaw, ModelStart, Path, ReferenceModel, SpeedProfile, Switching,
     WaypointGuidance,
 };
 use crate::integrator::ControllerState;
@@ -190,9 +190,17 @@ impl WaypointsSpec {
 }
 
 impl ReferenceSpec {
-    /// Build the reference this spec describes.
+    /// Build the time-only reference this spec describes (an error for waypoints, see
+    /// [`WaypointsSpec::build`]).
     pub fn build(&self) -> Result<AnyReference> {
         Ok(match *self {
+            ReferenceSpec::Waypoints(_) => {
+                return Err(UsvError::invalid(
+                    "reference.kind",
+                    "\"waypoints\"",
+                    "waypoint guidance depends on the vessel's state: it has no time-only sample (run it in a closed loop)",
+                ))
+            }
             ReferenceSpec::Paper { ax, ay, w } => AnyReference::Paper(PaperReference::new(ax, ay, w)?),
             ReferenceSpec::Circle {
                 center,
@@ -606,6 +614,9 @@ pub struct ScenarioSpec {
     pub dt: f64,
     pub record_every: u64,
     pub timing: ControlTiming,
+    /// How the heading error `z1[2]` is formed; absent in a file = wrapped.
+    #[cfg_attr(feature = "serde", serde(default))]
+    pub heading_error: HeadingError,
     pub vessel: VesselSpec,
     pub initial: InitialSpec,
     pub saturation: SaturationSpec,
@@ -624,6 +635,7 @@ impl ScenarioSpec {
             dt: 1e-3,
             record_every: 10,
             timing: ControlTiming::Continuous,
+            heading_error: HeadingError::Wrapped,
             vessel: VesselSpec {
                 params: VesselParams::cybership2_paper(),
                 coriolis: CoriolisForm::SkewSymmetric,
@@ -658,12 +670,16 @@ impl ScenarioSpec {
         SimConfig::new(self.dt, self.duration)
             .record_every(self.record_every)
             .timing(self.timing)
+            .heading_error(self.heading_error)
     }
 
     fn parts(&self) -> Result<Parts> {
         let vessel = Vessel::with_coriolis(self.vessel.params, self.vessel.coriolis)?;
         let saturation = Saturation::new(self.saturation.tau_max.into())?;
-        let reference = self.reference.build()?;
+        let reference = match &self.reference {
+            ReferenceSpec::Waypoints(w) => PartsReference::Waypoints(w.build()?),
+            r => PartsReference::Time(r.build()?),
+        };
         let disturbance = self.disturbance.build()?;
         let initial = InitialState {
             eta: self.initial.eta.into(),
@@ -683,13 +699,10 @@ impl ScenarioSpec {
         let p = self.parts()?;
         let c = self.vessel.coriolis;
         match &self.controller {
-            ControllerSpec::Blf(b) => p.simulation(b.build(&p.vessel, c, false)?, self.config()).map(drop)?,
-            ControllerSpec::Qlf(b) => p.simulation(b.build(&p.vessel, c, true)?, self.config()).map(drop)?,
-            ControllerSpec::Pid(b) => p
-                .simulation(b.build(&p.vessel, c, p.saturation)?, self.config())
-                .map(drop)?,
-        };
-        Ok(())
+            ControllerSpec::Blf(b) => p.check(b.build(&p.vessel, c, false)?, self.config()),
+            ControllerSpec::Qlf(b) => p.check(b.build(&p.vessel, c, true)?, self.config()),
+            ControllerSpec::Pid(b) => p.check(b.build(&p.vessel, c, p.saturation)?, self.config()),
+        }
     }
 
     /// Build and run. `record = false` keeps only metrics and events.
@@ -712,9 +725,10 @@ impl ScenarioSpec {
         Ok(PlantModel::new(p.vessel, p.saturation, p.disturbance))
     }
 
-    /// The reference of this scenario.
+    /// The reference of this scenario, when it is a function of time (waypoint guidance is
+    /// not: it depends on the vessel's state).
     pub fn reference(&self) -> Result<AnyReference> {
-        Ok(self.parts()?.reference)
+        self.reference.build()
     }
 
     /// The bounds `(b1, b2)` the scenario's controller section monitors (BLF/QLF: its barrier
@@ -734,31 +748,58 @@ impl ScenarioSpec {
     }
 }
 
+/// A time-only reference, or a guidance with a state (its own closed-loop type).
+enum PartsReference {
+    Time(AnyReference),
+    Waypoints(WaypointGuidance),
+}
+
 struct Parts {
     vessel: Vessel,
     saturation: Saturation,
-    reference: AnyReference,
+    reference: PartsReference,
     disturbance: AnyDisturbance,
     initial: InitialState,
 }
 
 impl Parts {
-    fn simulation<C: Controller>(&self, c: C, cfg: SimConfig) -> Result<Simulation<C, AnyReference, AnyDisturbance>> {
-        let system = ClosedLoop::new(
-            self.vessel,
-            self.saturation,
-            c,
-            self.reference,
-            self.disturbance.clone(),
-        );
+    fn simulation<C: Controller, R: Guidance>(&self, c: C, r: R, cfg: SimConfig) -> Result<Simulation<C, R, AnyDisturbance>> {
+        let system = ClosedLoop::new(self.vessel, self.saturation, c, r, self.disturbance.clone());
         Simulation::new(system, self.initial, cfg)
     }
 
+    fn check<C: Controller>(&self, c: C, cfg: SimConfig) -> Result<()> {
+        match &self.reference {
+            PartsReference::Time(r) => self.simulation(c, *r, cfg).map(drop),
+            PartsReference::Waypoints(w) => self.simulation(c, w.clone(), cfg).map(drop),
+        }
+    }
+
     fn run<C: Controller>(&self, c: C, cfg: SimConfig, record: bool, cancel: Option<&AtomicBool>) -> Result<SpecRun> {
-        let mut sim = self.simulation(c, cfg)?;
+        match &self.reference {
+            PartsReference::Time(r) => self.run_with(c, *r, cfg, record, cancel, |_| None),
+            PartsReference::Waypoints(w) => self.run_with(c, w.clone(), cfg, record, cancel, |w| {
+                Some(WaypointsOutcome {
+                    reached: w.reached().to_vec(),
+                    finished: w.finished(),
+                })
+            }),
+        }
+    }
+
+    fn run_with<C: Controller, R: Guidance>(
+        &self,
+        c: C,
+        r: R,
+        cfg: SimConfig,
+        record: bool,
+        cancel: Option<&AtomicBool>,
+        waypoints: impl FnOnce(&R) -> Option<WaypointsOutcome>,
+    ) -> Result<SpecRun> {
+        let mut sim = self.simulation(c, r, cfg)?;
         let (recording, outcome) = if record {
             let dim = sim.system.controller.initial_state().components().len();
-            let mut rec = Recording::for_config(&cfg, dim)?;
+            let mut rec = Recording::for_run(&cfg, dim, R::FOLLOWS_PATH)?;
             let out = sim.run(&mut rec, cancel)?;
             (Some(rec), out)
         } else {
@@ -773,8 +814,18 @@ impl Parts {
             final_eta: outcome.final_state.eta(),
             final_nu: outcome.final_state.nu(),
             final_xc: outcome.final_state.xc.components().to_vec(),
+            waypoints: waypoints(&sim.system.reference),
         })
     }
+}
+
+/// How a waypoint run went.
+#[derive(Debug, Clone, PartialEq)]
+pub struct WaypointsOutcome {
+    /// Per waypoint: the first time the vessel was inside its acceptance circle (`NaN`: never).
+    pub reached: Vec<f64>,
+    /// When the last waypoint was reached or passed.
+    pub finished: Option<f64>,
 }
 
 /// The result of [`ScenarioSpec::run`], independent of the controller type.
@@ -789,4 +840,6 @@ pub struct SpecRun {
     pub final_nu: Vector3<f64>,
     /// Final controller state (backstepping laws: `[kappa_hat, mu_hat]`; PID: the integrators).
     pub final_xc: Vec<f64>,
+    /// Waypoint guidance only.
+    pub waypoints: Option<WaypointsOutcome>,
 }

@@ -76,6 +76,9 @@ pub trait Guidance {
     /// simulator may then cache samples by time.
     const TIME_ONLY: bool = false;
 
+    /// `true` when [`Guidance::path_errors`] returns `Some` (recordings then reserve room).
+    const FOLLOWS_PATH: bool = false;
+
     /// The state at the start of a run, given the initial vessel state.
     fn initial_state(&self, t0: f64, eta: &Vector3<f64>, nu: &Vector3<f64>) -> Self::State;
 

@@ -159,6 +159,7 @@ impl WaypointGuidance {
 
 impl Guidance for WaypointGuidance {
     type State = WaypointState;
+    const FOLLOWS_PATH: bool = true;
 
     fn initial_state(&self, _t0: f64, eta: &Vector3<f64>, nu: &Vector3<f64>) -> WaypointState {
         let m = match self.start {

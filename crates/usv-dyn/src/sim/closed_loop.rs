@@ -1,10 +1,12 @@
 //! The closed loop (plant + controller + reference) as one ODE system, and its state.
 //!
 //! The plant's equations (4)-(5) are [`PlantModel::rates`]; this file only adds the control law
-//! (evaluated at every RK4 stage, or held with [`ControlTiming::ZeroOrderHold`]) and the
-//! controller's own state.
+//! (evaluated at every RK4 stage, or held with [`ControlTiming::ZeroOrderHold`]), the
+//! controller's own state, and the reference: a time-only [`crate::reference::Reference`]
+//! (sampled by time, cached) or any [`Guidance`] (evaluated at every stage, its state
+//! integrated with the plant; see [`crate::guidance`]).
 
-use nalgebra::{Matrix3, Vector3, Vector6};
+use nalgebra::{Matrix3, SVector, Vector3, Vector6};
 
 use super::config::ControlTiming;
 use crate::controller::{ControlOutput, Controller};
@@ -12,19 +14,25 @@ use crate::disturbance::Disturbance;
 use crate::error::{Result, UsvError};
 use crate::integrator::{OdeState, System};
 use crate::plant::PlantModel;
-use crate::reference::{RefSample, Reference};
+use crate::guidance::{Guidance, HeadingError};
+use crate::reference::RefSample;
 use crate::saturation::Saturation;
 use crate::vessel::{rotation, Vessel};
 
-/// The whole closed-loop state integrated by RK4: `[eta, nu]` and the controller state.
+/// The empty guidance state of a time-only reference.
+pub type NoGuidanceState = SVector<f64, 0>;
+
+/// The whole closed-loop state integrated by RK4: `[eta, nu]`, the controller state and the
+/// guidance state (empty for a time-only reference).
 #[derive(Debug, Clone, Copy, PartialEq)]
-pub struct ClosedLoopState<S> {
+pub struct ClosedLoopState<S, G = NoGuidanceState> {
     /// `[x, y, psi, u, v, r]`.
     pub plant: Vector6<f64>,
     pub xc: S,
+    pub xg: G,
 }
 
-impl<S> ClosedLoopState<S> {
+impl<S, G> ClosedLoopState<S, G> {
     #[inline]
     pub fn eta(&self) -> Vector3<f64> {
         self.plant.fixed_rows::<3>(0).into_owned()
@@ -35,40 +43,45 @@ impl<S> ClosedLoopState<S> {
     }
 }
 
-impl<S: OdeState> OdeState for ClosedLoopState<S> {
+impl<S: OdeState, G: OdeState> OdeState for ClosedLoopState<S, G> {
     #[inline]
     fn zero() -> Self {
         ClosedLoopState {
             plant: Vector6::zeros(),
             xc: S::zero(),
+            xg: G::zero(),
         }
     }
     #[inline]
     fn axpy(&mut self, a: f64, x: &Self) {
         OdeState::axpy(&mut self.plant, a, &x.plant);
         self.xc.axpy(a, &x.xc);
+        self.xg.axpy(a, &x.xg);
     }
     #[inline]
     fn all_finite(&self) -> bool {
-        self.plant.iter().all(|v| v.is_finite()) && self.xc.all_finite()
+        self.plant.iter().all(|v| v.is_finite()) && self.xc.all_finite() && self.xg.all_finite()
     }
 }
 
-/// The closed loop as an ODE system.
+/// The closed loop as an ODE system. `R` is a time-only [`crate::reference::Reference`] or any
+/// [`Guidance`].
 #[derive(Debug, Clone)]
-pub struct ClosedLoop<C: Controller, R, D> {
+pub struct ClosedLoop<C: Controller, R: Guidance, D> {
     /// Vessel, saturation and environment: eqs. (4)-(5).
     pub plant: PlantModel<D>,
     pub controller: C,
     pub reference: R,
     pub(crate) timing: ControlTiming,
+    pub(crate) heading_error: HeadingError,
     pub(crate) held: Option<ControlOutput<C::State>>,
     /// The last reference sample and its time: RK4 asks twice at `t + h/2`, and the next step
-    /// starts at the previous `t + h`, so this halves the reference evaluations.
+    /// starts at the previous `t + h`, so this halves the reference evaluations (time-only
+    /// references; a guidance depends on the state and is evaluated at every stage).
     pub(crate) ref_cache: (f64, RefSample),
 }
 
-impl<C: Controller, R: Reference, D: Disturbance> ClosedLoop<C, R, D> {
+impl<C: Controller, R: Guidance, D: Disturbance> ClosedLoop<C, R, D> {
     pub fn new(vessel: Vessel, saturation: Saturation, controller: C, reference: R, disturbance: D) -> Self {
         Self::from_plant(PlantModel::new(vessel, saturation, disturbance), controller, reference)
     }
@@ -80,18 +93,33 @@ impl<C: Controller, R: Reference, D: Disturbance> ClosedLoop<C, R, D> {
             controller,
             reference,
             timing: ControlTiming::Continuous,
+            heading_error: HeadingError::Wrapped,
             held: None,
             ref_cache: (f64::NAN, RefSample::default()),
         }
     }
 
-    /// `x_d(t), x_d'(t), x_d''(t)`, from the one-entry cache when `t` repeats exactly.
+    /// `x_d, x_d', x_d''` at `(t, x)`, the heading moved to the branch
+    /// [`SimConfig::heading_error`](super::SimConfig::heading_error) asks for, and the guidance
+    /// state's rate into `dxg`. A time-only reference is sampled by time, from the one-entry cache
+    /// when `t` repeats exactly.
     #[inline]
-    pub(crate) fn reference_at(&mut self, t: f64) -> RefSample {
-        if self.ref_cache.0.to_bits() != t.to_bits() {
-            self.ref_cache = (t, self.reference.sample(t));
-        }
-        self.ref_cache.1
+    pub(crate) fn reference_at(
+        &mut self,
+        t: f64,
+        x: &ClosedLoopState<C::State, R::State>,
+        dxg: &mut R::State,
+    ) -> RefSample {
+        let mut rf = if R::TIME_ONLY {
+            if self.ref_cache.0.to_bits() != t.to_bits() {
+                self.ref_cache = (t, self.reference.guide(t, &x.eta(), &x.nu(), &x.xg, dxg));
+            }
+            self.ref_cache.1
+        } else {
+            self.reference.guide(t, &x.eta(), &x.nu(), &x.xg, dxg)
+        };
+        self.heading_error.apply(x.plant[2], &mut rf);
+        rf
     }
 
     /// The plant and adaptive-state derivative for a given control output; `j = J(psi)`.
@@ -99,10 +127,10 @@ impl<C: Controller, R: Reference, D: Disturbance> ClosedLoop<C, R, D> {
     pub(crate) fn deriv_with(
         &mut self,
         t: f64,
-        x: &ClosedLoopState<C::State>,
+        x: &ClosedLoopState<C::State, R::State>,
         j: &Matrix3<f64>,
         out: &ControlOutput<C::State>,
-        dx: &mut ClosedLoopState<C::State>,
+        dx: &mut ClosedLoopState<C::State, R::State>,
     ) -> Result<()> {
         if !out.tau.iter().all(|v| v.is_finite()) {
             return Err(UsvError::NonFinite { t, what: "tau".into() });
@@ -125,20 +153,27 @@ impl<C: Controller, R: Reference, D: Disturbance> ClosedLoop<C, R, D> {
             });
         }
         dx.xc = out.dxc;
+        // dx.xg was written where the reference was evaluated.
         Ok(())
     }
 }
 
-impl<C: Controller, R: Reference, D: Disturbance> System for ClosedLoop<C, R, D> {
-    type State = ClosedLoopState<C::State>;
+impl<C: Controller, R: Guidance, D: Disturbance> System for ClosedLoop<C, R, D> {
+    type State = ClosedLoopState<C::State, R::State>;
 
     #[inline]
     fn deriv(&mut self, t: f64, x: &Self::State, dx: &mut Self::State) -> Result<()> {
         let j = rotation(x.plant[2]);
         let out = match (self.timing, self.held) {
-            (ControlTiming::ZeroOrderHold, Some(held)) => held,
+            (ControlTiming::ZeroOrderHold, Some(held)) => {
+                // The law is held; a guidance's own state still evolves at every stage.
+                if !R::TIME_ONLY {
+                    self.reference.guide(t, &x.eta(), &x.nu(), &x.xg, &mut dx.xg);
+                }
+                held
+            }
             _ => {
-                let rf = self.reference_at(t);
+                let rf = self.reference_at(t, x, &mut dx.xg);
                 self.controller.control_rotated(t, &x.eta(), &x.nu(), &j, &x.xc, &rf)?
             }
         };

@@ -3,6 +3,7 @@
 use nalgebra::Vector3;
 
 use crate::error::{check, Result, UsvError};
+use crate::guidance::HeadingError;
 
 /// Largest number of integration steps in one run.
 pub const MAX_STEPS: u64 = 1_000_000_000;
@@ -34,6 +35,8 @@ pub struct SimConfig {
     /// Record every `record_every`-th step (and always the last).
     pub record_every: u64,
     pub timing: ControlTiming,
+    /// How `z1[2] = psi - psi_d` is formed (wrapped into `(-pi, pi]` by default).
+    pub heading_error: HeadingError,
     /// Start time (s).
     pub t0: f64,
     /// Refuse recordings larger than this many bytes.
@@ -47,6 +50,7 @@ impl SimConfig {
             duration,
             record_every: 1,
             timing: ControlTiming::Continuous,
+            heading_error: HeadingError::Wrapped,
             t0: 0.0,
             max_record_bytes: DEFAULT_MAX_RECORD_BYTES,
         }
@@ -59,6 +63,11 @@ impl SimConfig {
 
     pub fn timing(mut self, timing: ControlTiming) -> Self {
         self.timing = timing;
+        self
+    }
+
+    pub fn heading_error(mut self, heading_error: HeadingError) -> Self {
+        self.heading_error = heading_error;
         self
     }
 

@@ -5,7 +5,7 @@ use std::sync::atomic::{AtomicBool, Ordering};
 
 use nalgebra::{Vector3, Vector6};
 
-use super::closed_loop::{ClosedLoop, ClosedLoopState};
+use super::closed_loop::{ClosedLoop, ClosedLoopState, NoGuidanceState};
 use super::config::{ControlTiming, InitialState, SimConfig};
 use super::metrics::{Accumulator, ConstraintEvent, Metrics};
 use super::recording::{Observer, Recording, Sample};
@@ -14,7 +14,7 @@ use crate::disturbance::Disturbance;
 use crate::error::{check, Result, Signal, UsvError};
 use crate::integrator::{ControllerState, OdeState, Rk4};
 use crate::plant::STATE_NAMES;
-use crate::reference::Reference;
+use crate::guidance::Guidance;
 use crate::vessel::rotation;
 
 /// How many steps run between two checks of the cancel flag.
@@ -22,10 +22,10 @@ const CANCEL_CHECK_EVERY: u64 = 4096;
 
 /// What a completed run returns.
 #[derive(Debug, Clone, Copy, PartialEq)]
-pub struct Outcome<S> {
+pub struct Outcome<S, G = NoGuidanceState> {
     pub t_end: f64,
     pub steps: u64,
-    pub final_state: ClosedLoopState<S>,
+    pub final_state: ClosedLoopState<S, G>,
     pub metrics: Metrics,
     /// `z1[0..3]` then `z2[0..3]`; empty (`None`) if the controller has no bounds.
     pub events: Option<[ConstraintEvent; 6]>,
@@ -33,14 +33,14 @@ pub struct Outcome<S> {
 
 /// A complete simulation: the closed loop, its initial state and its time grid.
 #[derive(Debug, Clone)]
-pub struct Simulation<C: Controller, R, D> {
+pub struct Simulation<C: Controller, R: Guidance, D> {
     pub system: ClosedLoop<C, R, D>,
     pub initial: InitialState,
     pub config: SimConfig,
     steps: u64,
 }
 
-impl<C: Controller, R: Reference, D: Disturbance> Simulation<C, R, D> {
+impl<C: Controller, R: Guidance, D: Disturbance> Simulation<C, R, D> {
     /// Validates the time grid and the initial state (finite; in strict barrier mode, initial
     /// errors strictly inside the constraint set).
     pub fn new(system: ClosedLoop<C, R, D>, initial: InitialState, config: SimConfig) -> Result<Self> {
@@ -51,7 +51,12 @@ impl<C: Controller, R: Reference, D: Disturbance> Simulation<C, R, D> {
             .check_horizon(config.t0, config.t0 + steps as f64 * config.dt)?;
         check::finite3("initial.eta", &initial.eta)?;
         check::finite3("initial.nu", &initial.nu)?;
-        let rf = system.reference.sample(config.t0);
+        system.reference.check_step(config.dt)?;
+        let xg0 = system.reference.initial_state(config.t0, &initial.eta, &initial.nu);
+        let mut rf = system
+            .reference
+            .guide(config.t0, &initial.eta, &initial.nu, &xg0, &mut R::State::zero());
+        config.heading_error.apply(initial.eta[2], &mut rf);
         if !(rf.pos.iter().chain(rf.vel.iter()).chain(rf.acc.iter())).all(|v| v.is_finite()) {
             return Err(UsvError::invalid(
                 "reference",
@@ -114,9 +119,9 @@ impl<C: Controller, R: Reference, D: Disturbance> Simulation<C, R, D> {
     }
 
     /// Run and record into a buffer sized once up front.
-    pub fn run_recorded(&mut self) -> Result<(Recording, Outcome<C::State>)> {
+    pub fn run_recorded(&mut self) -> Result<(Recording, Outcome<C::State, R::State>)> {
         let dim = self.system.controller.initial_state().components().len();
-        let mut rec = Recording::for_config(&self.config, dim)?;
+        let mut rec = Recording::for_run(&self.config, dim, R::FOLLOWS_PATH)?;
         let out = self.run(&mut rec, None)?;
         Ok((rec, out))
     }
@@ -127,7 +132,7 @@ impl<C: Controller, R: Reference, D: Disturbance> Simulation<C, R, D> {
         &mut self,
         observer: &mut O,
         cancel: Option<&AtomicBool>,
-    ) -> Result<Outcome<C::State>> {
+    ) -> Result<Outcome<C::State, R::State>> {
         let cfg = self.config;
         let sys = &mut self.system;
         sys.timing = if sys.controller.is_sampled() {
@@ -135,9 +140,11 @@ impl<C: Controller, R: Reference, D: Disturbance> Simulation<C, R, D> {
         } else {
             cfg.timing
         };
+        sys.heading_error = cfg.heading_error;
         sys.held = None;
         sys.ref_cache.0 = f64::NAN;
         sys.controller.reset();
+        sys.reference.reset();
         sys.plant.disturbance.reset(cfg.t0);
         let mut x = ClosedLoopState {
             plant: Vector6::new(
@@ -149,9 +156,11 @@ impl<C: Controller, R: Reference, D: Disturbance> Simulation<C, R, D> {
                 self.initial.nu[2],
             ),
             xc: sys.controller.initial_state(),
+            xg: sys.reference.initial_state(cfg.t0, &self.initial.eta, &self.initial.nu),
         };
         sys.controller
             .observe(cfg.t0, &self.initial.eta, &self.initial.nu, &Vector3::zeros());
+        sys.reference.observe(cfg.t0, &self.initial.eta, &mut x.xg);
         let mut acc = Accumulator::new(sys.controller.constraint_bounds(), sys.controller.guard_bounds());
         let mut rk4 = Rk4::new();
         let mut k1 = ClosedLoopState::zero();
@@ -163,12 +172,20 @@ impl<C: Controller, R: Reference, D: Disturbance> Simulation<C, R, D> {
             let t = cfg.t0 + (step as f64) * cfg.dt;
             let eta = x.eta();
             let nu = x.nu();
-            let rf = sys.reference_at(t);
+            let rf = sys.reference_at(t, &x, &mut k1.xg);
             let j = rotation(eta[2]);
             let out = sys.controller.control_rotated(t, &eta, &nu, &j, &x.xc, &rf)?;
             check_output(t, &out)?; // every step, the last one included
             let tau_sat = sys.plant.saturation.apply(&out.tau);
             let last = step == n;
+            let path = if R::FOLLOWS_PATH {
+                sys.reference.path_errors(&eta, &x.xg)
+            } else {
+                None
+            };
+            if let Some(pe) = &path {
+                acc.add_path(pe);
+            }
             acc.add(
                 t,
                 t >= t_half,
@@ -188,6 +205,7 @@ impl<C: Controller, R: Reference, D: Disturbance> Simulation<C, R, D> {
                     control: &out,
                     tau_sat,
                     xc: &x.xc,
+                    path,
                 });
             }
             if last {
@@ -219,7 +237,14 @@ impl<C: Controller, R: Reference, D: Disturbance> Simulation<C, R, D> {
                     what: "controller state".into(),
                 });
             }
+            if !x.xg.all_finite() {
+                return Err(UsvError::NonFinite {
+                    t: t_next,
+                    what: "guidance state".into(),
+                });
+            }
             sys.controller.observe(t_next, &x.eta(), &x.nu(), &tau_sat);
+            sys.reference.observe(t_next, &x.eta(), &mut x.xg);
         }
         sys.held = None;
         let (metrics, events) = acc.finish();

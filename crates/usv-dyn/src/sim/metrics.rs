@@ -4,6 +4,7 @@ use nalgebra::Vector3;
 
 use crate::controller::ControlOutput;
 use crate::error::Signal;
+use crate::guidance::PathErrors;
 
 /// How one constrained signal behaved over a run (checked at every step).
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -42,6 +43,17 @@ pub struct Metrics {
     pub thrust_integral: f64,
     /// Largest `|sat(tau_i)|`.
     pub max_abs_tau_sat: Vector3<f64>,
+    /// Cross-track error over every step, when the reference follows a path.
+    pub cross_track: Option<PathMetrics>,
+}
+
+/// Path-following statistics of a guided run (every step, the whole run).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct PathMetrics {
+    pub rms_cross_track: f64,
+    pub max_abs_cross_track: f64,
+    /// RMS of the along-track error (vessel arc length minus the target's).
+    pub rms_along_track: f64,
 }
 
 #[derive(Debug, Clone, Copy)]
@@ -57,6 +69,8 @@ pub(crate) struct Accumulator {
     max_tau: Vector3<f64>,
     events: Option<[ConstraintEvent; 6]>,
     guard: [f64; 6],
+    /// Cross-track and along-track sums of squares, largest `|cross-track|` (guided runs).
+    path: Option<(SumSq, SumSq, f64)>,
 }
 
 impl Accumulator {
@@ -97,7 +111,17 @@ impl Accumulator {
             max_tau: Vector3::zeros(),
             events,
             guard,
+            path: None,
         }
+    }
+
+    /// One step's path errors (guided runs only).
+    #[inline]
+    pub(crate) fn add_path(&mut self, pe: &PathErrors) {
+        let (e, a, m) = self.path.get_or_insert((SumSq::ZERO, SumSq::ZERO, 0.0));
+        e.add(pe.cross_track);
+        a.add(pe.along_track);
+        *m = m.max(pe.cross_track.abs());
     }
 
     /// `weight` is the step length this sample stands for (0 for the final sample).
@@ -157,6 +181,11 @@ impl Accumulator {
                 saturation_fraction: Vector3::from_fn(|i, _| self.sat_count[i] as f64 / n),
                 thrust_integral: self.thrust,
                 max_abs_tau_sat: self.max_tau,
+                cross_track: self.path.map(|(e, a, m)| PathMetrics {
+                    rms_cross_track: e.rms(n),
+                    max_abs_cross_track: m,
+                    rms_along_track: a.rms(n),
+                }),
             },
             self.events,
         )

@@ -16,8 +16,8 @@ pub mod driver;
 pub mod metrics;
 pub mod recording;
 
-pub use closed_loop::{ClosedLoop, ClosedLoopState};
+pub use closed_loop::{ClosedLoop, ClosedLoopState, NoGuidanceState};
 pub use config::{ControlTiming, InitialState, SimConfig, DEFAULT_MAX_RECORD_BYTES, MAX_STEPS, MAX_T0};
 pub use driver::{Outcome, Simulation};
-pub use metrics::{ConstraintEvent, Metrics};
+pub use metrics::{ConstraintEvent, Metrics, PathMetrics};
 pub use recording::{NoRecording, Observer, Recording, Sample};

@@ -6,6 +6,7 @@ use nalgebra::Vector3;
 use super::config::SimConfig;
 use crate::controller::ControlOutput;
 use crate::error::{Result, UsvError};
+use crate::guidance::PathErrors;
 use crate::integrator::ControllerState;
 use crate::reference::RefSample;
 
@@ -21,6 +22,8 @@ pub struct Sample<'a, S> {
     pub control: &'a ControlOutput<S>,
     pub tau_sat: Vector3<f64>,
     pub xc: &'a S,
+    /// Cross-track and along-track errors, when the reference follows a path.
+    pub path: Option<PathErrors>,
 }
 
 /// Receives the recorded samples.
@@ -53,6 +56,10 @@ pub struct Recording {
     pub tau_sat: Vec<f64>,
     pub xc: Vec<f64>,
     pub xc_dim: usize,
+    /// Cross-track and along-track errors (m), one per sample; empty when the reference
+    /// follows no path.
+    pub cross_track: Vec<f64>,
+    pub along_track: Vec<f64>,
 }
 
 impl Recording {
@@ -64,8 +71,15 @@ impl Recording {
     /// A recording with room for every sample of `config` (refused, before allocating, when it
     /// would exceed `config.max_record_bytes`).
     pub fn for_config(config: &SimConfig, xc_dim: usize) -> Result<Self> {
+        Self::for_run(config, xc_dim, false)
+    }
+
+    /// As [`Recording::for_config`], with room for the path errors when `path` (a guidance that
+    /// follows a path, [`crate::guidance::Guidance::FOLLOWS_PATH`]): 16 more bytes per sample.
+    pub fn for_run(config: &SimConfig, xc_dim: usize, path: bool) -> Result<Self> {
         let n = config.samples()?;
-        let needed = n.saturating_mul(Self::bytes_per_sample(xc_dim));
+        let per = Self::bytes_per_sample(xc_dim) + if path { 16 } else { 0 };
+        let needed = n.saturating_mul(per);
         if needed > config.max_record_bytes {
             return Err(UsvError::ResourceLimit {
                 what: format!("recording memory in bytes ({n} samples; raise record_every or shorten the run)"),
@@ -88,6 +102,8 @@ impl Recording {
             tau_sat: v3(),
             xc: Vec::with_capacity(xc_dim * n),
             xc_dim,
+            cross_track: Vec::with_capacity(if path { n } else { 0 }),
+            along_track: Vec::with_capacity(if path { n } else { 0 }),
         })
     }
 
@@ -113,5 +129,9 @@ impl<S: ControllerState> Observer<S> for Recording {
         self.tau.extend_from_slice(s.control.tau.as_slice());
         self.tau_sat.extend_from_slice(s.tau_sat.as_slice());
         self.xc.extend_from_slice(s.xc.components());
+        if let Some(pe) = s.path {
+            self.cross_track.push(pe.cross_track);
+            self.along_track.push(pe.along_track);
+        }
     }
 }
