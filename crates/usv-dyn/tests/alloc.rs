@@ -186,3 +186,36 @@ fn a_sampled_law_in_the_loop_allocates_nothing() {
     out.unwrap();
     assert_eq!(n, 0, "{n} allocations during a run with a sampled law");
 }
+
+#[test]
+fn guided_run_allocates_nothing() {
+    use usv_dyn::spec::{LosKind, WaypointsSpec};
+    // Waypoint guidance with ILOS: the guidance state is integrated with the plant, the active
+    // leg switches five times, and the path errors are recorded.
+    let wp = WaypointsSpec {
+        guidance: LosKind::Ilos,
+        ..WaypointsSpec::lawnmower()
+    }
+    .build()
+    .unwrap();
+    let vessel = Vessel::new(VesselParams::cybership2_paper()).unwrap();
+    let options = BlfOptions {
+        barrier: BarrierMode::Guarded { margin: 0.01 },
+        ..Default::default()
+    };
+    let controller = BlfController::new(vessel, BlfGains::paper(), options).unwrap();
+    let system = ClosedLoop::new(vessel, Saturation::paper(), controller, wp, NoDisturbance);
+    let initial = InitialState {
+        eta: Vector3::zeros(),
+        nu: Vector3::zeros(),
+    };
+    let config = SimConfig::new(2e-3, 120.0).record_every(5);
+    let mut sim = Simulation::new(system, initial, config).unwrap();
+    let mut rec = Recording::for_run(&config, 2, true).unwrap();
+    let (n, out) = allocations_during(|| sim.run(&mut rec, None));
+    out.unwrap();
+    assert_eq!(n, 0, "{n} allocations during a guided run");
+    assert_eq!(rec.cross_track.len(), rec.len());
+    assert_eq!(rec.cross_track.capacity(), config.samples().unwrap() as usize);
+    assert_eq!(sim.system.reference.finished(), Some(sim.system.reference.reached()[5]));
+}

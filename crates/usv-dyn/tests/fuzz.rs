@@ -26,8 +26,10 @@ use usv_dyn::disturbance::Frame;
 use usv_dyn::sim::{ControlTiming, Recording, SimConfig};
 use usv_dyn::spec::{
     BacksteppingSpec, BarrierKind, ControllerSpec, CurrentSpec, DisturbanceSpec, GaussMarkovSpec, PidSpec,
-    PseudoInverseKind, ReferenceSpec, ScenarioSpec, SpecRun, SpectrumKind, WavesSpec, WindSpec,
+    LookaheadKind, LosKind, PseudoInverseKind, ReferenceSpec, ScenarioSpec, SpecRun, SpectrumKind, SpeedProfileKind,
+    WavesSpec, WaypointsSpec, WindSpec,
 };
+use usv_dyn::guidance::{ModelStart, Switching};
 use usv_dyn::vessel::{CoriolisForm, VesselParams};
 use usv_dyn::{Signal, UsvError};
 
@@ -39,7 +41,7 @@ const MAX_CASE_STEPS: u64 = 20_000;
 /// A case that takes longer than this is reported as a hang.
 const WATCHDOG: Duration = Duration::from_secs(30);
 /// Number of `f64` slots a case can mutate (more than the largest spec has).
-const SLOTS: usize = 128;
+const SLOTS: usize = 160;
 
 // ---------------------------------------------------------------------------------------------
 // Strategies.
@@ -134,7 +136,7 @@ fn knobs() -> impl Strategy<Value = Knobs> {
             0u8..2,
             prop_oneof![Just(CoriolisForm::SkewSymmetric), Just(CoriolisForm::Printed)],
             prop_oneof![Just(ControlTiming::Continuous), Just(ControlTiming::ZeroOrderHold)],
-            0u8..3,
+            0u8..4,
             0u8..5,
             prop_oneof![Just(Frame::Body), Just(Frame::Earth)],
             any::<u64>(),
@@ -266,11 +268,36 @@ fn base_spec(k: &Knobs, (duration, dt): (f64, f64)) -> ScenarioSpec {
             omega: 0.2,
             phase: 0.0,
         },
-        _ => ReferenceSpec::Line {
+        2 => ReferenceSpec::Line {
             start: [0.0, 1.0],
             heading: 0.1,
             speed: 0.5,
         },
+        // Waypoints, with the options picked by bits of the seed.
+        _ => ReferenceSpec::Waypoints(WaypointsSpec {
+            guidance: if k.seed & 1 == 0 { LosKind::Los } else { LosKind::Ilos },
+            lookahead_kind: if k.seed & 2 == 0 {
+                LookaheadKind::Constant
+            } else {
+                LookaheadKind::CrossTrack
+            },
+            speed_profile: if k.seed & 4 == 0 {
+                SpeedProfileKind::Constant
+            } else {
+                SpeedProfileKind::SlowDown
+            },
+            switching: if k.seed & 8 == 0 {
+                Switching::Circle
+            } else {
+                Switching::AlongTrack
+            },
+            model_start: if k.seed & 16 == 0 {
+                ModelStart::Vessel
+            } else {
+                ModelStart::Command
+            },
+            ..WaypointsSpec::lawnmower()
+        }),
     };
     s.disturbance = match k.disturbance {
         0 => DisturbanceSpec::None,
@@ -394,6 +421,26 @@ fn slots(s: &mut ScenarioSpec) -> Vec<&mut f64> {
         ReferenceSpec::Line { start, heading, speed } => {
             v.extend(start.iter_mut());
             v.extend([heading, speed]);
+        }
+        ReferenceSpec::Waypoints(w) => {
+            let WaypointsSpec {
+                points,
+                speed,
+                slow_down_distance,
+                ilos_gain,
+                lookahead,
+                lookahead_min,
+                lookahead_gamma,
+                acceptance_radius,
+                model_omega,
+                model_zeta,
+                ..
+            } = w;
+            v.extend(points.iter_mut().flat_map(|p| p.iter_mut()));
+            v.extend([speed, slow_down_distance, ilos_gain, lookahead, lookahead_min, lookahead_gamma]);
+            v.push(acceptance_radius);
+            v.extend(model_omega.iter_mut());
+            v.extend(model_zeta.iter_mut());
         }
     }
     match &mut s.disturbance {
@@ -704,6 +751,11 @@ fn metric_values(r: &SpecRun) -> Vec<(&'static str, f64)> {
         v.extend(x.iter().map(|&x| (name, x)));
     }
     v.push(("thrust_integral", m.thrust_integral));
+    if let Some(p) = &m.cross_track {
+        v.push(("rms_cross_track", p.rms_cross_track));
+        v.push(("max_abs_cross_track", p.max_abs_cross_track));
+        v.push(("rms_along_track", p.rms_along_track));
+    }
     v
 }
 
@@ -781,6 +833,14 @@ fn check_ok(spec: &ScenarioSpec, record: bool, r: &SpecRun, rec: Option<&Recordi
         for (name, a, w) in recorded(rec) {
             prop_assert_eq!(a.len(), samples * w, "length of {}", name);
         }
+        // Path errors: one finite value per sample for waypoint guidance, none otherwise.
+        let guided = matches!(spec.reference, ReferenceSpec::Waypoints(_));
+        for a in [&rec.cross_track, &rec.along_track] {
+            prop_assert_eq!(a.len(), if guided { samples } else { 0 });
+            prop_assert!(all_finite(a), "path errors {:?}", a);
+        }
+        prop_assert_eq!(r.metrics.cross_track.is_some(), guided);
+        prop_assert_eq!(r.waypoints.is_some(), guided);
         if let Some((name, row, v)) = first_non_finite(rec) {
             last_sample_bug = TOLERATE_KNOWN_BUGS && known_last_sample_unchecked(rec);
             prop_assert!(
