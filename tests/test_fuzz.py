@@ -225,6 +225,8 @@ def _non_finite_metrics(run: usvdyn.Run) -> dict[str, Any]:
     del m["violations"]
     if not isinstance(run.scenario.controller, usvdyn.BacksteppingController):
         del m["kappa_hat_final"], m["mu_hat_final"]  # NaN by design: PID has no adaptive estimates
+    if not isinstance(run.scenario.reference, usvdyn.WaypointsReference):
+        del m["rms_cross_track"], m["max_abs_cross_track"], m["rms_along_track"]  # NaN by design: no path
     return {k: v for k, v in m.items() if not np.isfinite(np.asarray(v, dtype=np.float64)).all()}
 
 

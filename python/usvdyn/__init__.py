@@ -46,8 +46,8 @@ from .scenario import (
     SeaDisturbance,
     SinusoidalDisturbance,
     Vessel,
-    WaypointsReference,
     Waves,
+    WaypointsReference,
     Wind,
 )
 
@@ -89,8 +89,8 @@ __all__ = [
     "StateError",
     "UsvError",
     "Vessel",
-    "WaypointsReference",
     "Waves",
+    "WaypointsReference",
     "Wind",
     "__version__",
     "compare",

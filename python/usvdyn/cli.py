@@ -27,15 +27,21 @@ from . import _core
 from ._fields import clip
 from .errors import ConstraintViolation, InvalidParameterError, NumericalError, UsvError
 from .run import Run
-from .scenario import Scenario
+from .scenario import Scenario, WaypointsReference
 
 FIGURES = ("fig1", "fig2", "fig3", "fig4", "fig5", "path")
 DATA = ("run.npz", "run.csv", "run.columns.csv", "run.scenario.toml", "summary.json", "scenario.toml")
 
 
-def outputs(fmt: str = "png", animate: str | None = None) -> tuple[str, ...]:
-    """The files ``reproduce`` and ``run`` write, for a figure format and an animation format."""
-    return (*(f"{f}.{fmt}" for f in FIGURES), *DATA, *((f"run.{animate}",) if animate else ()))
+#: Figures written only for waypoint guidance (a stale one from an earlier guided run is removed).
+GUIDED_FIGURES = ("cross_track",)
+
+
+def outputs(fmt: str = "png", animate: str | None = None, guided: bool = False) -> tuple[str, ...]:
+    """The files ``reproduce`` and ``run`` write, for a figure format and an animation format
+    (``guided``: a waypoint scenario, which adds the cross-track figure)."""
+    figures = (*FIGURES, *(GUIDED_FIGURES if guided else ()))
+    return (*(f"{f}.{fmt}" for f in figures), *DATA, *((f"run.{animate}",) if animate else ()))
 
 
 OUTPUTS = outputs()
@@ -76,7 +82,15 @@ def _parser() -> argparse.ArgumentParser:
     cmp = sub.add_parser("compare", help="compare the BLF law with its baselines; write comparison.md/.csv and figures")
     cmp.add_argument("--out", required=True, help="output directory (created if missing)")
     cmp.add_argument("--seeds", type=int, default=10, help="random-disturbance seeds per case (default 10)")
-    cmp.add_argument("--duration", type=float, default=40.0, help="simulated time in s (default 40)")
+    cmp.add_argument(
+        "--duration", type=float, default=None, help="simulated time in s (default 40; 120 with --reference waypoints)"
+    )
+    cmp.add_argument(
+        "--reference",
+        choices=["paper", "waypoints"],
+        default="paper",
+        help="the paper's trajectory (21), or the six-waypoint lawnmower survey with LOS guidance",
+    )
     cmp.add_argument("--threads", type=int, default=None, help="worker threads (default: one per core; at most 256)")
     cmp.add_argument("--sea", action="store_true", help="add a sea-state case (current and JONSWAP waves)")
     cmp.add_argument(
@@ -86,7 +100,9 @@ def _parser() -> argparse.ArgumentParser:
     )
     cmp.add_argument("--force", action="store_true", help="overwrite an existing comparison in --out")
     sc = sub.add_parser("scenario", help="print a complete scenario file to start from")
-    sc.add_argument("name", choices=["paper"], help="which built-in scenario")
+    sc.add_argument(
+        "name", choices=["paper", "waypoints"], help="which built-in scenario (waypoints: the lawnmower survey)"
+    )
     return p
 
 
@@ -143,12 +159,13 @@ def _staging_parent(out: str) -> str:
     return parent if same_fs and os.access(parent, os.W_OK | os.X_OK) else out
 
 
-def _publish(out: str, write: Callable[[str], object], marker: str) -> None:
+def _publish(out: str, write: Callable[[str], object], marker: str, stale: Sequence[str] = ()) -> None:
     """Write an output set all or nothing: ``write(staging)`` creates every file in a staging
     directory; then either the staging directory becomes ``out`` (one rename, when ``out`` does
     not exist), or every file is renamed into ``out`` after every entry it replaces was checked,
     with the old set moved aside first (``marker`` first) and ``marker`` placed last. Any
-    failure restores the old set; OS errors become one-line :class:`UsageError`s."""
+    failure restores the old set; OS errors become one-line :class:`UsageError`s. ``stale``: old
+    entries the new set does not replace but retires (moved aside with the old set)."""
     staging: str | None = None
     try:
         staging = _new_dir(_staging_parent(out), ".usvdyn-staging-")
@@ -163,7 +180,7 @@ def _publish(out: str, write: Callable[[str], object], marker: str) -> None:
             target = os.path.join(out, n)
             if os.path.isdir(target) and not os.path.islink(target):
                 raise UsageError(f"cannot replace {_q(target)}: it is a directory; {_q(out)} is unchanged")
-        _swap_in(staging, out, order, marker)
+        _swap_in(staging, out, order, marker, [n for n in stale if n not in order])
     except OSError as e:
         where = f": {_q(e.filename)}" if e.filename else ""
         raise UsageError(f"cannot write the outputs: {e.strerror or e}{where}; {_q(out)} is unchanged") from None
@@ -172,7 +189,7 @@ def _publish(out: str, write: Callable[[str], object], marker: str) -> None:
             shutil.rmtree(staging, ignore_errors=True)
 
 
-def _swap_in(staging: str, out: str, order: Sequence[str], marker: str) -> None:
+def _swap_in(staging: str, out: str, order: Sequence[str], marker: str, stale: Sequence[str] = ()) -> None:
     """Move the old entries of ``order`` aside (into ``staging``), then the new ones in; on any
     failure (an OS error, Ctrl-C) put everything back as it was and re-raise."""
     old = _new_dir(staging, ".old-")
@@ -180,7 +197,7 @@ def _swap_in(staging: str, out: str, order: Sequence[str], marker: str) -> None:
     placed: list[str] = []
     try:
         # The old marker goes first: from here until the new one is placed, no set is marked complete.
-        for n in sorted(order, key=lambda n: n != marker):
+        for n in sorted([*order, *stale], key=lambda n: n != marker):
             if os.path.lexists(os.path.join(out, n)):
                 os.replace(os.path.join(out, n), os.path.join(old, n))
                 moved.append(n)
@@ -227,7 +244,22 @@ def _write_outputs(run: Run, out: str, args: argparse.Namespace) -> None:
             json.dump(run.summary(), fh, indent=2)
             fh.write("\n")
 
-    _publish(out, write, marker="summary.json")
+    # A run without waypoints retires the cross-track figure of an earlier guided run.
+    stale = [] if run.waypoints_reached else [f"{f}.{args.format}" for f in GUIDED_FIGURES]
+    _publish(out, write, marker="summary.json", stale=stale)
+
+
+def survey_scenario() -> Scenario:
+    """``usvdyn scenario waypoints``: the paper's vessel and BLF law flying the default lawnmower
+    survey of :class:`~usvdyn.WaypointsReference`, from rest on the first waypoint, for 120 s."""
+    from .scenario import Initial
+
+    return Scenario.paper(
+        name="survey",
+        reference=WaypointsReference(),
+        initial=Initial(eta=(0.0, 0.0, 0.0), nu=(0.0, 0.0, 0.0)),
+        duration=120.0,
+    )
 
 
 def fmt(xs: Sequence[float]) -> str:
@@ -251,6 +283,11 @@ def _print_summary(run: Run, out: str, written: Sequence[str] = OUTPUTS) -> None
     print(f"  RMS over the second half: z1 = {fmt(rms['z1'])}   z2 = {fmt(rms['z2'])}")
     print(f"  saturation fraction = {fmt(s['saturation_fraction'])}   "
           f"kappa_hat = {s['kappa_hat_final']:.4g}, mu_hat = {s['mu_hat_final']:.4g}")  # fmt: skip
+    if "cross_track" in s:
+        c = s["cross_track"]
+        reached = sum(t is not None for t in s["waypoints_reached"])
+        print(f"  waypoints reached {reached}/{len(s['waypoints_reached'])}; cross-track RMS = {c['rms']:.3g} m, "
+              f"max = {c['max_abs']:.3g} m")  # fmt: skip
     print(f"  wrote {', '.join(written)} to {out}")
 
 
@@ -258,7 +295,7 @@ def _execute(args: argparse.Namespace) -> int:
     from ._sim import simulate
 
     if args.command == "scenario":
-        sys.stdout.write(Scenario.paper().to_toml())
+        sys.stdout.write((survey_scenario() if args.name == "waypoints" else Scenario.paper()).to_toml())
         return 0
     if args.command == "compare":
         return _compare(args)
@@ -276,8 +313,9 @@ def _execute(args: argparse.Namespace) -> int:
         raise UsageError(f"--dpi must lie in [10, 2400], got {args.dpi}")
     if args.animate == "mp4" and shutil.which("ffmpeg") is None:
         raise UsageError("--animate mp4 needs ffmpeg on the PATH (use --animate gif)")
-    written = outputs(args.format, args.animate)
-    _prepare_out(args.out, args.force, written)
+    guided = isinstance(scenario.reference, WaypointsReference)
+    written = outputs(args.format, args.animate, guided)
+    _prepare_out(args.out, args.force, outputs(args.format, args.animate, guided=True))
     steps = round(scenario.duration / scenario.dt)
     print(f"usvdyn: running scenario {scenario.name!r} ({steps} RK4 steps)...", flush=True)
     run = simulate(scenario)
@@ -314,8 +352,13 @@ def _compare(args: argparse.Namespace) -> int:
         raise UsageError(f"--threads must lie in [1, {_core.MAX_THREADS}], got {args.threads}")
     if args.seeds < 0:
         raise UsageError(f"--seeds must be >= 0, got {args.seeds}")
+    if args.duration is None:
+        args.duration = 120.0 if args.reference == "waypoints" else 40.0
+    reference = comparison.REFERENCES[args.reference]
     try:
-        size = comparison.plan(args.seeds, args.duration, sea=args.sea, allow_large=args.allow_large)
+        size = comparison.plan(
+            args.seeds, args.duration, sea=args.sea, allow_large=args.allow_large, reference=reference
+        )
     except InvalidParameterError as e:
         if e.field not in ("duration", "dt"):
             raise
@@ -328,10 +371,17 @@ def _compare(args: argparse.Namespace) -> int:
     )
     t0 = time.perf_counter()
     table = comparison.compare(
-        seeds=args.seeds, duration=args.duration, threads=args.threads, sea=args.sea, allow_large=args.allow_large
+        seeds=args.seeds,
+        duration=args.duration,
+        threads=args.threads,
+        sea=args.sea,
+        allow_large=args.allow_large,
+        reference=reference,
     )
     _publish(
-        args.out, lambda staging: comparison.write_report(table, staging, args.seeds, args.duration), "comparison.md"
+        args.out,
+        lambda staging: comparison.write_report(table, staging, args.seeds, args.duration, args.reference),
+        "comparison.md",
     )
     runs = sum(r["runs"] for r in table)
     print(f"usvdyn: compared {len(comparison.CONTROLLERS)} controllers on {len(table)} cases ({runs} runs) "
@@ -342,6 +392,7 @@ def _compare(args: argparse.Namespace) -> int:
                 f"  {r['controller']:34s} {r['vessel']:12s} max|z1|/b1 = "
                 + fmt([r[f"max_z1_over_b1[{i}]"] for i in range(3)])
                 + f"  time outside psi = {r['time_outside_z1[2]']:.3f} s"
+                + (f"  cross-track RMS = {r['rms_cross_track']:.3g} m" if args.reference == "waypoints" else "")
                 + (f"  FAILED {r['failed']}/{r['runs']}" if r["failed"] else "")
             )
     print(f"  wrote {', '.join(COMPARE_OUTPUTS)} to {args.out}")

@@ -13,6 +13,7 @@ import csv
 import dataclasses
 import io
 import math
+import typing
 import os
 from collections.abc import Mapping, Sequence
 from typing import Any
@@ -35,7 +36,10 @@ from .scenario import (
     Scenario,
     SeaDisturbance,
     Vessel,
+    PaperReference,
+    Reference,
     Waves,
+    WaypointsReference,
 )
 
 __all__ = [
@@ -44,6 +48,7 @@ __all__ = [
     "DISTURBANCE",
     "MAX_RUNS",
     "MAX_STEPS",
+    "REFERENCES",
     "compare",
     "plan",
     "scenarios",
@@ -82,7 +87,13 @@ COLUMNS = (
     *(f"saturation_fraction[{i}]" for i in range(3)),
     "kappa_hat_final",
     "mu_hat_final",
+    "rms_cross_track",
+    "max_abs_cross_track",
 )
+
+#: What ``usvdyn compare --reference`` accepts: the paper's trajectory (21), or the default
+#: lawnmower survey of :class:`~usvdyn.WaypointsReference` (LOS heading, reference model).
+REFERENCES: dict[str, Reference] = {"paper": PaperReference(), "waypoints": WaypointsReference()}
 
 
 #: The sea-state case (``sea=True``): a 0.1 m/s current and JONSWAP waves (seed varied per run).
@@ -95,6 +106,7 @@ def plan(
     controllers: Mapping[str, Controller] | None = None,
     sea: bool = False,
     allow_large: bool = False,
+    reference: Reference | None = None,
 ) -> dict[str, int]:
     """Validate the arguments of :func:`compare` and return its size, before anything is built
     or run: ``runs``, ``steps`` (RK4 steps in all), ``cases``. Raises
@@ -102,7 +114,10 @@ def plan(
     :class:`~usvdyn.ResourceLimitError` beyond :data:`MAX_RUNS` runs or :data:`MAX_STEPS` steps
     unless ``allow_large``."""
     n_seeds = as_int("seeds", seeds, minimum=0, maximum=2**63 - 1)
-    probe = Scenario.paper(duration=duration)  # validates duration (type, range, step limit)
+    if reference is not None and not isinstance(reference, typing.get_args(Reference)):
+        raise bad("reference", reference, "must be None or a usvdyn reference section (e.g. usvdyn.WaypointsReference())")
+    ref = {"reference": reference} if reference is not None else {}
+    probe = Scenario.paper(duration=duration, **ref)  # validates duration (type, range, step limit)
     ctrls = CONTROLLERS if controllers is None else controllers
     if not isinstance(ctrls, Mapping) or not ctrls:
         raise bad("controllers", ctrls, "must be a non-empty mapping of names to usvdyn controllers")
@@ -137,8 +152,10 @@ def scenarios(
     duration: float = 40.0,
     controllers: Mapping[str, Controller] | None = None,
     sea: bool = False,
+    reference: Reference | None = None,
 ) -> list[tuple[dict[str, Any], Scenario]]:
-    """Every (case, scenario) pair of the comparison, in report order."""
+    """Every (case, scenario) pair of the comparison, in report order (on the paper's reference,
+    or on ``reference``, e.g. a :class:`~usvdyn.WaypointsReference`)."""
     ctrls = CONTROLLERS if controllers is None else controllers
     out: list[tuple[dict[str, Any], Scenario]] = []
     for vessel_name, vessel in VESSELS.items():
@@ -158,6 +175,7 @@ def scenarios(
                     controller=ctrl,
                     disturbance=dist,
                     duration=duration,
+                    **({"reference": reference} if reference is not None else {}),
                 )
                 out.append((case, sc))
     return out
@@ -178,6 +196,8 @@ def _metrics_row(run: Run) -> dict[str, float]:
     row["thrust_integral"] = m.thrust_integral
     row["kappa_hat_final"] = m.kappa_hat_final
     row["mu_hat_final"] = m.mu_hat_final
+    row["rms_cross_track"] = m.rms_cross_track
+    row["max_abs_cross_track"] = m.max_abs_cross_track
     return row
 
 
@@ -189,6 +209,7 @@ def compare(
     controllers: Mapping[str, Controller] | None = None,
     sea: bool = False,
     allow_large: bool = False,
+    reference: Reference | None = None,
 ) -> list[dict[str, Any]]:
     """Run the comparison and return one row per (controller, vessel, disturbance) case.
 
@@ -200,14 +221,16 @@ def compare(
     ``"sea"``, current and waves, when ``sea``), ``runs``, ``failed`` (runs that ended in an
     error, e.g. a diverging state; their messages in ``errors``), and for every metric of
     :data:`COLUMNS` its mean (``name``) and its standard deviation over the seeds
-    (``name_std``; 0 for the deterministic case; NaN if no run completed).
+    (``name_std``; 0 for the deterministic case; NaN if no run completed). ``reference``: the
+    trajectory flown (default the paper's; :data:`REFERENCES` has the waypoint survey, whose rows
+    also carry the cross-track RMS and maximum).
     """
-    plan(seeds, duration, controllers, sea, allow_large)
+    plan(seeds, duration, controllers, sea, allow_large, reference)
     if threads is not None:
         as_int("threads", threads, minimum=1, maximum=_core.MAX_THREADS)
     if progress is not None and not is_bool(progress):
         raise bad("progress", progress, "must be None or a bool")
-    pairs = scenarios(seeds, duration, controllers, sea)
+    pairs = scenarios(seeds, duration, controllers, sea, reference)
     runs = simulate_many([sc for _, sc in pairs], threads=threads, record="metrics", progress=progress)
     groups: dict[tuple[str, str, str], list[Run | RunFailure]] = {}
     for (case, _), r in zip(pairs, runs, strict=True):
@@ -245,8 +268,9 @@ def _pm(row: Mapping[str, Any], col: str, spec: str = ".3g") -> str:
     return _fmt(m, spec) if row["disturbance"] == "none" or s == 0 else f"{_fmt(m, spec)} ± {_fmt(s, '.2g')}"
 
 
-def markdown(table: Sequence[Mapping[str, Any]], seeds: int, duration: float) -> str:
+def markdown(table: Sequence[Mapping[str, Any]], seeds: int, duration: float, reference: str = "paper") -> str:
     d = DISTURBANCE
+    guided = reference != "paper"
     lines = [
         "# Controller comparison",
         "",
@@ -264,8 +288,19 @@ def markdown(table: Sequence[Mapping[str, Any]], seeds: int, duration: float) ->
         "Made by `usvdyn compare --out DIR"
         + (f" --seeds {seeds}" if seeds != 10 else "")
         + (" --sea" if any(r["disturbance"] == "sea" for r in table) else "")
-        + (f" --duration {duration:g}" if duration != 40.0 else "")
+        + (f" --duration {duration:g}" if duration != (120.0 if guided else 40.0) else "")
+        + (f" --reference {reference}" if guided else "")
         + "`; every number is in `comparison.csv`.",
+        *(
+            [
+                "",
+                "Reference: the waypoint survey of `WaypointsReference()` (six waypoints, LOS heading, third-order",
+                "reference model; see the README, \"Waypoints and line-of-sight\") instead of eq. (21).",
+                "`e RMS`, `e max`: the cross-track error over every step (m).",
+            ]
+            if guided
+            else []
+        ),
         "",
         "Columns: `max|z1|/b1` is the largest tracking error over the run relative to its bound (> 1 means the",
         "constraint was left); `t out` the time `|z1_3|` (heading) spent on or outside `b1_3 = 0.14 rad`;",
@@ -274,8 +309,8 @@ def markdown(table: Sequence[Mapping[str, Any]], seeds: int, duration: float) ->
         "its limit; `kh`, `mh` the final adaptive estimates (BLF/QLF only).",
         "",
         "| controller | vessel | H | max\\|z1\\|/b1 (x, y, psi) | t out psi (s) | RMS y (m) | RMS psi (rad) "
-        "| ∫\\|sat τ\\| (N s) | sat | kh | mh | failed |",
-        "|---|---|---|---|---|---|---|---|---|---|---|---|",
+        "| ∫\\|sat τ\\| (N s) | sat | kh | mh | failed |" + (" e RMS (m) | e max (m) |" if guided else ""),
+        "|---|---|---|---|---|---|---|---|---|---|---|---|" + ("---|---|" if guided else ""),
     ]
     for r in table:
         sat = max(r[f"saturation_fraction[{i}]"] for i in range(3))
@@ -285,6 +320,7 @@ def markdown(table: Sequence[Mapping[str, Any]], seeds: int, duration: float) ->
             f"| {_pm(r, 'time_outside_z1[2]', '.3f')} | {_pm(r, 'rms_z1[1]', '.2e')} | {_pm(r, 'rms_z1[2]', '.2e')} "
             f"| {_pm(r, 'thrust_integral', '.4g')} | {_fmt(sat, '.3f')} | {_pm(r, 'kappa_hat_final', '.3g')} "
             f"| {_pm(r, 'mu_hat_final', '.3g')} | {r['failed']}/{r['runs']} |"
+            + (f" {_pm(r, 'rms_cross_track', '.3g')} | {_pm(r, 'max_abs_cross_track', '.3g')} |" if guided else "")
         )
     failed = [r for r in table if r["failed"]]
     if failed:
@@ -312,12 +348,18 @@ def to_csv(table: Sequence[Mapping[str, Any]]) -> str:
     return buf.getvalue()
 
 
-def overlay_figures(duration: float, directory: str, controllers: Mapping[str, Controller] | None = None) -> None:
+def overlay_figures(
+    duration: float,
+    directory: str,
+    controllers: Mapping[str, Controller] | None = None,
+    reference: Reference | None = None,
+) -> None:
     """z1 and sat(tau) of every controller on the paper vessel with H = 0, overlaid."""
     from matplotlib.figure import Figure
 
     ctrls = CONTROLLERS if controllers is None else controllers
-    scs = [Scenario.paper(name=n, controller=c, duration=duration) for n, c in ctrls.items()]
+    ref = {"reference": reference} if reference is not None else {}
+    scs = [Scenario.paper(name=n, controller=c, duration=duration, **ref) for n, c in ctrls.items()]
     runs = simulate_many(scs, progress=False)
     labels = (("x", "m"), ("y", "m"), (r"\psi", "rad"))
     for name, arr, title in (
@@ -353,11 +395,14 @@ def overlay_figures(duration: float, directory: str, controllers: Mapping[str, C
             fig.savefig(fh, format="png", dpi=120)
 
 
-def write_report(table: Sequence[Mapping[str, Any]], directory: str, seeds: int, duration: float) -> list[str]:
-    """Write ``comparison.md``, ``comparison.csv`` and the two overlay figures into ``directory``."""
+def write_report(
+    table: Sequence[Mapping[str, Any]], directory: str, seeds: int, duration: float, reference: str = "paper"
+) -> list[str]:
+    """Write ``comparison.md``, ``comparison.csv`` and the two overlay figures into ``directory``
+    (``reference``: a key of :data:`REFERENCES`)."""
     with atomic_write(os.path.join(directory, "comparison.csv"), "w") as fh:
         fh.write(to_csv(table))
-    overlay_figures(duration, directory)
+    overlay_figures(duration, directory, reference=REFERENCES[reference])
     with atomic_write(os.path.join(directory, "comparison.md"), "w") as fh:
-        fh.write(markdown(table, seeds, duration))
+        fh.write(markdown(table, seeds, duration, reference))
     return ["comparison.md", "comparison.csv", "z1_overlay.png", "tau_overlay.png"]

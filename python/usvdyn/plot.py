@@ -1,7 +1,9 @@
-"""Figures matching the paper's Figures 1-5, the path, and an animation.
+"""Figures matching the paper's Figures 1-5, the path, the path-following errors of waypoint
+guidance, and an animation.
 
 Each figure function takes a :class:`~usvdyn.Run` and returns a matplotlib ``Figure``;
-:func:`save_all` writes ``fig1`` ... ``fig5`` and ``path`` as PNG, PDF or SVG; :func:`animate`
+:func:`save_all` writes ``fig1`` ... ``fig5`` and ``path`` (with the waypoints and their acceptance
+circles under waypoint guidance, plus ``cross_track``) as PNG, PDF or SVG; :func:`animate`
 writes a GIF (Pillow) or MP4 (ffmpeg) of the vessel on its path. Figures are built on
 matplotlib's object API (no pyplot state, no backend chosen).
 
@@ -31,7 +33,10 @@ if TYPE_CHECKING:
     from matplotlib.axes import Axes
     from matplotlib.figure import Figure
 
-__all__ = ["FIGURES", "FORMATS", "animate", "fig1", "fig2", "fig3", "fig4", "fig5", "hull_outline", "path", "save_all"]
+__all__ = [
+    "FIGURES", "FORMATS", "animate", "cross_track", "fig1", "fig2", "fig3", "fig4", "fig5", "hull_outline", "path",
+    "save_all",
+]  # fmt: skip
 
 _POS = (("x", "m"), ("y", "m"), (r"\psi", "rad"))
 _VEL = (("u", "m/s"), ("v", "m/s"), ("r", "rad/s"))
@@ -243,12 +248,69 @@ def path(run: Run, hulls: int = 8) -> Figure:
             x, y, psi = run.eta[k]
             ax.add_patch(Polygon(hull_outline(x, y, psi), closed=True, fill=False, ec="0.35", lw=0.8,
                                  label="hull, heading $\\psi$" if j == 0 else None))  # fmt: skip
+        _waypoints(ax, run)
         ax.plot(run.eta[0, 1], run.eta[0, 0], "o", color="tab:blue", label="start")
         ax.plot(run.eta[-1, 1], run.eta[-1, 0], "s", color="tab:blue", label="end")
     _path_axes(ax)
     ax.legend(**_LEGEND)
     ax.set_title(f"Path ({run.scenario.name}, {run.t_end:g} s)")
     fig.supxlabel(MAP_NOTE, fontsize=8)
+    return fig
+
+
+def _waypoints(ax: Axes, run: Run) -> None:
+    """The polyline, its waypoints and their acceptance circles (filled once reached), north up."""
+    from matplotlib.patches import Circle
+
+    from .scenario import WaypointsReference
+
+    ref = run.scenario.reference
+    if not isinstance(ref, WaypointsReference):
+        return
+    pts = np.asarray(ref.points)
+    ax.plot(pts[:, 1], pts[:, 0], "-", color="0.55", lw=0.9, zorder=1, label="path (waypoints)")
+    reached = run.waypoints_reached or (None,) * len(pts)
+    for i, (p, t) in enumerate(zip(pts, reached, strict=True)):
+        hit = t is not None
+        ax.add_patch(
+            Circle(
+                (float(p[1]), float(p[0])),
+                ref.acceptance_radius,
+                facecolor="tab:green" if hit else "none",
+                alpha=0.25 if hit else 1.0,
+                edgecolor="tab:green" if hit else "tab:red",
+                lw=0.9,
+                zorder=1,
+            )
+        )
+        ax.annotate(str(i), (float(p[1]), float(p[0])), fontsize=7, ha="center", va="center", zorder=3)
+    label = f"acceptance circle R = {ref.acceptance_radius:g} m (filled: reached)"
+    ax.plot([], [], "o", mfc="tab:green", mec="tab:green", alpha=0.4, label=label)
+
+
+def cross_track(run: Run) -> Figure:
+    """Waypoint guidance: cross-track and along-track errors against time, with ``+-R`` and the
+    times each waypoint was reached. The cross-track error is positive on the side the leg's
+    normal ``[-sin gamma, cos gamma]`` points to: starboard (right, looking along the leg) in NED."""
+    fig, axes = _figure(2, "Path-following errors (waypoint guidance)")
+    r = getattr(run.scenario.reference, "acceptance_radius", None)
+    m = run.metrics()
+    ax = axes[0]
+    if r is not None:
+        ax.axhspan(-r, r, color="tab:green", alpha=0.08, label=f"$\\pm R = \\pm{r:g}$ m")
+    label = f"cross-track $e$ (RMS {m.rms_cross_track:.3g} m)"
+    ax.plot(run.t, run.cross_track, color="tab:blue", lw=1.1, label=label)
+    ax.set_ylabel("$e$ (m), > 0 starboard")
+    axes[1].plot(run.t, run.along_track, color="tab:purple", lw=1.1, label="along-track (vessel - target)")
+    axes[1].set_ylabel("along-track (m)")
+    for i, t in enumerate(run.waypoints_reached):
+        if t is not None:
+            for a in axes:
+                a.axvline(t, color="0.6", lw=0.7, ls=":")
+            axes[0].annotate(f"{i}", (t, 1.0), xycoords=("data", "axes fraction"), fontsize=7, ha="center", va="bottom")
+    for a in axes:
+        a.legend(**_LEGEND)
+    _finish(axes)
     return fig
 
 
@@ -261,7 +323,10 @@ def save_all(run: Run, directory: str | os.PathLike[str], dpi: int = 130, format
     fmt = as_choice("format", format, FORMATS)
     dots = as_int("dpi", dpi, minimum=10, maximum=2400)
     out = []
-    for name, make in FIGURES.items():
+    figures = dict(FIGURES)
+    if run.waypoints_reached:
+        figures["cross_track"] = cross_track
+    for name, make in figures.items():
         target = os.path.join(os.fspath(directory), f"{name}.{fmt}")
         fig = make(run)
         with atomic_write(target, "wb") as fh:

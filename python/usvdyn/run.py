@@ -71,6 +71,11 @@ class Metrics:
     kappa_hat_final: float
     mu_hat_final: float
     violations: tuple[ConstraintEvent, ...]
+    #: Waypoint guidance: RMS and largest ``|cross-track error|`` (m) over every step of the run,
+    #: and the RMS of the along-track error (vessel minus target point); NaN for other references.
+    rms_cross_track: float = math.nan
+    max_abs_cross_track: float = math.nan
+    rms_along_track: float = math.nan
 
     def to_dict(self) -> dict[str, Any]:
         d = asdict(self)
@@ -83,7 +88,10 @@ class Run:
 
     Arrays (row ``k`` is the ``k``-th recorded sample): ``t`` (n,); ``eta``, ``nu``, ``eta_d``
     (= x_d), ``nu_d`` (= J(psi_d)^T x_d', eq. 22), ``z1``, ``z2``, ``alpha``, ``tau`` (commanded),
-    ``tau_sat`` (applied) (n, 3); ``kappa_hat``, ``mu_hat`` (n,).
+    ``tau_sat`` (applied) (n, 3); ``kappa_hat``, ``mu_hat`` (n,); ``cross_track`` and
+    ``along_track`` (n,): the path errors of waypoint guidance (m; NaN for other references).
+    ``waypoints_reached``: per waypoint, the first time the vessel was inside its acceptance
+    circle (``None``: never; empty for other references).
     """
 
     t: FloatArray
@@ -98,7 +106,11 @@ class Run:
     tau_sat: FloatArray
     kappa_hat: FloatArray
     mu_hat: FloatArray
+    cross_track: FloatArray
+    along_track: FloatArray
 
+    #: Waypoint guidance only (saved and loaded when present).
+    PATH_ARRAYS: tuple[str, ...] = ("cross_track", "along_track")
     ARRAYS: tuple[str, ...] = ("t", "eta", "nu", "eta_d", "nu_d", "z1", "z2", "alpha", "tau", "tau_sat")
 
     def __init__(self, scenario: Scenario, raw: Mapping[str, Any], wall_time_s: float) -> None:
@@ -134,6 +146,16 @@ class Run:
         #: The name of the user-supplied law of ``simulate(scenario, controller=f)``, ``None`` when
         #: the scenario's own controller ran.
         self.user_controller: str | None = None
+        for name in ("cross_track", "along_track"):
+            if arrays is not None and name in arrays:
+                setattr(self, name, np.asarray(arrays[name], dtype=np.float64))
+            else:
+                setattr(self, name, np.full(len(self.t), np.nan))
+        wp = raw.get("waypoints")
+        self.waypoints_reached: tuple[float | None, ...] = (
+            tuple(None if t is None or math.isnan(t) else float(t) for t in wp["reached"]) if wp is not None else ()
+        )
+        self.waypoints_finished: float | None = None if wp is None or wp["finished"] is None else float(wp["finished"])
 
     def __len__(self) -> int:
         return len(self.t)
@@ -171,6 +193,9 @@ class Run:
             kappa_hat_final=float(xc[0]) if self._adaptive else math.nan,
             mu_hat_final=float(xc[1]) if self._adaptive else math.nan,
             violations=self.violations,
+            rms_cross_track=float(m.get("rms_cross_track", math.nan)),
+            max_abs_cross_track=float(m.get("max_abs_cross_track", math.nan)),
+            rms_along_track=float(m.get("rms_along_track", math.nan)),
         )
 
     def finite(self) -> bool:
@@ -201,6 +226,19 @@ class Run:
             "kappa_hat_final": _json_number(m.kappa_hat_final),
             "mu_hat_final": _json_number(m.mu_hat_final),
             "wall_time_s": self.wall_time_s,
+            **(
+                {
+                    "cross_track": {
+                        "rms": m.rms_cross_track,
+                        "max_abs": m.max_abs_cross_track,
+                        "rms_along_track": m.rms_along_track,
+                    },
+                    "waypoints_reached": list(self.waypoints_reached),
+                    "waypoints_finished": self.waypoints_finished,
+                }
+                if self.waypoints_reached
+                else {}
+            ),
         }
 
     # ---------------------------------------------------------------------------------- naming
@@ -231,6 +269,9 @@ class Run:
             for i in range(3):
                 cols[column(arr, i)] = a[:, i]
         cols.update(self._state_columns())
+        if self.waypoints_reached:
+            cols["cross_track"] = self.cross_track
+            cols["along_track"] = self.along_track
         return cols
 
     def units(self) -> dict[str, str]:
@@ -241,6 +282,8 @@ class Run:
                 out[column(arr, i)] = units[i]
         for c in self._state_columns():
             out[c] = "1"
+        if self.waypoints_reached:
+            out.update(cross_track="m", along_track="m")
         return out
 
     def flat_metrics(self) -> dict[str, float]:
@@ -289,11 +332,19 @@ class Run:
             "metrics": self._raw_metrics,
             "final_xc": self._final_xc,
             "user_controller": self.user_controller,
+            **(
+                {"waypoints": {"reached": list(self.waypoints_reached), "finished": self.waypoints_finished}}
+                if self.waypoints_reached
+                else {}
+            ),
         }
 
     def _arrays(self) -> dict[str, FloatArray]:
         arrays = {n: getattr(self, n) for n in self.ARRAYS}
         arrays["controller_state"] = self.controller_state
+        if self.waypoints_reached:
+            arrays["cross_track"] = self.cross_track
+            arrays["along_track"] = self.along_track
         return arrays
 
     def save(self, path: str | os.PathLike[str]) -> None:
@@ -341,6 +392,9 @@ class Run:
             for i in range(3):
                 meaning[column(arr, i)] = f"{arr}[{i}]: {names[i]}"
         meaning.update(kappa_hat="adaptive estimate kappa_hat (16)", mu_hat="adaptive estimate mu_hat (16)")
+        meaning.update(
+            cross_track="cross-track error of waypoint guidance", along_track="along-track error (vessel - target)"
+        )
         units = self.units()
         with atomic_write(f"{stem}.scenario.toml", "w") as fh:
             fh.write(self.scenario.to_toml())
@@ -389,13 +443,15 @@ class Run:
                     if "meta_json" not in data:
                         raise bad("path", p, "not a usvdyn run file (no meta_json)")
                     meta = json.loads(str(data["meta_json"]))
-                    arrays = {k: np.array(data[k], dtype=np.float64) for k in (*cls.ARRAYS, "controller_state")}
+                    names = (*cls.ARRAYS, "controller_state", *(k for k in cls.PATH_ARRAYS if k in data))
+                    arrays = {k: np.array(data[k], dtype=np.float64) for k in names}
             elif p.endswith(".json"):
                 with open(p, encoding="utf-8") as fh:
                     meta = json.load(fh)
                 if not isinstance(meta, dict) or "arrays" not in meta:
                     raise bad("path", p, "not a usvdyn run file (no arrays)")
-                arrays = {k: np.array(meta["arrays"][k], dtype=np.float64) for k in (*cls.ARRAYS, "controller_state")}
+                names = (*cls.ARRAYS, "controller_state", *(k for k in cls.PATH_ARRAYS if k in meta["arrays"]))
+                arrays = {k: np.array(meta["arrays"][k], dtype=np.float64) for k in names}
             else:
                 raise bad("path", p, "Run.load reads .npz and .json files written by Run.save")
         except FileNotFoundError:
@@ -421,6 +477,7 @@ class Run:
             "metrics": _nan_from_null(meta["metrics"]),
             "final_xc": meta["final_xc"],
             "arrays": arrays if meta["recorded"] else None,
+            "waypoints": meta.get("waypoints"),
         }
         run = cls(scenario, raw, meta["wall_time_s"])
         run.saved_with = dict(meta["versions"])

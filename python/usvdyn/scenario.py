@@ -75,8 +75,8 @@ __all__ = [
     "SeaDisturbance",
     "SinusoidalDisturbance",
     "Vessel",
-    "WaypointsReference",
     "Waves",
+    "WaypointsReference",
     "Wind",
 ]
 
@@ -294,7 +294,8 @@ class WaypointsReference(Section):
         clean = tuple(_pair(as_vec(f"{path}[{i}]", p, 2)) for i, p in enumerate(items))
         for i in range(1, len(clean)):
             if clean[i] == clean[i - 1]:
-                raise bad(f"{path}[{i}]", list(clean[i]), f"repeats waypoint {i - 1} (consecutive waypoints must differ)")
+                why = f"repeats waypoint {i - 1} (consecutive waypoints must differ)"
+                raise bad(f"{path}[{i}]", list(clean[i]), why)
         object.__setattr__(self, "points", clean)
 
     def to_dict(self) -> dict[str, Any]:
@@ -629,6 +630,9 @@ class Scenario:
     dt: float = num(1e-3, "RK4 step (s)")
     record_every: int = integer(10, "record every k-th step", minimum=1)
     timing: str = choice("continuous", ("continuous", "zoh"), "control law at every RK4 stage, or zero-order hold")
+    #: How ``z1[2] = psi - psi_d`` is formed: ``"wrapped"`` into ``(-pi, pi]`` (``psi(0) = 2 pi - 0.012``
+    #: is an error of ``-0.012``), or ``"unwrapped"`` (the raw difference). Optional in a file.
+    heading_error: str = choice("wrapped", ("wrapped", "unwrapped"), "heading error wrapped into (-pi, pi] or raw")
     vessel: Vessel = field(default_factory=Vessel)
     initial: Initial = field(default_factory=Initial)
     saturation: Saturation = field(default_factory=Saturation)
@@ -636,7 +640,8 @@ class Scenario:
     disturbance: Disturbance = field(default_factory=NoDisturbance)
     controller: Controller = field(default_factory=BacksteppingController)
 
-    _TOP: ClassVar[tuple[str, ...]] = ("name", "duration", "dt", "record_every", "timing")
+    _TOP: ClassVar[tuple[str, ...]] = ("name", "duration", "dt", "record_every", "timing", "heading_error")
+    _OPTIONAL_TOP: ClassVar[dict[str, Any]] = {"heading_error": "wrapped"}
     _SECTIONS: ClassVar[tuple[str, ...]] = (
         "vessel", "initial", "saturation", "reference", "disturbance", "controller",
     )  # fmt: skip
@@ -695,7 +700,8 @@ class Scenario:
         """Inverse of :meth:`to_dict`. Unknown and missing keys are errors naming their path."""
         problems: list[InvalidParameterError] = []
         try:
-            check_keys(d, "", required=[*cls._TOP, *cls._SECTIONS], optional=[])
+            required = [k for k in cls._TOP if k not in cls._OPTIONAL_TOP]
+            check_keys(d, "", required=[*required, *cls._SECTIONS], optional=list(cls._OPTIONAL_TOP))
         except InvalidParameterError as e:
             if not isinstance(d, Mapping):
                 raise
@@ -724,7 +730,7 @@ class Scenario:
                     problems.append(e)
         if problems:
             raise combine(problems)  # every problem of the file at once, not only the first
-        return cls(**{k: d[k] for k in cls._TOP}, **parts)
+        return cls(**{k: d.get(k, cls._OPTIONAL_TOP.get(k)) for k in cls._TOP}, **parts)
 
     def to_toml(self) -> str:
         """The complete scenario as TOML (every key written; :meth:`from_toml_str` reads it back)."""
@@ -813,6 +819,7 @@ class Scenario:
             "dt": self.dt,
             "record_every": self.record_every,
             "timing": "zero_order_hold" if self.timing == "zoh" else "continuous",
+            "heading_error": self.heading_error,
             "vessel": {"params": self.vessel.params(), "coriolis": self.vessel.coriolis},
             "initial": {"eta": list(self.initial.eta), "nu": list(self.initial.nu)},
             "saturation": {"tau_max": list(self.saturation.tau_max)},

@@ -166,7 +166,18 @@ pub(crate) fn run_to_dict<'py>(py: Python<'py>, run: SpecRun) -> PyResult<Bound<
     metrics.set_item("saturation_fraction", vec3(py, m.saturation_fraction.as_slice())?)?;
     metrics.set_item("thrust_integral", m.thrust_integral)?;
     metrics.set_item("max_abs_tau_sat", vec3(py, m.max_abs_tau_sat.as_slice())?)?;
+    if let Some(p) = &m.cross_track {
+        metrics.set_item("rms_cross_track", p.rms_cross_track)?;
+        metrics.set_item("max_abs_cross_track", p.max_abs_cross_track)?;
+        metrics.set_item("rms_along_track", p.rms_along_track)?;
+    }
     d.set_item("metrics", metrics)?;
+    if let Some(w) = &run.waypoints {
+        let wd = PyDict::new(py);
+        wd.set_item("reached", vec3(py, &w.reached)?)?;
+        wd.set_item("finished", w.finished)?;
+        d.set_item("waypoints", wd)?;
+    }
     let events = PyList::empty(py);
     if let Some(evs) = &run.events {
         for e in evs {
@@ -194,6 +205,10 @@ pub(crate) fn run_to_dict<'py>(py: Python<'py>, run: SpecRun) -> PyResult<Bound<
         let xc = Array2::from_shape_vec((samples, rec.xc_dim), rec.xc)
             .map_err(|e| pyo3::exceptions::PyRuntimeError::new_err(format!("recording shape: {e}")))?;
         arrays.set_item("xc", xc.into_pyarray(py))?;
+        if !rec.cross_track.is_empty() {
+            arrays.set_item("cross_track", Array1::from_vec(rec.cross_track).into_pyarray(py))?;
+            arrays.set_item("along_track", Array1::from_vec(rec.along_track).into_pyarray(py))?;
+        }
         d.set_item("arrays", arrays)?;
     }
     Ok(d)

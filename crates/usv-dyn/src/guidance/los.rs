@@ -145,7 +145,8 @@ mod tests {
     #[test]
     fn steering_points_back_at_the_path() {
         let los = LineOfSight::new(LosLaw::Los, Lookahead::Constant { delta: 2.0 }, "r.").unwrap();
-        // Left of an eastward path (e > 0): steer right (psi < 0), at 45 deg when e = Delta.
+        // On the normal's side of a path with gamma = 0 (e > 0): steer back (psi < 0), at 45 deg
+        // when e = Delta.
         let (psi, _) = los.command(0.0, 2.0, 0.0);
         assert!((psi + std::f64::consts::FRAC_PI_4).abs() < 1e-15);
         let ilos = LineOfSight::new(LosLaw::Ilos { sigma: 0.5 }, Lookahead::Constant { delta: 2.0 }, "r.").unwrap();

@@ -61,7 +61,7 @@ pub use waypoints::{SpeedProfile, Switching, WaypointGuidance};
 /// The vessel's position relative to the path, at one instant.
 #[derive(Debug, Clone, Copy, PartialEq, Default)]
 pub struct PathErrors {
-    /// Signed distance from the active segment (m; > 0 left of the path).
+    /// Signed distance from the active segment (m; > 0 to starboard of it in NED, see [`path`]).
     pub cross_track: f64,
     /// The vessel's arc length minus the target point's (m; < 0 behind the target).
     pub along_track: f64,

@@ -7,8 +7,12 @@
 //!
 //! ```text
 //! along-track  s_e = t_k . (p - p_k)       (distance travelled along the segment)
-//! cross-track  e   = n_k . (p - p_k)       (> 0: left of the path, looking along it)
+//! cross-track  e   = n_k . (p - p_k)       (> 0 on the side n_k points to)
 //! ```
+//!
+//! In the paper's NED frame (`x` north, `y` east, `psi` clockwise from north) `n_k` is the leg's
+//! direction turned by +90 deg, i.e. to starboard: `e > 0` means the vessel is right of the leg,
+//! looking along it (Fossen's sign).
 
 use crate::error::{Result, UsvError};
 
@@ -160,7 +164,7 @@ mod tests {
         assert_eq!(p.segment_at(-1.0), 0);
         let q = p.point_at(8.0);
         assert!((q[0] - 3.0).abs() < 1e-15 && (q[1] - 7.0).abs() < 1e-15);
-        // A point 1 m left of segment 0 at mid-length: (s_e, e) = (2.5, 1).
+        // A point 1 m along n_0 from segment 0 at mid-length: (s_e, e) = (2.5, 1).
         let mid = [1.5 - 0.8, 2.0 + 0.6];
         let (s_e, e) = p.frame(0, mid);
         assert!((s_e - 2.5).abs() < 1e-14 && (e - 1.0).abs() < 1e-14);
