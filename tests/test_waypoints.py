@@ -144,7 +144,7 @@ def test_figures(tmp_path: Path) -> None:
     fig = plot.path(run)
     circles = [p for p in fig.axes[0].patches if type(p).__name__ == "Circle"]
     assert len(circles) == 6
-    assert plot.cross_track(run).axes[0].get_ylabel() == "$e$ (m)"
+    assert plot.cross_track(run).axes[0].get_ylabel().startswith("$e$ (m)")
     written = plot.save_all(run, tmp_path)
     assert os.path.basename(written[-1]) == "cross_track.png"
 

@@ -4,7 +4,8 @@
 //! built around the paper "Trajectory tracking control of unmanned surface vessels with input
 //! saturation and full-state constraints" (Int. J. Adv. Robotic Systems, 2018,
 //! doi:10.1177/1729881418808113): the CyberShip II model ([`vessel`]), thrust saturation
-//! ([`saturation`]), reference trajectories ([`mod@reference`]), bounded disturbances
+//! ([`saturation`]), reference trajectories ([`mod@reference`]) and state-dependent guidance
+//! (waypoints, LOS/ILOS, a third-order reference model: [`guidance`]), bounded disturbances
 //! ([`disturbance`]) and the sea ([`sea`]: current, waves, wind), the plant of eqs. (4)-(5) that
 //! you can step yourself ([`plant`], [`plant_batch`]), the adaptive barrier-Lyapunov
 //! backstepping law ([`controller::blf`]), baselines ([`controller::pid`]) and your own law
@@ -64,7 +65,8 @@
 //! acceleration inside (15) is obtained), [`controller::PseudoInverse`] (eq. 14 near `z2 = 0`),
 //! [`controller::BarrierMode`] (what happens when a constrained error reaches its bound),
 //! [`controller::EpsDeltaSign`] (the sign erratum of (15)), [`vessel::CoriolisForm`] (the sign
-//! typos in the printed `C(nu)`), [`sim::ControlTiming`] (continuous-time law or zero-order hold).
+//! typos in the printed `C(nu)`), [`sim::ControlTiming`] (continuous-time law or zero-order hold),
+//! [`guidance::HeadingError`] (whether the heading error is wrapped into `(-pi, pi]`).
 //! The paper's hydrodynamic set is anti-damped in yaw: see
 //! [`vessel::VesselParams::cybership2_paper`].
 

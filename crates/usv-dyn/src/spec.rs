@@ -134,7 +134,14 @@ impl WaypointsSpec {
     /// A lawnmower survey of six waypoints: three 12 m legs, 3 m apart, at 0.4 m/s, LOS.
     pub fn lawnmower() -> Self {
         WaypointsSpec {
-            points: vec![[0.0, 0.0], [12.0, 0.0], [12.0, 3.0], [0.0, 3.0], [0.0, 6.0], [12.0, 6.0]],
+            points: vec![
+                [0.0, 0.0],
+                [12.0, 0.0],
+                [12.0, 3.0],
+                [0.0, 3.0],
+                [0.0, 6.0],
+                [12.0, 6.0],
+            ],
             speed: 0.4,
             speed_profile: SpeedProfileKind::SlowDown,
             slow_down_distance: 2.0,
@@ -194,13 +201,11 @@ impl ReferenceSpec {
     /// [`WaypointsSpec::build`]).
     pub fn build(&self) -> Result<AnyReference> {
         Ok(match *self {
-            ReferenceSpec::Waypoints(_) => {
-                return Err(UsvError::invalid(
-                    "reference.kind",
-                    "\"waypoints\"",
-                    "waypoint guidance depends on the vessel's state: it has no time-only sample (run it in a closed loop)",
-                ))
-            }
+            ReferenceSpec::Waypoints(_) => return Err(UsvError::invalid(
+                "reference.kind",
+                "\"waypoints\"",
+                "waypoint guidance depends on the vessel's state: it has no time-only sample (run it in a closed loop)",
+            )),
             ReferenceSpec::Paper { ax, ay, w } => AnyReference::Paper(PaperReference::new(ax, ay, w)?),
             ReferenceSpec::Circle {
                 center,
@@ -749,6 +754,8 @@ impl ScenarioSpec {
 }
 
 /// A time-only reference, or a guidance with a state (its own closed-loop type).
+// Built once per run: the size of the waypoint variant does not matter.
+#[allow(clippy::large_enum_variant)]
 enum PartsReference {
     Time(AnyReference),
     Waypoints(WaypointGuidance),
@@ -763,7 +770,12 @@ struct Parts {
 }
 
 impl Parts {
-    fn simulation<C: Controller, R: Guidance>(&self, c: C, r: R, cfg: SimConfig) -> Result<Simulation<C, R, AnyDisturbance>> {
+    fn simulation<C: Controller, R: Guidance>(
+        &self,
+        c: C,
+        r: R,
+        cfg: SimConfig,
+    ) -> Result<Simulation<C, R, AnyDisturbance>> {
         let system = ClosedLoop::new(self.vessel, self.saturation, c, r, self.disturbance.clone());
         Simulation::new(system, self.initial, cfg)
     }

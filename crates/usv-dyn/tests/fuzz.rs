@@ -23,13 +23,13 @@ use proptest::prelude::*;
 use proptest::test_runner::TestCaseError;
 use usv_dyn::controller::{AlgebraicLoop, AntiWindup, EpsDeltaSign, PidGains};
 use usv_dyn::disturbance::Frame;
+use usv_dyn::guidance::{ModelStart, Switching};
 use usv_dyn::sim::{ControlTiming, Recording, SimConfig};
 use usv_dyn::spec::{
-    BacksteppingSpec, BarrierKind, ControllerSpec, CurrentSpec, DisturbanceSpec, GaussMarkovSpec, PidSpec,
-    LookaheadKind, LosKind, PseudoInverseKind, ReferenceSpec, ScenarioSpec, SpecRun, SpectrumKind, SpeedProfileKind,
+    BacksteppingSpec, BarrierKind, ControllerSpec, CurrentSpec, DisturbanceSpec, GaussMarkovSpec, LookaheadKind,
+    LosKind, PidSpec, PseudoInverseKind, ReferenceSpec, ScenarioSpec, SpecRun, SpectrumKind, SpeedProfileKind,
     WavesSpec, WaypointsSpec, WindSpec,
 };
-use usv_dyn::guidance::{ModelStart, Switching};
 use usv_dyn::vessel::{CoriolisForm, VesselParams};
 use usv_dyn::{Signal, UsvError};
 
@@ -437,7 +437,14 @@ fn slots(s: &mut ScenarioSpec) -> Vec<&mut f64> {
                 ..
             } = w;
             v.extend(points.iter_mut().flat_map(|p| p.iter_mut()));
-            v.extend([speed, slow_down_distance, ilos_gain, lookahead, lookahead_min, lookahead_gamma]);
+            v.extend([
+                speed,
+                slow_down_distance,
+                ilos_gain,
+                lookahead,
+                lookahead_min,
+                lookahead_gamma,
+            ]);
             v.push(acceptance_radius);
             v.extend(model_omega.iter_mut());
             v.extend(model_zeta.iter_mut());

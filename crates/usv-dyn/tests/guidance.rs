@@ -44,7 +44,8 @@ impl System for Unicycle {
         dx[0] = self.u * c - self.v_c * s;
         dx[1] = self.u * s + self.v_c * c;
         let mut dxg = WaypointState::zeros();
-        self.g.guide(t, &eta, &Vector3::new(self.u, self.v_c, 0.0), &Self::xg(x), &mut dxg);
+        self.g
+            .guide(t, &eta, &Vector3::new(self.u, self.v_c, 0.0), &Self::xg(x), &mut dxg);
         dx.fixed_rows_mut::<11>(2).copy_from(&dxg);
         Ok(())
     }
@@ -180,10 +181,22 @@ fn sideslip_leaves_los_offset_and_ilos_removes_it() {
     let traj = run(Unicycle { g, u, v_c }, 3.0, 0.01, 120.0, 100);
     let (_, e_end, e_i, psi) = traj[traj.len() - 1];
     assert!(e_end.abs() < 1e-5, "ILOS: e(120) = {e_end}");
-    assert!((sigma * e_i - e_ss).abs() < 1e-5, "sigma e_i = {}, theory {e_ss}", sigma * e_i);
-    assert!((psi - GAMMA + (v_c / u).atan()).abs() < 1e-5, "crab angle {}", psi - GAMMA);
+    assert!(
+        (sigma * e_i - e_ss).abs() < 1e-5,
+        "sigma e_i = {}, theory {e_ss}",
+        sigma * e_i
+    );
+    assert!(
+        (psi - GAMMA + (v_c / u).atan()).abs() < 1e-5,
+        "crab angle {}",
+        psi - GAMMA
+    );
     // Whereas LOS kept its offset all the way.
-    let lo = traj.iter().filter(|r| r.0 > 60.0).map(|r| r.1.abs()).fold(0.0, f64::max);
+    let lo = traj
+        .iter()
+        .filter(|r| r.0 > 60.0)
+        .map(|r| r.1.abs())
+        .fold(0.0, f64::max);
     assert!(lo < 0.05 * e_ss, "ILOS second half max |e| = {lo}");
 }
 
@@ -255,7 +268,10 @@ fn reference_model_step_has_the_overshoot_and_settling_of_its_zeta_omega() {
         let t_end = 25.0 / (zeta * omega);
         let sim = filter_step(omega, zeta, dt, t_end);
         for &(t, y) in sim.iter().step_by(97) {
-            assert!((y - step_exact(omega, zeta, t)).abs() < 1e-9, "omega {omega} zeta {zeta} t {t}");
+            assert!(
+                (y - step_exact(omega, zeta, t)).abs() < 1e-9,
+                "omega {omega} zeta {zeta} t {t}"
+            );
         }
         let exact: Vec<(f64, f64)> = sim.iter().map(|&(t, _)| (t, step_exact(omega, zeta, t))).collect();
         let (os, ts) = overshoot_and_settling(&sim);
@@ -266,7 +282,10 @@ fn reference_model_step_has_the_overshoot_and_settling_of_its_zeta_omega() {
         // response, so the overshoot is at most the mass-spring-damper's exp(-pi zeta / sqrt(1 - zeta^2)).
         let os2 = (-std::f64::consts::PI * zeta / (1.0 - zeta * zeta).sqrt()).exp();
         assert!(os > 0.0 && os < os2, "zeta {zeta}: overshoot {os}, second-order {os2}");
-        eprintln!("omega = {omega}, zeta = {zeta}: overshoot {:.4} (second-order bound {os2:.4}), 2% settling {ts:.3} s", os);
+        eprintln!(
+            "omega = {omega}, zeta = {zeta}: overshoot {:.4} (second-order bound {os2:.4}), 2% settling {ts:.3} s",
+            os
+        );
     }
 }
 
@@ -279,7 +298,10 @@ fn reference_model_time_scales_with_omega_and_is_monotone_for_zeta_at_least_one(
     // zeta >= 1: both stages have non-negative impulse responses, so y rises monotonically.
     for zeta in [1.0, 1.5, 3.0] {
         let y = filter_step(1.0, zeta, 1e-3, 40.0);
-        assert!(y.windows(2).all(|w| w[1].1 >= w[0].1 - 1e-15), "zeta {zeta} not monotone");
+        assert!(
+            y.windows(2).all(|w| w[1].1 >= w[0].1 - 1e-15),
+            "zeta {zeta} not monotone"
+        );
         assert!(y.iter().all(|p| p.1 <= 1.0 + 1e-12), "zeta {zeta} overshoots");
     }
 }

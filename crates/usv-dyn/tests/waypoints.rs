@@ -5,8 +5,8 @@ use usv_dyn::controller::AntiWindup;
 use usv_dyn::guidance::HeadingError;
 use usv_dyn::sim::ControlTiming;
 use usv_dyn::spec::{
-    BacksteppingSpec, BarrierKind, ControllerSpec, InitialSpec, LosKind, PidSpec, ReferenceSpec, ScenarioSpec,
-    SpecRun, WaypointsSpec,
+    BacksteppingSpec, BarrierKind, ControllerSpec, InitialSpec, LosKind, PidSpec, ReferenceSpec, ScenarioSpec, SpecRun,
+    WaypointsSpec,
 };
 use usv_dyn::{Signal, UsvError};
 
@@ -46,14 +46,25 @@ fn pid() -> PidSpec {
 fn assert_survey_completed(name: &str, run: &SpecRun, n_points: usize) -> f64 {
     let w = run.waypoints.as_ref().expect("waypoint outcome");
     assert_eq!(w.reached.len(), n_points);
-    assert!(w.reached.iter().all(|t| t.is_finite()), "{name}: missed a circle: {:?}", w.reached);
-    assert!(w.reached.windows(2).all(|p| p[0] < p[1]), "{name}: out of order: {:?}", w.reached);
+    assert!(
+        w.reached.iter().all(|t| t.is_finite()),
+        "{name}: missed a circle: {:?}",
+        w.reached
+    );
+    assert!(
+        w.reached.windows(2).all(|p| p[0] < p[1]),
+        "{name}: out of order: {:?}",
+        w.reached
+    );
     assert_eq!(w.finished, Some(w.reached[n_points - 1]), "{name}");
     let m = run.metrics.cross_track.expect("cross-track metrics");
     let rec = run.recording.as_ref().unwrap();
     assert_eq!(rec.cross_track.len(), rec.len());
     let rec_max = rec.cross_track.iter().fold(0.0f64, |a, e| a.max(e.abs()));
-    assert!(rec_max <= m.max_abs_cross_track, "recorded samples are a subset of the steps");
+    assert!(
+        rec_max <= m.max_abs_cross_track,
+        "recorded samples are a subset of the steps"
+    );
     eprintln!(
         "{name}: cross-track RMS {:.4} m, max {:.4} m; along-track RMS {:.3} m; max |z1| {:.4?}; waypoints reached at {:.2?} s",
         m.rms_cross_track, m.max_abs_cross_track, m.rms_along_track, run.metrics.max_abs_z1.as_slice(), w.reached
@@ -65,7 +76,11 @@ fn assert_survey_completed(name: &str, run: &SpecRun, n_points: usize) -> f64 {
 fn lawnmower_survey_hits_every_acceptance_circle_with_every_law() {
     let cases = [
         ("BLF, LOS", ControllerSpec::Blf(BacksteppingSpec::paper()), LosKind::Los),
-        ("BLF, ILOS", ControllerSpec::Blf(BacksteppingSpec::paper()), LosKind::Ilos),
+        (
+            "BLF, ILOS",
+            ControllerSpec::Blf(BacksteppingSpec::paper()),
+            LosKind::Ilos,
+        ),
         ("QLF, LOS", ControllerSpec::Qlf(BacksteppingSpec::paper()), LosKind::Los),
         ("PID, LOS", ControllerSpec::Pid(pid()), LosKind::Los),
     ];
@@ -108,7 +123,10 @@ fn a_square_flown_twice_turns_the_heading_through_pi_without_leaving_the_barrier
         let rec = run.recording.unwrap();
         let psi_end = rec.eta[rec.eta.len() - 1];
         // Eight legs, a quarter turn each: the last leg (heading south) ends at 3 pi / 2 + 2 pi.
-        assert!((psi_end - 3.5 * std::f64::consts::PI).abs() < 0.05, "psi(end) = {psi_end}");
+        assert!(
+            (psi_end - 3.5 * std::f64::consts::PI).abs() < 0.05,
+            "psi(end) = {psi_end}"
+        );
         assert!(run.metrics.max_abs_z1[2] < 0.14);
         assert!(run.events.unwrap().iter().all(|e| !e.violated()));
     }
@@ -168,7 +186,10 @@ fn a_reference_model_too_fast_for_the_step_is_refused() {
         model_omega: [1.0, 1.0, 1500.0],
         ..WaypointsSpec::lawnmower()
     };
-    let e = guided(ControllerSpec::Pid(pid()), wp, 10.0).validate().unwrap_err().to_string();
+    let e = guided(ControllerSpec::Pid(pid()), wp, 10.0)
+        .validate()
+        .unwrap_err()
+        .to_string();
     assert!(e.contains("reference.model_omega[2]"), "{e}");
     // Fastest pole omega (zeta + sqrt(zeta^2 - 1)) = 500 (3 + sqrt 8) = 2914 rad/s; x dt = 5.8.
     let wp = WaypointsSpec {
@@ -176,7 +197,10 @@ fn a_reference_model_too_fast_for_the_step_is_refused() {
         model_zeta: [1.0, 1.0, 3.0],
         ..WaypointsSpec::lawnmower()
     };
-    let e = guided(ControllerSpec::Pid(pid()), wp, 10.0).validate().unwrap_err().to_string();
+    let e = guided(ControllerSpec::Pid(pid()), wp, 10.0)
+        .validate()
+        .unwrap_err()
+        .to_string();
     assert!(e.contains("reference.model_omega[2]") && e.contains("RK4"), "{e}");
 }
 
@@ -185,9 +209,13 @@ fn bad_waypoint_fields_name_their_path() {
     let bad = |f: fn(&mut WaypointsSpec)| {
         let mut wp = WaypointsSpec::lawnmower();
         f(&mut wp);
-        guided(ControllerSpec::Pid(pid()), wp, 10.0).validate().unwrap_err().to_string()
+        guided(ControllerSpec::Pid(pid()), wp, 10.0)
+            .validate()
+            .unwrap_err()
+            .to_string()
     };
-    let cases: [(fn(&mut WaypointsSpec), &str); 8] = [
+    type Break = fn(&mut WaypointsSpec);
+    let cases: [(Break, &str); 8] = [
         (|w| w.points.truncate(1), "reference.points"),
         (|w| w.points[3] = w.points[2], "reference.points[3]"),
         (|w| w.points[1][1] = f64::NAN, "reference.points[1][1]"),
@@ -200,5 +228,32 @@ fn bad_waypoint_fields_name_their_path() {
     for (f, field) in cases {
         let e = bad(f);
         assert!(e.contains(&format!("`{field}`")), "{field}: {e}");
+    }
+}
+
+#[test]
+fn on_a_straight_leg_the_vessel_lags_the_target_by_the_models_ramp_lag() {
+    // The model x_d / r = omega^3 / ((s + omega)(s^2 + 2 zeta omega s + omega^2)) follows a ramp
+    // r = U t with a steady lag of (2 zeta + 1) / omega seconds, U (2 zeta + 1) / omega metres; a
+    // vessel that tracks x_d therefore sits that far behind the target point. First leg, 15-30 s.
+    for (omega, zeta) in [(1.0, 1.0), (0.8, 0.7)] {
+        let wp = WaypointsSpec {
+            model_omega: [omega, omega, 1.0],
+            model_zeta: [zeta, zeta, 1.0],
+            ..WaypointsSpec::lawnmower()
+        };
+        let lag = wp.speed * (2.0 * zeta + 1.0) / omega;
+        let mut spec = guided(ControllerSpec::Pid(pid()), wp, 30.0);
+        spec.record_every = 100;
+        let rec = spec.run(true, None).unwrap().recording.unwrap();
+        for (t, a) in rec.t.iter().zip(&rec.along_track) {
+            if *t >= 15.0 {
+                assert!(
+                    (a + lag).abs() < 1e-3 * lag,
+                    "omega {omega} zeta {zeta} t {t}: along-track {a}, -lag {}",
+                    -lag
+                );
+            }
+        }
     }
 }

@@ -1,9 +1,9 @@
-//! Line-of-sight steering (Fossen 2021, sec. 12.4): the heading that points at a spot a
+//! Line-of-sight steering (Fossen 2021, ch. 12): the heading that points at a spot a
 //! lookahead distance `Delta` ahead of the vessel's projection on the path,
 //!
 //! ```text
-//! LOS   psi_los = gamma_k - atan(e / Delta)                                  (12.78)
-//! ILOS  psi_los = gamma_k - atan((e + sigma e_i) / Delta),                    (12.108)
+//! LOS   psi_los = gamma_k - atan(e / Delta)
+//! ILOS  psi_los = gamma_k - atan((e + sigma e_i) / Delta),
 //!       e_i'    = Delta e / (Delta^2 + (e + sigma e_i)^2)
 //! ```
 //!
@@ -18,7 +18,7 @@
 //! - LOS with sideslip: `e` settles at `e_ss = Delta v_c / U` (it steers as if on the path);
 //! - ILOS with sideslip: `e -> 0` and `sigma e_i -> Delta v_c / U` (the crab angle is learnt).
 //!
-//! The lookahead is constant, or shrinks with the cross-track error (Fossen 2021, eq. 12.80):
+//! The lookahead is constant, or shrinks with the cross-track error (Fossen 2021, ch. 12):
 //! `Delta(e) = (Delta_max - Delta_min) exp(-gamma_e e^2) + Delta_min`, steering harder when far
 //! from the path and gently near it.
 
@@ -101,7 +101,11 @@ impl LineOfSight {
         if let LosLaw::Ilos { sigma } = law {
             check::positive(&format!("{prefix}ilos_gain"), sigma)?;
             if sigma > 1.0e6 {
-                return Err(UsvError::invalid(format!("{prefix}ilos_gain"), sigma, "must not exceed 1e6"));
+                return Err(UsvError::invalid(
+                    format!("{prefix}ilos_gain"),
+                    sigma,
+                    "must not exceed 1e6",
+                ));
             }
         }
         Ok(LineOfSight {

@@ -181,7 +181,14 @@ mod tests {
 
     #[test]
     fn wrap_angle_lands_in_half_open_interval() {
-        for &(a, w) in &[(0.0, 0.0), (PI, PI), (-PI, PI), (TAU - 0.012, -0.012), (-3.0 * PI, PI), (7.0, 7.0 - TAU)] {
+        for &(a, w) in &[
+            (0.0, 0.0),
+            (PI, PI),
+            (-PI, PI),
+            (TAU - 0.012, -0.012),
+            (-3.0 * PI, PI),
+            (7.0, 7.0 - TAU),
+        ] {
             assert!((wrap_angle(a) - w).abs() < 1e-12, "{a} -> {} (want {w})", wrap_angle(a));
         }
     }

@@ -3,7 +3,7 @@
 //!
 //! Segment `k` runs from `p_k` to `p_{k+1}`; its path angle is `gamma_k = atan2(dy, dx)`, its unit
 //! tangent `t_k = [cos gamma_k, sin gamma_k]` and its left normal `n_k = [-sin gamma_k, cos gamma_k]`.
-//! A point `p` has, relative to segment `k` (Fossen 2021, eq. 12.55, in this crate's axes):
+//! A point `p` has, relative to segment `k` (as in Fossen 2021, ch. 12, in this crate's axes):
 //!
 //! ```text
 //! along-track  s_e = t_k . (p - p_k)       (distance travelled along the segment)
@@ -55,7 +55,11 @@ impl Path {
         for (i, p) in points.iter().enumerate() {
             for (j, &c) in p.iter().enumerate() {
                 if !c.is_finite() {
-                    return Err(UsvError::invalid(format!("{field}[{i}][{j}]"), c, "must be a finite number"));
+                    return Err(UsvError::invalid(
+                        format!("{field}[{i}][{j}]"),
+                        c,
+                        "must be a finite number",
+                    ));
                 }
                 if c.abs() > MAX_COORDINATE {
                     return Err(UsvError::invalid(

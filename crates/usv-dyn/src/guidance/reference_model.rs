@@ -1,4 +1,4 @@
-//! The third-order reference model (Fossen 2021, sec. 12.1): per axis `i` a low-pass filter
+//! The third-order reference model (Fossen 2021, ch. 12): per axis `i` a low-pass filter
 //! from a command `r_i` to a desired signal `x_d,i` that is `C^2` whatever `r_i` does,
 //!
 //! ```text
@@ -51,7 +51,11 @@ impl ReferenceModel {
             check::positive(&fo, omega[i])?;
             check::positive(&fz, zeta[i])?;
             if omega[i] > MAX_OMEGA {
-                return Err(UsvError::invalid(fo, omega[i], format!("must not exceed {MAX_OMEGA} rad/s")));
+                return Err(UsvError::invalid(
+                    fo,
+                    omega[i],
+                    format!("must not exceed {MAX_OMEGA} rad/s"),
+                ));
             }
             if zeta[i] > MAX_ZETA {
                 return Err(UsvError::invalid(fz, zeta[i], format!("must not exceed {MAX_ZETA}")));
@@ -164,14 +168,7 @@ impl<R: Reference> Guidance for Smoothed<R> {
     }
 
     #[inline]
-    fn guide(
-        &self,
-        t: f64,
-        _eta: &Vector3<f64>,
-        _nu: &Vector3<f64>,
-        m: &ModelState,
-        dm: &mut ModelState,
-    ) -> RefSample {
+    fn guide(&self, t: f64, _eta: &Vector3<f64>, _nu: &Vector3<f64>, m: &ModelState, dm: &mut ModelState) -> RefSample {
         let mut r = self.inner.sample(t).pos;
         r[2] = ReferenceModel::heading_input(m, r[2]);
         self.model.deriv(&r, m, dm.as_mut_slice());

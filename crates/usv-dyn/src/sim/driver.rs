@@ -12,9 +12,9 @@ use super::recording::{Observer, Recording, Sample};
 use crate::controller::{ControlOutput, Controller};
 use crate::disturbance::Disturbance;
 use crate::error::{check, Result, Signal, UsvError};
+use crate::guidance::Guidance;
 use crate::integrator::{ControllerState, OdeState, Rk4};
 use crate::plant::STATE_NAMES;
-use crate::guidance::Guidance;
 use crate::vessel::rotation;
 
 /// How many steps run between two checks of the cancel flag.
@@ -30,6 +30,9 @@ pub struct Outcome<S, G = NoGuidanceState> {
     /// `z1[0..3]` then `z2[0..3]`; empty (`None`) if the controller has no bounds.
     pub events: Option<[ConstraintEvent; 6]>,
 }
+
+/// The [`Outcome`] of a simulation with controller `C` and reference `R`.
+pub type RunOutcome<C, R> = Outcome<<C as Controller>::State, <R as Guidance>::State>;
 
 /// A complete simulation: the closed loop, its initial state and its time grid.
 #[derive(Debug, Clone)]
@@ -119,7 +122,7 @@ impl<C: Controller, R: Guidance, D: Disturbance> Simulation<C, R, D> {
     }
 
     /// Run and record into a buffer sized once up front.
-    pub fn run_recorded(&mut self) -> Result<(Recording, Outcome<C::State, R::State>)> {
+    pub fn run_recorded(&mut self) -> Result<(Recording, RunOutcome<C, R>)> {
         let dim = self.system.controller.initial_state().components().len();
         let mut rec = Recording::for_run(&self.config, dim, R::FOLLOWS_PATH)?;
         let out = self.run(&mut rec, None)?;
@@ -132,7 +135,7 @@ impl<C: Controller, R: Guidance, D: Disturbance> Simulation<C, R, D> {
         &mut self,
         observer: &mut O,
         cancel: Option<&AtomicBool>,
-    ) -> Result<Outcome<C::State, R::State>> {
+    ) -> Result<RunOutcome<C, R>> {
         let cfg = self.config;
         let sys = &mut self.system;
         sys.timing = if sys.controller.is_sampled() {
