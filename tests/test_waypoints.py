@@ -8,6 +8,7 @@ import json
 import math
 import os
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 import pytest
@@ -207,3 +208,18 @@ def test_cli_compare_reference_waypoints(tmp_path: Path, capsys: pytest.CaptureF
     md = (out / "comparison.md").read_text(encoding="utf-8")
     assert "WaypointsReference()" in md and "e RMS (m)" in md
     assert "cross-track RMS" in capsys.readouterr().out
+
+
+def test_a_python_law_flies_the_survey() -> None:
+    """A user's law (``simulate(controller=f)``) gets the guided reference like any built-in law."""
+
+    def pd(t: float, eta: np.ndarray, nu: np.ndarray, ref: Any) -> np.ndarray:
+        c, s = np.cos(eta[2]), np.sin(eta[2])
+        jt = np.array([[c, s, 0.0], [-s, c, 0.0], [0.0, 0.0, 1.0]])
+        e = ref.pos - eta
+        return jt @ (np.array([40.0, 40.0, 20.0]) * e) + np.array([30.0, 30.0, 5.0]) * (ref.nu_d - nu)
+
+    run = usvdyn.simulate(survey(dt=0.01, record_every=10), controller=pd)
+    assert all(t is not None for t in run.waypoints_reached), run.waypoints_reached
+    assert math.isfinite(run.metrics().rms_cross_track)
+    np.testing.assert_allclose(run.z1, run.eta - run.eta_d, atol=1e-12)

@@ -257,3 +257,38 @@ fn on_a_straight_leg_the_vessel_lags_the_target_by_the_models_ramp_lag() {
         }
     }
 }
+
+#[test]
+fn a_reference_model_in_front_of_the_paper_reference_starts_the_law_inside_its_set() {
+    use usv_dyn::controller::{BarrierMode, BlfController, BlfGains, BlfOptions};
+    use usv_dyn::guidance::{Guidance, ModelStart, ReferenceModel, Smoothed};
+    use usv_dyn::nalgebra::Vector3;
+    use usv_dyn::prelude::*;
+    // The paper's reference through the model (omega = 2 rad/s, zeta = 1 per axis), the model
+    // started at the vessel: z1(0) = 0 and z1'(0) = 0, so nothing has to be absorbed at t = 0.
+    let vessel = Vessel::new(VesselParams::cybership2_paper()).unwrap();
+    let model = ReferenceModel::new(Vector3::repeat(2.0), Vector3::repeat(1.0), "reference.model_").unwrap();
+    let reference = Smoothed {
+        inner: PaperReference::paper(),
+        model,
+        start: ModelStart::Vessel,
+    };
+    let initial = InitialState::paper();
+    let xg0 = reference.initial_state(0.0, &initial.eta, &initial.nu);
+    assert_eq!(xg0.fixed_rows::<3>(0).into_owned(), initial.eta);
+    let options = BlfOptions {
+        barrier: BarrierMode::Strict,
+        ..Default::default()
+    };
+    let controller = BlfController::new(vessel, BlfGains::paper(), options).unwrap();
+    let system = ClosedLoop::new(vessel, Saturation::paper(), controller, reference, NoDisturbance);
+    let mut sim = Simulation::new(system, initial, SimConfig::new(1e-3, 20.0)).unwrap();
+    let (rec, out) = sim.run_recorded().unwrap();
+    assert_eq!(&rec.z1[..3], &[0.0, 0.0, 0.0]);
+    let e = out.events.unwrap();
+    eprintln!(
+        "smoothed paper reference, strict BLF: max |z1| = {:?}",
+        out.metrics.max_abs_z1.as_slice()
+    );
+    assert!(e.iter().all(|ev| !ev.violated()), "{e:?}");
+}
