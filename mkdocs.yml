@@ -47,6 +47,7 @@ nav:
       - Results and files: guide/results.md
       - Figures and animation: guide/figures.md
       - Monte Carlo, sweeps and Dask: guide/many-runs.md
+      - Waypoints and line-of-sight: guide/waypoints.md
       - Your own controller, stepping, RL: guide/open-loop.md
       - The Rust crate: guide/rust.md
       - Choices the paper leaves open: guide/choices.md

@@ -7,6 +7,7 @@ import dataclasses
 import json
 import math
 import os
+import sys
 from pathlib import Path
 from typing import Any
 
@@ -14,7 +15,12 @@ import numpy as np
 import pytest
 
 import usvdyn
-from usvdyn import cli, comparison, plot
+from usvdyn import _toml, cli, comparison, plot
+
+if sys.version_info >= (3, 11):
+    import tomllib
+else:  # pragma: no cover
+    import tomli as tomllib
 
 
 def survey(**changes: object) -> usvdyn.Scenario:
@@ -76,15 +82,17 @@ def test_reference_model_too_fast_for_dt_names_omega() -> None:
 def test_toml_round_trip_and_file_errors(tmp_path: Path) -> None:
     sc = survey(reference=usvdyn.WaypointsReference(guidance="ilos", lookahead_kind="cross_track"))
     text = sc.to_toml()
-    assert 'kind = "waypoints"' in text and "points = [[0.0, 0.0], [12.0, 0.0]" in text
+    table = tomllib.loads(text)
+    assert table["reference"]["kind"] == "waypoints"
+    assert table["reference"]["points"][:2] == [[0.0, 0.0], [12.0, 0.0]]
     back = usvdyn.Scenario.from_toml_str(text)
     assert back == sc
     a, b = usvdyn.simulate(sc), usvdyn.simulate(back)
     assert np.array_equal(a.eta, b.eta) and np.array_equal(a.cross_track, b.cross_track)
     # A file with a repeated waypoint names the key path.
-    bad = text.replace("[12.0, 0.0], [12.0, 3.0]", "[12.0, 0.0], [12.0, 0.0]")
+    table["reference"]["points"][2] = [12.0, 0.0]
     p = tmp_path / "bad.toml"
-    p.write_text(bad, encoding="utf-8")
+    p.write_text(_toml.dumps(table), encoding="utf-8")
     with pytest.raises(usvdyn.InvalidParameterError) as e:
         usvdyn.Scenario.from_toml(p)
     assert e.value.field == "reference.points[2]"
