@@ -169,7 +169,7 @@ def test_heading_error_is_wrapped_by_default() -> None:
     strict = usvdyn.BacksteppingController(barrier="strict")
     with pytest.raises(usvdyn.InvalidParameterError) as e:
         usvdyn.Scenario.paper(initial=turned, heading_error="unwrapped", controller=strict)
-    assert e.value.field == "initial.eta" and "6.27" in str(e.value)
+    assert e.value.field == "initial.eta[2]" and "6.27" in str(e.value)
     # ...and a constraint exit of 6.27 rad in guarded mode.
     c = usvdyn.simulate(usvdyn.Scenario.paper(duration=3.0, initial=turned, heading_error="unwrapped"))
     assert c.event("z1[2]").max_abs > 6.2

@@ -13,8 +13,8 @@ import csv
 import dataclasses
 import io
 import math
-import typing
 import os
+import typing
 from collections.abc import Mapping, Sequence
 from typing import Any
 
@@ -32,12 +32,12 @@ from .scenario import (
     Disturbance,
     GaussMarkovDisturbance,
     NoDisturbance,
+    PaperReference,
     PidController,
+    Reference,
     Scenario,
     SeaDisturbance,
     Vessel,
-    PaperReference,
-    Reference,
     Waves,
     WaypointsReference,
 )
@@ -115,7 +115,7 @@ def plan(
     unless ``allow_large``."""
     n_seeds = as_int("seeds", seeds, minimum=0, maximum=2**63 - 1)
     if reference is not None and not isinstance(reference, typing.get_args(Reference)):
-        raise bad("reference", reference, "must be None or a usvdyn reference section (e.g. usvdyn.WaypointsReference())")
+        raise bad("reference", reference, "must be None or a reference section, e.g. usvdyn.WaypointsReference()")
     ref = {"reference": reference} if reference is not None else {}
     probe = Scenario.paper(duration=duration, **ref)  # validates duration (type, range, step limit)
     ctrls = CONTROLLERS if controllers is None else controllers
@@ -295,7 +295,7 @@ def markdown(table: Sequence[Mapping[str, Any]], seeds: int, duration: float, re
             [
                 "",
                 "Reference: the waypoint survey of `WaypointsReference()` (six waypoints, LOS heading, third-order",
-                "reference model; see the README, \"Waypoints and line-of-sight\") instead of eq. (21).",
+                'reference model; see the README, "Waypoints and line-of-sight") instead of eq. (21).',
                 "`e RMS`, `e max`: the cross-track error over every step (m).",
             ]
             if guided

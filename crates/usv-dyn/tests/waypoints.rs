@@ -167,7 +167,7 @@ fn paper_scenario_heading_error_is_wrapped_by_default() {
     }
     match unwrapped.validate() {
         Err(UsvError::InvalidParameter { name, reason, .. }) => {
-            assert_eq!(name, "initial.eta");
+            assert_eq!(name, "initial.eta[2]");
             assert!(reason.contains("6.27"), "{reason}");
         }
         other => panic!("expected an initial-state error, got {other:?}"),
