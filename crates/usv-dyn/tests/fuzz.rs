@@ -671,7 +671,7 @@ const FIELD_PREFIXES: [&str; 10] = [
     "vessel.",
     "initial.",
     "saturation.",
-    "reference.",
+    "reference", // also `reference` itself (a reference not finite at t0)
     "disturbance.",
     "controller.",
 ];
