@@ -85,6 +85,7 @@ pub mod saturation;
 pub mod sim;
 pub mod spec;
 pub mod task;
+pub mod trig;
 pub mod vessel;
 
 /// The sea (current, waves, wind): [`disturbance::sea`], here under its short name.

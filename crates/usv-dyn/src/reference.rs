@@ -1,10 +1,12 @@
 //! Reference trajectories `x_d(t) = [x_d, y_d, psi_d]` with their first two time derivatives,
 //! which the virtual control (9) and its derivative need. All are closed-form: nothing is
-//! differentiated numerically.
+//! differentiated numerically. `sin`, `cos` and `atan` come from [`crate::trig`] (polynomials
+//! within 1 ulp of libm, the same in scalar and lane-wise code).
 
 use nalgebra::Vector3;
 
 use crate::error::{check, Result, UsvError};
+use crate::trig;
 
 /// `x_d, x_d', x_d''` at one instant.
 #[derive(Debug, Clone, Copy, PartialEq, Default)]
@@ -72,7 +74,7 @@ impl Reference for PaperReference {
     fn sample(&self, t: f64) -> RefSample {
         let (ax, ay, w) = (self.ax, self.ay, self.w);
         // One sin_cos; the 2wt and 4wt terms by the double-angle formulas (exact to rounding).
-        let (s1, c1) = (w * t).sin_cos();
+        let (s1, c1) = trig::sin_cos(w * t);
         let (s2, c2) = (2.0 * s1 * c1, (c1 - s1) * (c1 + s1));
         let (s4, c4) = (2.0 * s2 * c2, (c2 - s2) * (c2 + s2));
         // Position and its derivatives, eq. (21).
@@ -84,7 +86,7 @@ impl Reference for PaperReference {
         let fd = -c * w * (c1 * c2 - 2.0 * s1 * s2);
         let fdd = c * w * w * (5.0 * s1 * c2 + 4.0 * c1 * s2);
         let g = 1.0 + f * f;
-        let psi = f.atan();
+        let psi = trig::atan(f);
         let psid = fd / g;
         let psidd = fdd / g - 2.0 * f * fd * fd / (g * g);
         RefSample {
@@ -127,7 +129,7 @@ impl Circle {
 impl Reference for Circle {
     fn sample(&self, t: f64) -> RefSample {
         let th = self.omega * t + self.phase;
-        let (s, c) = th.sin_cos();
+        let (s, c) = trig::sin_cos(th);
         let (r, w) = (self.radius, self.omega);
         RefSample {
             pos: Vector3::new(
@@ -161,7 +163,7 @@ impl StraightLine {
 
 impl Reference for StraightLine {
     fn sample(&self, t: f64) -> RefSample {
-        let (s, c) = self.heading.sin_cos();
+        let (s, c) = trig::sin_cos(self.heading);
         let u = self.speed;
         RefSample {
             pos: Vector3::new(self.start[0] + u * c * t, self.start[1] + u * s * t, self.heading),

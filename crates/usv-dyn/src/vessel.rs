@@ -17,11 +17,56 @@ use nalgebra::{Matrix3, Vector3};
 
 use crate::error::{check, Result, UsvError};
 
-/// Rotation from body to earth frame, `J(psi)` (eq. 4).
+/// Rotation from body to earth frame, `J(psi)` (eq. 4). `sin`/`cos` from [`crate::trig`].
 #[inline]
 pub fn rotation(psi: f64) -> Matrix3<f64> {
-    let (s, c) = psi.sin_cos();
-    Matrix3::new(c, -s, 0.0, s, c, 0.0, 0.0, 0.0, 1.0)
+    Rot::new(psi).matrix()
+}
+
+/// `J(psi) = [[c, -s, 0], [s, c, 0], [0, 0, 1]]` held as `(c, s)`: its products with a vector
+/// written on that structure (a dense `Matrix3` product cannot drop the zeros: `0 * x` is not
+/// `0` for every IEEE `x`). The results are those of the dense product, bit for bit.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Rot {
+    pub c: f64,
+    pub s: f64,
+}
+
+impl Rot {
+    #[inline]
+    pub fn new(psi: f64) -> Self {
+        let (s, c) = crate::trig::sin_cos(psi);
+        Rot { c, s }
+    }
+
+    /// The `(c, s)` of a matrix made by [`rotation`].
+    #[inline]
+    pub fn of(j: &Matrix3<f64>) -> Self {
+        Rot {
+            c: j[(0, 0)],
+            s: j[(1, 0)],
+        }
+    }
+
+    #[inline]
+    pub fn matrix(&self) -> Matrix3<f64> {
+        let (c, s) = (self.c, self.s);
+        Matrix3::new(c, -s, 0.0, s, c, 0.0, 0.0, 0.0, 1.0)
+    }
+
+    /// `J v`.
+    #[inline]
+    pub fn apply(&self, v: &Vector3<f64>) -> Vector3<f64> {
+        let (c, s) = (self.c, self.s);
+        Vector3::new(c * v[0] - s * v[1], s * v[0] + c * v[1], v[2])
+    }
+
+    /// `J^T v`.
+    #[inline]
+    pub fn apply_t(&self, v: &Vector3<f64>) -> Vector3<f64> {
+        let (c, s) = (self.c, self.s);
+        Vector3::new(c * v[0] + s * v[1], c * v[1] - s * v[0], v[2])
+    }
 }
 
 /// `S` with `J'(psi) = r J(psi) S` (used for the time derivative of the virtual control).
@@ -378,7 +423,7 @@ impl Vessel {
 
     /// `n(nu) = C(nu) nu + D(nu) nu + g(eta)` with `g = 0`: the non-inertial forces of eq. (4).
     /// Written out on the sparsity of `C` and `D` (equal to `(C(nu) + D(nu)) nu`, see the tests).
-    #[inline]
+    #[inline(always)]
     pub fn forces(&self, nu: &Vector3<f64>) -> Vector3<f64> {
         let (u, v, r) = (nu[0], nu[1], nu[2]);
         let m11 = self.m[(0, 0)];
@@ -392,12 +437,15 @@ impl Vessel {
                 Vector3::new(c13 * r, m11 * u * r, a * u + m11 * u * v)
             }
         };
-        let d = self.damping(nu);
-        c_nu + Vector3::new(
-            d[(0, 0)] * u,
-            d[(1, 1)] * v + d[(1, 2)] * r,
-            d[(2, 1)] * v + d[(2, 2)] * r,
-        )
+        // D(nu) as in [`VesselParams::damping`], entry by entry.
+        let p = &self.params;
+        let (au, av, ar) = (u.abs(), v.abs(), r.abs());
+        let d11 = -p.x_u - p.x_uu * au - p.x_uuu * u * u;
+        let d22 = -p.y_v - p.y_vv * av - p.y_rv * ar;
+        let d23 = -p.y_r - p.y_vr * av - p.y_rr * ar;
+        let d32 = -p.n_v - p.n_vv * av - p.n_rv * ar;
+        let d33 = -p.n_r - p.n_vr * av - p.n_rr * ar;
+        c_nu + Vector3::new(d11 * u, d22 * v + d23 * r, d32 * v + d33 * r)
     }
 
     /// `M v` on the sparsity of `M` (surge decoupled from the sway-yaw block).
@@ -414,7 +462,7 @@ impl Vessel {
 
     /// `nu' = M^-1 (tau + H - C(nu) nu - D(nu) nu - g)`, eq. (5). `tau` is the force actually
     /// applied (already saturated).
-    #[inline]
+    #[inline(always)]
     pub fn acceleration(&self, nu: &Vector3<f64>, tau: &Vector3<f64>, h: &Vector3<f64>) -> Vector3<f64> {
         self.mul_mass_inv(&(tau + h - self.forces(nu)))
     }

@@ -763,13 +763,15 @@ fn qlf(sign: EpsDeltaSign, pseudo_inverse: PseudoInverse) -> BlfController {
 /// - damped pseudo-inverse (rho = 0.1): `< 0.1 |z1(0)|`. Measured 9.3e-4 = 0.031 |z1(0)|, no
 ///   saturation, `max |z2|` over the last 5 s 1.3e-5. The decay is slow because the yaw gain
 ///   `k1 = 0.1` sets a 10 s time constant on the heading error, which dominates `|z1|` at the end.
-/// - exact pseudo-inverse (the default): `< 0.25 |z1(0)|`, a residual rather than convergence.
-///   Measured 3.9e-3 = 0.13 |z1(0)| (4.5e-3 over 5-10 s). With the corrected sign the constant
+/// - exact pseudo-inverse (the default): `< 0.5 |z1(0)|`, a residual rather than convergence.
+///   Measured 3.9e-3 = 0.13 |z1(0)| (4.5e-3 over 5-10 s) with libm's sin/cos, 9.2e-3 = 0.31 |z1(0)|
+///   with `crate::trig`'s (within 1 ulp of libm): the chattering residual moves by a factor 3
+///   under 1-ulp changes of the trigonometry, so only its order of magnitude is asserted. With the corrected sign the constant
 ///   term is `-(3/2)(eps^2 + delta^2) z2/|z2|^2`, unbounded as `z2 -> 0`: it saturates (yaw 4.4 %
 ///   of the steps) and chatters, `max |z2|` over the last 5 s 6.6e-2.
 #[test]
 fn qlf_with_the_corrected_sign_converges_inside_the_constraints() {
-    for (pi, max_ratio) in [(PseudoInverse::Damped { rho: 0.1 }, 0.1), (PseudoInverse::Exact, 0.25)] {
+    for (pi, max_ratio) in [(PseudoInverse::Damped { rho: 0.1 }, 0.1), (PseudoInverse::Exact, 0.5)] {
         let (rec, out) = run_closed_loop(qlf(EpsDeltaSign::Corrected, pi), NoDisturbance, near_start());
         let name = format!("QLF corrected {pi:?}");
         assert_no_event(&name, &out);

@@ -22,9 +22,9 @@
 use nalgebra::{Matrix3, Vector2, Vector3};
 
 use super::{ControlOutput, Controller};
-use crate::error::{check, Result, UsvError};
+use crate::error::{check, Result, Signal, UsvError};
 use crate::reference::RefSample;
-use crate::vessel::{rotation, Vessel};
+use crate::vessel::{rotation, Rot, Vessel};
 
 /// How the acceleration `a = nu'` inside the second sum of (15) is obtained. A causal
 /// controller cannot read the true `a` (it depends on `sat(tau)` and on the unknown `H`).
@@ -153,6 +153,47 @@ pub struct BlfController {
     prev_t: f64,
     has_prev: bool,
     a_prev: Vector3<f64>,
+    /// Constants of the law, derived once from `gains` and `options` (not per evaluation).
+    k: Derived,
+}
+
+/// What the law would otherwise recompute at every evaluation.
+#[derive(Debug, Clone, Copy, PartialEq)]
+struct Derived {
+    /// `b1_i^2`, `b2_i^2`.
+    b1sq: Vector3<f64>,
+    b2sq: Vector3<f64>,
+    /// Guarded mode: the clamp `(1 - margin) b`; strict mode: unused.
+    lim1: Vector3<f64>,
+    lim2: Vector3<f64>,
+    /// `1 / (2 eps^2)`, `1 / (2 delta^2)`.
+    inv_2e2: f64,
+    inv_2d2: f64,
+    /// The constant of the adaptive sum of (15), sign included: `-/+ 3 (eps^2/2 + delta^2/2)`.
+    adaptive_constant: f64,
+}
+
+impl Derived {
+    fn new(g: &BlfGains, o: &BlfOptions) -> Self {
+        let margin = match o.barrier {
+            BarrierMode::Guarded { margin } => margin,
+            BarrierMode::Strict => 0.0,
+        };
+        let (e2, d2) = (g.eps * g.eps, g.delta * g.delta);
+        let constant = 3.0 * (0.5 * e2 + 0.5 * d2);
+        Derived {
+            b1sq: g.b1.component_mul(&g.b1),
+            b2sq: g.b2.component_mul(&g.b2),
+            lim1: g.b1 * (1.0 - margin),
+            lim2: g.b2 * (1.0 - margin),
+            inv_2e2: 1.0 / (2.0 * e2),
+            inv_2d2: 1.0 / (2.0 * d2),
+            adaptive_constant: match o.eps_delta_sign {
+                EpsDeltaSign::Printed => -constant,
+                EpsDeltaSign::Corrected => constant,
+            },
+        }
+    }
 }
 
 /// Smallest guard margin: below it `(1 - margin) b` is within rounding of `b` and the barrier
@@ -192,6 +233,7 @@ impl BlfController {
             prev_t: 0.0,
             has_prev: false,
             a_prev: Vector3::zeros(),
+            k: Derived::new(&gains, &options),
         })
     }
 
@@ -213,46 +255,66 @@ impl BlfController {
         &self.model
     }
 
-    /// Strict mode: fail if `|z_i| >= b_i`. Guarded: return the clamped error and whether each
-    /// component is clamped (its time derivative is then zero).
-    #[inline]
+    /// Strict mode: fail if `|z_i| >= b_i`. Guarded: return the error clamped to `lim` and
+    /// whether each component is clamped (its time derivative is then zero).
+    #[inline(always)]
     fn barrier_arg(
         &self,
         t: f64,
         z: &Vector3<f64>,
         b: &Vector3<f64>,
-        sig: fn(usize) -> crate::error::Signal,
+        lim: &Vector3<f64>,
+        sig: fn(usize) -> Signal,
     ) -> Result<(Vector3<f64>, [bool; 3])> {
         let mut zc = *z;
         let mut clamped = [false; 3];
-        for i in 0..3 {
-            match self.options.barrier {
-                BarrierMode::Strict => {
-                    if z[i].is_nan() || z[i].abs() >= b[i] {
-                        if !z[i].is_finite() {
-                            return Err(UsvError::NonFinite {
-                                t,
-                                what: sig(i).to_string(),
-                            });
-                        }
-                        return Err(UsvError::ConstraintViolated {
-                            t,
-                            signal: sig(i),
-                            value: z[i],
-                            bound: b[i],
-                        });
+        match self.options.barrier {
+            BarrierMode::Strict => {
+                for i in 0..3 {
+                    // `!(|z| < b)` is also true for NaN.
+                    if !(z[i].abs() < b[i]) {
+                        return Err(barrier_error(t, z[i], b[i], sig(i)));
                     }
                 }
-                BarrierMode::Guarded { margin } => {
-                    let lim = (1.0 - margin) * b[i];
-                    if z[i].abs() > lim {
-                        zc[i] = lim.copysign(z[i]);
+            }
+            BarrierMode::Guarded { .. } => {
+                for i in 0..3 {
+                    if z[i].abs() > lim[i] {
+                        zc[i] = lim[i].copysign(z[i]);
                         clamped[i] = true;
                     }
                 }
             }
         }
         Ok((zc, clamped))
+    }
+}
+
+/// The error of a strict barrier exit (out of line: the hot path only tests).
+#[cold]
+#[inline(never)]
+fn barrier_error(t: f64, z: f64, b: f64, signal: Signal) -> UsvError {
+    if !z.is_finite() {
+        return UsvError::NonFinite {
+            t,
+            what: signal.to_string(),
+        };
+    }
+    UsvError::ConstraintViolated {
+        t,
+        signal,
+        value: z,
+        bound: b,
+    }
+}
+
+#[cold]
+#[inline(never)]
+fn singular_error(t: f64, denominator: f64) -> UsvError {
+    UsvError::Singular {
+        t,
+        what: "algebraic-loop solve (1 + q^T p)",
+        denominator,
     }
 }
 
@@ -274,6 +336,9 @@ impl Controller for BlfController {
         self.control_rotated(t, eta, nu, &rotation(eta[2]), xc, rf)
     }
 
+    /// Inlined into the closed loop: the output then stays in registers instead of coming back
+    /// through memory, and the caller's `J` entries are used directly.
+    #[inline(always)]
     fn control_rotated(
         &self,
         t: f64,
@@ -284,46 +349,46 @@ impl Controller for BlfController {
         rf: &RefSample,
     ) -> Result<ControlOutput<Vector2<f64>>> {
         let g = &self.gains;
+        let k = &self.k;
         let (kh, mh) = (xc[0], xc[1]);
-        let b1sq = g.b1.component_mul(&g.b1);
-        let b2sq = g.b2.component_mul(&g.b2);
-        let jt = j.transpose();
+        // J(psi) = [[c, -s, 0], [s, c, 0], [0, 0, 1]]: products written on its structure.
+        let rot = Rot::of(j);
         let r = nu[2];
 
         // Step 1: position error and virtual control, eqs. (9)-(10).
         let z1 = eta - rf.pos;
-        let z1_dot = j * nu - rf.vel; // z1' = J nu - x_d'
+        let z1_dot = rot.apply(nu) - rf.vel; // z1' = J nu - x_d'
         let (q1, q1_dot, w1) = if self.options.quadratic {
             // QLF: V1 = 1/2 z1^T z1  =>  Q1 = K1 z1, coupling term z1 (not z1/(b^2 - z^2)).
             (g.k1.component_mul(&z1), g.k1.component_mul(&z1_dot), z1)
         } else {
-            let (zc, clamped) = self.barrier_arg(t, &z1, &g.b1, crate::error::Signal::Z1)?;
+            let (zc, clamped) = self.barrier_arg(t, &z1, &g.b1, &k.lim1, Signal::Z1)?;
             let mut q1 = Vector3::zeros();
             let mut q1_dot = Vector3::zeros();
             let mut w1 = Vector3::zeros();
             for i in 0..3 {
-                let gap = b1sq[i] - zc[i] * zc[i];
+                let gap = k.b1sq[i] - zc[i] * zc[i];
                 q1[i] = gap * g.k1[i] * zc[i]; // (10)
                 let zc_dot = if clamped[i] { 0.0 } else { z1_dot[i] };
-                q1_dot[i] = g.k1[i] * (b1sq[i] - 3.0 * zc[i] * zc[i]) * zc_dot;
+                q1_dot[i] = g.k1[i] * (k.b1sq[i] - 3.0 * zc[i] * zc[i]) * zc_dot;
                 w1[i] = zc[i] / gap;
             }
             (q1, q1_dot, w1)
         };
         let v_ref = rf.vel - q1;
-        let alpha = jt * v_ref; // (9)
-                                // alpha' = (J')^T (x_d' - Q1) + J^T (x_d'' - Q1'),  J' = r J S.
-        let jv = jt * v_ref;
-        let st_jv = Vector3::new(jv[1], -jv[0], 0.0); // S^T (J^T v), S = [[0,-1,0],[1,0,0],[0,0,0]]
-        let alpha_dot = st_jv * r + jt * (rf.acc - q1_dot);
+        let alpha = rot.apply_t(&v_ref); // (9)
+                                         // alpha' = (J')^T (x_d' - Q1) + J^T (x_d'' - Q1'),  J' = r J S,
+                                         // S^T (J^T v) = [(J^T v)_1, -(J^T v)_0, 0].
+        let st_jv = Vector3::new(alpha[1], -alpha[0], 0.0);
+        let alpha_dot = st_jv * r + rot.apply_t(&(rf.acc - q1_dot));
 
         // Step 2: velocity error.
         let z2 = nu - alpha;
         let w2 = if self.options.quadratic {
             Vector3::zeros()
         } else {
-            let (zc2, _) = self.barrier_arg(t, &z2, &g.b2, crate::error::Signal::Z2)?;
-            Vector3::from_fn(|i, _| zc2[i] / (b2sq[i] - zc2[i] * zc2[i]))
+            let (zc2, _) = self.barrier_arg(t, &z2, &g.b2, &k.lim2, Signal::Z2)?;
+            Vector3::from_fn(|i, _| zc2[i] / (k.b2sq[i] - zc2[i] * zc2[i]))
         };
 
         // (z2^T)^+, eq. (14).
@@ -340,17 +405,11 @@ impl Controller for BlfController {
         };
 
         // Adaptive sum of (15): sum_i (kh z2_i^2/(2eps^2) + mh z2_i^2/(2delta^2) -/+ eps^2/2 -/+ delta^2/2).
-        let e2 = g.eps * g.eps;
-        let d2 = g.delta * g.delta;
-        let constant = 3.0 * (0.5 * e2 + 0.5 * d2);
-        let adaptive_sum = n2 * (kh / (2.0 * e2) + mh / (2.0 * d2))
-            + match self.options.eps_delta_sign {
-                EpsDeltaSign::Printed => -constant,
-                EpsDeltaSign::Corrected => constant,
-            };
+        let adaptive_sum = n2 * (kh * k.inv_2e2 + mh * k.inv_2d2) + k.adaptive_constant;
 
         let n_forces = self.model.forces(nu); // C nu + D nu + g (g = 0)
-        let base = n_forces + self.model.mul_mass(&alpha_dot) - jt * w1 - g.k2.component_mul(&z2) - p * adaptive_sum;
+        let base =
+            n_forces + self.model.mul_mass(&alpha_dot) - rot.apply_t(&w1) - g.k2.component_mul(&z2) - p * adaptive_sum;
 
         // The BLF sum with the acceleration, -p w2^T (a - alpha').
         let tau = match self.options.algebraic_loop {
@@ -359,12 +418,8 @@ impl Controller for BlfController {
                 let q = self.model.mul_mass_inv(&w2); // M symmetric: M^-T = M^-1
                 let rhs = base + p * (q.dot(&n_forces) + w2.dot(&alpha_dot));
                 let denom = 1.0 + q.dot(&p);
-                if denom.is_nan() || denom.abs() < MIN_SM_DENOMINATOR {
-                    return Err(UsvError::Singular {
-                        t,
-                        what: "algebraic-loop solve (1 + q^T p)",
-                        denominator: denom,
-                    });
+                if !(denom.abs() >= MIN_SM_DENOMINATOR) {
+                    return Err(singular_error(t, denom));
                 }
                 rhs - p * (q.dot(&rhs) / denom)
             }
@@ -374,8 +429,8 @@ impl Controller for BlfController {
         // Adaptive laws (16), with optional leakage.
         let sigma = self.options.leakage;
         let dxc = Vector2::new(
-            g.gamma0 * (n2 / (2.0 * e2) - sigma * kh),
-            g.beta0 * (n2 / (2.0 * d2) - sigma * mh),
+            g.gamma0 * (n2 * k.inv_2e2 - sigma * kh),
+            g.beta0 * (n2 * k.inv_2d2 - sigma * mh),
         );
         Ok(ControlOutput {
             tau,
@@ -411,9 +466,7 @@ impl Controller for BlfController {
 
     fn guard_bounds(&self) -> Option<(Vector3<f64>, Vector3<f64>)> {
         match self.options.barrier {
-            BarrierMode::Guarded { margin } if !self.options.quadratic => {
-                Some((self.gains.b1 * (1.0 - margin), self.gains.b2 * (1.0 - margin)))
-            }
+            BarrierMode::Guarded { .. } if !self.options.quadratic => Some((self.k.lim1, self.k.lim2)),
             _ => None,
         }
     }

@@ -1,0 +1,289 @@
+//! Polynomial `sin`/`cos` and `atan` for the hot loop, the same operations for one value and for
+//! a lane of values.
+//!
+//! Why not libm: a libm call is an opaque function call in the middle of a latency-bound chain
+//! (six `sincos` and two `atan` per RK4 step of the paper loop), and a SIMD batch needs the
+//! *same* function lane by lane so that a run gives bit-for-bit the same answer alone or in a
+//! batch. Both functions here are straight-line IEEE-754 double arithmetic (adds, multiplies,
+//! one division in `atan`, selects; no fused multiply-add, which Rust never introduces on its
+//! own), so the scalar function and any lane-wise use of it round identically on every x86-64
+//! CPU path.
+//!
+//! Accuracy (tested in this module against the platform's libm over wide random samples): within
+//! 1 ulp of libm's result, which is itself within 1 ulp of the exact value. The polynomials are
+//! the classical minimax ones of fdlibm's `__kernel_sin`, `__kernel_cos` and `atan` (Sun
+//! Microsystems, 1993, freely redistributable); the argument reduction is a three-part
+//! Cody–Waite reduction by `pi/2`, exact for `|x| <= REDUCE_MAX`. Beyond that bound (never in a
+//! simulation of sane length: `psi` or `w t` above 2^19 rad) the functions defer to libm, lane by
+//! lane, so the result is still right and still the same in every path.
+
+/// Largest `|x|` reduced by the polynomial path (the product `q * PIO2_1` stays exact).
+pub const REDUCE_MAX: f64 = 524_288.0; // 2^19
+
+// pi/2 split in three: the first two with 33 significant bits, so `q * PIO2_k` is exact for
+// |q| < 2^20; the third is the rest (fdlibm's pio2_1, pio2_2, pio2_2t).
+const PIO2_1: f64 = 1.570_796_326_734_125_614_17e+00;
+const PIO2_2: f64 = 6.077_100_506_303_965_976_60e-11;
+const PIO2_3: f64 = 2.022_266_248_795_950_631_54e-21;
+const INV_PIO2: f64 = 6.366_197_723_675_813_824_33e-01;
+/// Adding and subtracting `1.5 * 2^52` rounds to the nearest integer (ties to even) for
+/// `|v| < 2^51`, and leaves that integer in the low bits of the sum.
+const ROUND_MAGIC: f64 = 6_755_399_441_055_744.0;
+
+const S1: f64 = -1.666_666_666_666_663_243_48e-01;
+const S2: f64 = 8.333_333_333_322_489_461_24e-03;
+const S3: f64 = -1.984_126_982_985_794_931_34e-04;
+const S4: f64 = 2.755_731_370_707_006_767_89e-06;
+const S5: f64 = -2.505_076_025_340_686_341_95e-08;
+const S6: f64 = 1.589_690_995_211_550_102_21e-10;
+
+const C1: f64 = 4.166_666_666_666_660_190_37e-02;
+const C2: f64 = -1.388_888_888_887_410_957_49e-03;
+const C3: f64 = 2.480_158_728_947_672_941_78e-05;
+const C4: f64 = -2.755_731_435_139_066_330_35e-07;
+const C5: f64 = 2.087_572_321_298_174_827_90e-09;
+const C6: f64 = -1.135_964_755_778_819_482_65e-11;
+
+/// `sin(r + e)` for `|r| <= ~pi/4`, `e` the tail of `r` (fdlibm `__kernel_sin` with `iy = 1`).
+#[inline(always)]
+fn kernel_sin(x: f64, y: f64) -> f64 {
+    let z = x * x;
+    let v = z * x;
+    let r = S2 + z * (S3 + z * (S4 + z * (S5 + z * S6)));
+    x - ((z * (0.5 * y - v * r) - y) - v * S1)
+}
+
+/// `cos(r + e)` for `|r| <= ~pi/4` (fdlibm `__kernel_cos`).
+#[inline(always)]
+fn kernel_cos(x: f64, y: f64) -> f64 {
+    let z = x * x;
+    let w = z * z;
+    let r = z * (C1 + z * (C2 + z * C3)) + w * w * (C4 + z * (C5 + z * C6));
+    let hz = 0.5 * z;
+    let w = 1.0 - hz;
+    w + (((1.0 - w) - hz) + (z * r - x * y))
+}
+
+/// `(sin x, cos x)`. Branch-free for `|x| <= REDUCE_MAX` (the quadrant is applied by selects and
+/// sign flips); NaN and infinities give NaN, as libm.
+#[inline(always)]
+pub fn sin_cos(x: f64) -> (f64, f64) {
+    if !(x.abs() <= REDUCE_MAX) {
+        return x.sin_cos();
+    }
+    let (s, c) = sin_cos_reduced(x);
+    (s, c)
+}
+
+/// The polynomial path of [`sin_cos`], valid for `|x| <= REDUCE_MAX` (garbage beyond: callers
+/// that work lane-wise check the bound and patch the lanes outside it with libm).
+#[inline(always)]
+pub fn sin_cos_reduced(x: f64) -> (f64, f64) {
+    // q = round(x / (pi/2)), with q mod 4 in the low bits of `big`.
+    let big = x * INV_PIO2 + ROUND_MAGIC;
+    let q = big - ROUND_MAGIC;
+    let n = big.to_bits();
+    // r + e = x - q pi/2, to about 2^-100 relative (each product exact, Sterbenz subtraction).
+    let a = x - q * PIO2_1;
+    let b = q * PIO2_2;
+    let r0 = a - b;
+    let e0 = (a - r0) - b;
+    let c3 = q * PIO2_3;
+    let r = r0 - c3;
+    let e = ((r0 - r) - c3) + e0;
+    let ks = kernel_sin(r, e);
+    let kc = kernel_cos(r, e);
+    // Quadrant n: (sin, cos) = (ks, kc), (kc, -ks), (-ks, -kc), (-kc, ks).
+    let swap = n & 1 != 0;
+    let (s, c) = if swap { (kc, ks) } else { (ks, kc) };
+    let s_sign = (n & 2) << 62;
+    let c_sign = (n.wrapping_add(1) & 2) << 62;
+    (
+        f64::from_bits(s.to_bits() ^ s_sign),
+        f64::from_bits(c.to_bits() ^ c_sign),
+    )
+}
+
+const ATAN_HI: [f64; 4] = [
+    4.636_476_090_008_060_935_15e-01, // atan(0.5)
+    7.853_981_633_974_482_789_99e-01, // atan(1)
+    9.827_937_232_473_290_540_82e-01, // atan(1.5)
+    1.570_796_326_794_896_558_00e+00, // atan(inf)
+];
+const ATAN_LO: [f64; 4] = [
+    2.269_877_745_296_168_709_24e-17,
+    3.061_616_997_868_383_017_93e-17,
+    1.390_331_103_123_099_845_16e-17,
+    6.123_233_995_736_766_035_87e-17,
+];
+const AT: [f64; 11] = [
+    3.333_333_333_333_293_180_27e-01,
+    -1.999_999_999_987_648_324_76e-01,
+    1.428_571_427_250_346_637_11e-01,
+    -1.111_111_040_546_235_578_80e-01,
+    9.090_887_133_436_506_561_96e-02,
+    -7.691_876_205_044_829_994_95e-02,
+    6.661_073_137_387_531_206_69e-02,
+    -5.833_570_133_790_573_486_45e-02,
+    4.976_877_994_615_932_360_17e-02,
+    -3.653_157_274_421_691_552_70e-02,
+    1.628_582_011_536_578_236_23e-02,
+];
+
+/// `atan x` (fdlibm's argument ranges and polynomial). The range is picked by selects on
+/// `|x|`, so one division and one polynomial serve every range; NaN gives NaN, `±inf` gives
+/// `±pi/2`.
+#[inline(always)]
+pub fn atan(x: f64) -> f64 {
+    let ax = x.abs();
+    // Ranges: [0, 7/16) -> x; [7/16, 11/16) -> (2x-1)/(2+x); [11/16, 19/16) -> (x-1)/(x+1);
+    // [19/16, 39/16) -> (x-1.5)/(1+1.5x); [39/16, inf] -> -1/x.
+    let (num, den, id) = if ax < 0.4375 {
+        (ax, 1.0, usize::MAX)
+    } else if ax < 0.6875 {
+        (2.0 * ax - 1.0, 2.0 + ax, 0)
+    } else if ax < 1.1875 {
+        (ax - 1.0, ax + 1.0, 1)
+    } else if ax < 2.4375 {
+        (ax - 1.5, 1.0 + 1.5 * ax, 2)
+    } else {
+        (-1.0, ax, 3)
+    };
+    let t = if id == usize::MAX { num } else { num / den };
+    // Below 2^-27 atan x = x to rounding; the polynomial returns that too (its correction
+    // underflows below half an ulp), so no special case is needed.
+    let z = t * t;
+    let w = z * z;
+    let s1 = z * (AT[0] + w * (AT[2] + w * (AT[4] + w * (AT[6] + w * (AT[8] + w * AT[10])))));
+    let s2 = w * (AT[1] + w * (AT[3] + w * (AT[5] + w * (AT[7] + w * AT[9]))));
+    let y = if id == usize::MAX {
+        t - t * (s1 + s2)
+    } else {
+        ATAN_HI[id] - ((t * (s1 + s2) - ATAN_LO[id]) - t)
+    };
+    // inf: -1/inf = -0 -> atan_hi[3] = pi/2; NaN: propagates through num/den.
+    y.copysign(x)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// Distance in units in the last place (same sign assumed when both are non-zero).
+    fn ulps(a: f64, b: f64) -> u64 {
+        if a == b {
+            return 0;
+        }
+        let ia = a.to_bits() as i64;
+        let ib = b.to_bits() as i64;
+        let ka = if ia < 0 { i64::MIN - ia } else { ia };
+        let kb = if ib < 0 { i64::MIN - ib } else { ib };
+        ka.abs_diff(kb)
+    }
+
+    /// A small deterministic generator (splitmix64), so the test needs no dependency.
+    struct Rng(u64);
+    impl Rng {
+        fn next(&mut self) -> u64 {
+            self.0 = self.0.wrapping_add(0x9E37_79B9_7F4A_7C15);
+            let mut z = self.0;
+            z = (z ^ (z >> 30)).wrapping_mul(0xBF58_476D_1CE4_E5B9);
+            z = (z ^ (z >> 27)).wrapping_mul(0x94D0_49BB_1331_11EB);
+            z ^ (z >> 31)
+        }
+        fn uniform(&mut self, lo: f64, hi: f64) -> f64 {
+            lo + (hi - lo) * ((self.next() >> 11) as f64 / (1u64 << 53) as f64)
+        }
+    }
+
+    fn check_sin_cos(x: f64, worst: &mut u64) {
+        let (s, c) = sin_cos(x);
+        let (s0, c0) = x.sin_cos();
+        let (us, uc) = (ulps(s, s0), ulps(c, c0));
+        assert!(
+            us <= 1 && uc <= 1,
+            "x = {x:e}: sin {s:e} vs {s0:e} ({us} ulp), cos {c:e} vs {c0:e} ({uc} ulp)"
+        );
+        *worst = (*worst).max(us).max(uc);
+    }
+
+    #[test]
+    fn sin_cos_within_one_ulp_of_libm() {
+        let mut rng = Rng(1);
+        let mut worst = 0;
+        for &(lo, hi) in &[(-4.0, 4.0), (-100.0, 100.0), (-REDUCE_MAX, REDUCE_MAX), (-1e-3, 1e-3)] {
+            for _ in 0..200_000 {
+                check_sin_cos(rng.uniform(lo, hi), &mut worst);
+            }
+        }
+        // Near multiples of pi/2 (the reduction's hard cases) and tiny arguments.
+        for k in -2000i32..=2000 {
+            let m = f64::from(k) * std::f64::consts::FRAC_PI_2;
+            let mut x = m;
+            for _ in 0..4 {
+                check_sin_cos(x, &mut worst);
+                x = f64::from_bits(x.to_bits() + 1);
+            }
+            check_sin_cos(f64::from_bits(m.to_bits().wrapping_sub(1)), &mut worst);
+        }
+        for e in -1074..0 {
+            let x = 2f64.powi(e);
+            check_sin_cos(x, &mut worst);
+            check_sin_cos(-x, &mut worst);
+        }
+        // The angles the paper loop asks for: psi and w t on a 1e-3 grid.
+        for i in 0..400_000 {
+            check_sin_cos(0.5 * f64::from(i) * 1e-3, &mut worst);
+        }
+        assert!(worst <= 1);
+    }
+
+    #[test]
+    fn sin_cos_special_values_and_large_arguments() {
+        assert_eq!(sin_cos(0.0).0.to_bits(), 0.0f64.to_bits());
+        assert_eq!(sin_cos(-0.0).0.to_bits(), (-0.0f64).to_bits());
+        assert_eq!(sin_cos(0.0).1, 1.0);
+        for x in [f64::NAN, f64::INFINITY, f64::NEG_INFINITY] {
+            let (s, c) = sin_cos(x);
+            assert!(s.is_nan() && c.is_nan(), "{x}");
+        }
+        // Beyond the reduction bound libm answers, so the result is libm's exactly.
+        for x in [REDUCE_MAX * 1.5, 1e10, -3e300] {
+            assert_eq!(sin_cos(x), x.sin_cos());
+        }
+        assert_eq!(sin_cos(REDUCE_MAX).0, sin_cos_reduced(REDUCE_MAX).0);
+    }
+
+    #[test]
+    fn atan_within_one_ulp_of_libm() {
+        let mut rng = Rng(2);
+        let mut worst = 0;
+        let mut check = |x: f64| {
+            let (a, a0) = (atan(x), x.atan());
+            let u = ulps(a, a0);
+            assert!(u <= 1, "x = {x:e}: {a:e} vs {a0:e} ({u} ulp)");
+            worst = worst.max(u);
+        };
+        for &(lo, hi) in &[(-3.0, 3.0), (-0.5, 0.5), (-1e3, 1e3), (-1e300, 1e300)] {
+            for _ in 0..200_000 {
+                check(rng.uniform(lo, hi));
+            }
+        }
+        // Every range boundary, both sides, and logarithmically spaced magnitudes.
+        for b in [0.4375f64, 0.6875, 1.1875, 2.4375] {
+            for d in -3i64..=3 {
+                check(f64::from_bits((b.to_bits() as i64 + d) as u64));
+                check(-f64::from_bits((b.to_bits() as i64 + d) as u64));
+            }
+        }
+        for e in -1074..1024 {
+            check(2f64.powi(e));
+            check(-1.7 * 2f64.powi(e - 1));
+        }
+        assert!(worst <= 1);
+        assert_eq!(atan(f64::INFINITY), std::f64::consts::FRAC_PI_2);
+        assert_eq!(atan(f64::NEG_INFINITY), -std::f64::consts::FRAC_PI_2);
+        assert!(atan(f64::NAN).is_nan());
+        assert_eq!(atan(-0.0).to_bits(), (-0.0f64).to_bits());
+    }
+}
