@@ -22,7 +22,7 @@ use crate::disturbance::Disturbance;
 use crate::error::{check, Result, UsvError};
 use crate::integrator::{Rk4, System};
 use crate::saturation::Saturation;
-use crate::vessel::{rotation, Vessel};
+use crate::vessel::{Rot, Vessel};
 
 /// Largest `|t|` (s) of a plant or a run: beyond it `t + dt` loses the step size to rounding.
 pub const MAX_T: f64 = 1.0e9;
@@ -47,14 +47,14 @@ impl<D: Disturbance> PlantModel<D> {
     /// `[eta', nu']` at time `t` for the state `x = [x, y, psi, u, v, r]` under the applied
     /// (already saturated) force `tau_sat`; `j = J(psi)` is passed in so that a caller that
     /// needs it too (the control law) computes it once.
-    #[inline]
+    #[inline(always)]
     pub fn rates(&mut self, t: f64, x: &Vector6<f64>, j: &Matrix3<f64>, tau_sat: &Vector3<f64>) -> Vector6<f64> {
         let h = self.force(t, x);
         self.rates_with_force(t, x, j, tau_sat, &h)
     }
 
     /// The disturbance force `H(t, eta, nu)` at the state `x`.
-    #[inline]
+    #[inline(always)]
     pub fn force(&mut self, t: f64, x: &Vector6<f64>) -> Vector3<f64> {
         let eta = x.fixed_rows::<3>(0).into_owned();
         let nu = x.fixed_rows::<3>(3).into_owned();
@@ -62,7 +62,7 @@ impl<D: Disturbance> PlantModel<D> {
     }
 
     /// As [`PlantModel::rates`], with `H = h` already evaluated at `(t, x)`.
-    #[inline]
+    #[inline(always)]
     pub fn rates_with_force(
         &mut self,
         t: f64,
@@ -71,14 +71,34 @@ impl<D: Disturbance> PlantModel<D> {
         tau_sat: &Vector3<f64>,
         h: &Vector3<f64>,
     ) -> Vector6<f64> {
+        self.rates_with_forces_hint(t, x, j, tau_sat, h, None)
+    }
+
+    /// As [`PlantModel::rates_with_force`]; `n_hint`, if given, must be this vessel's
+    /// `n(nu) = C(nu) nu + D(nu) nu` at the state's `nu` (e.g. computed by a control law that
+    /// uses the same vessel as its model): it is used instead of computing `n` again when no
+    /// current acts (with a current the kinetics need `n(nu_r)`, computed here).
+    #[inline(always)]
+    pub fn rates_with_forces_hint(
+        &mut self,
+        t: f64,
+        x: &Vector6<f64>,
+        j: &Matrix3<f64>,
+        tau_sat: &Vector3<f64>,
+        h: &Vector3<f64>,
+        n_hint: Option<&Vector3<f64>>,
+    ) -> Vector6<f64> {
         let nu = x.fixed_rows::<3>(3).into_owned();
-        // eq. (4), kinematics.
-        let eta_dot = j * nu;
+        // eq. (4), kinematics (J nu on the structure of J).
+        let eta_dot = Rot::of(j).apply(&nu);
         // Current (crate::sea): the kinetics act on nu_r = nu - nu_c, nu_c = J^T V_c.
         let vc = self.disturbance.current(t);
         let nu_dot = if vc.vel == Vector2::zeros() && vc.acc == Vector2::zeros() {
             // eq. (5).
-            self.vessel.acceleration(&nu, tau_sat, h)
+            match n_hint {
+                Some(n) => self.vessel.acceleration_with_forces(n, tau_sat, h),
+                None => self.vessel.acceleration(&nu, tau_sat, h),
+            }
         } else {
             let jt = j.transpose();
             let nu_c = jt * Vector3::new(vc.vel[0], vc.vel[1], 0.0);
@@ -95,6 +115,9 @@ impl<D: Disturbance> PlantModel<D> {
 struct Held<'a, D> {
     model: &'a mut PlantModel<D>,
     tau_sat: Vector3<f64>,
+    /// `psi` and `J` at the step's start: the later stages get `J` by angle addition
+    /// ([`Rot::near`]), as in the closed loop, so both integrate the same numbers.
+    base: (f64, Rot),
 }
 
 impl<D: Disturbance> System for Held<'_, D> {
@@ -102,7 +125,8 @@ impl<D: Disturbance> System for Held<'_, D> {
 
     #[inline]
     fn deriv(&mut self, t: f64, x: &Vector6<f64>, dx: &mut Vector6<f64>) -> Result<()> {
-        *dx = self.model.rates(t, x, &rotation(x[2]), &self.tau_sat);
+        let j = Rot::near(x[2], self.base.0, &self.base.1).matrix();
+        *dx = self.model.rates(t, x, &j, &self.tau_sat);
         Ok(())
     }
 }
@@ -193,11 +217,13 @@ impl<D: Disturbance> Plant<D> {
         let mut x = self.x;
         // k1 with H at the step's start, kept as "the disturbance of the last step".
         let h = self.model.force(self.t, &x);
-        let k1 = self.model.rates_with_force(self.t, &x, &rotation(x[2]), &tau_sat, &h);
+        let rot = Rot::new(x[2]);
+        let k1 = self.model.rates_with_force(self.t, &x, &rot.matrix(), &tau_sat, &h);
         self.rk4.set_k1(k1);
         let mut held = Held {
             model: &mut self.model,
             tau_sat,
+            base: (x[2], rot),
         };
         self.rk4.step_with_k1(&mut held, self.t, dt, t_next, &mut x)?;
         if let Some(i) = x.iter().position(|v| !v.is_finite()) {

@@ -39,6 +39,32 @@ impl Rot {
         Rot { c, s }
     }
 
+    /// Largest `|psi - psi0|` for which [`Rot::near`] uses angle addition.
+    pub const NEAR_MAX: f64 = 0.0625;
+
+    /// `J(psi)` from `base = J(psi0)` by angle addition, `sin(psi0 + d) = s0 cos d + c0 sin d`,
+    /// with `sin d`, `cos d - 1` from their Taylor series (to `d^9`, `d^10`: truncation below
+    /// 1e-20 for `|d| <= NEAR_MAX`); a fresh [`Rot::new`] when `|d|` is larger. Within about 2 ulp
+    /// of the exact value (one more rounding than [`crate::trig::sin_cos`]); a pure function of
+    /// `(psi, psi0, base)`, so every caller gets the same bits for the same inputs. The RK4
+    /// stages use it around the step's first stage: one `sin_cos` of `psi` per step instead of
+    /// four.
+    #[inline(always)]
+    pub fn near(psi: f64, psi0: f64, base: &Rot) -> Self {
+        let d = psi - psi0;
+        if !(d.abs() <= Self::NEAR_MAX) {
+            return Rot::new(psi);
+        }
+        let z = d * d;
+        let sd = d + d * z * (-1.0 / 6.0 + z * (1.0 / 120.0 + z * (-1.0 / 5040.0 + z * (1.0 / 362_880.0))));
+        let cd1 = z * (-0.5 + z * (1.0 / 24.0 + z * (-1.0 / 720.0 + z * (1.0 / 40_320.0 + z * (-1.0 / 3_628_800.0)))));
+        let (c0, s0) = (base.c, base.s);
+        Rot {
+            c: c0 + (c0 * cd1 - s0 * sd),
+            s: s0 + (s0 * cd1 + c0 * sd),
+        }
+    }
+
     /// The `(c, s)` of a matrix made by [`rotation`].
     #[inline]
     pub fn of(j: &Matrix3<f64>) -> Self {
@@ -464,7 +490,13 @@ impl Vessel {
     /// applied (already saturated).
     #[inline(always)]
     pub fn acceleration(&self, nu: &Vector3<f64>, tau: &Vector3<f64>, h: &Vector3<f64>) -> Vector3<f64> {
-        self.mul_mass_inv(&(tau + h - self.forces(nu)))
+        self.acceleration_with_forces(&self.forces(nu), tau, h)
+    }
+
+    /// Eq. (5) with `n = C(nu) nu + D(nu) nu` already computed (by [`Vessel::forces`]).
+    #[inline(always)]
+    pub fn acceleration_with_forces(&self, n: &Vector3<f64>, tau: &Vector3<f64>, h: &Vector3<f64>) -> Vector3<f64> {
+        self.mul_mass_inv(&(tau + h - n))
     }
 }
 

@@ -336,8 +336,6 @@ impl Controller for BlfController {
         self.control_rotated(t, eta, nu, &rotation(eta[2]), xc, rf)
     }
 
-    /// Inlined into the closed loop: the output then stays in registers instead of coming back
-    /// through memory, and the caller's `J` entries are used directly.
     #[inline(always)]
     fn control_rotated(
         &self,
@@ -348,6 +346,25 @@ impl Controller for BlfController {
         xc: &Vector2<f64>,
         rf: &RefSample,
     ) -> Result<ControlOutput<Vector2<f64>>> {
+        Ok(self.control_with_forces(t, eta, nu, j, xc, rf)?.0)
+    }
+
+    fn model(&self) -> Option<&Vessel> {
+        Some(&self.model)
+    }
+
+    /// The law itself. Inlined into the closed loop: the output then stays in registers instead
+    /// of coming back through memory, and the caller's `J` entries are used directly.
+    #[inline(always)]
+    fn control_with_forces(
+        &self,
+        t: f64,
+        eta: &Vector3<f64>,
+        nu: &Vector3<f64>,
+        j: &Matrix3<f64>,
+        xc: &Vector2<f64>,
+        rf: &RefSample,
+    ) -> Result<(ControlOutput<Vector2<f64>>, Option<Vector3<f64>>)> {
         let g = &self.gains;
         let k = &self.k;
         let (kh, mh) = (xc[0], xc[1]);
@@ -432,13 +449,16 @@ impl Controller for BlfController {
             g.gamma0 * (n2 * k.inv_2e2 - sigma * kh),
             g.beta0 * (n2 * k.inv_2d2 - sigma * mh),
         );
-        Ok(ControlOutput {
-            tau,
-            dxc,
-            z1,
-            z2,
-            alpha,
-        })
+        Ok((
+            ControlOutput {
+                tau,
+                dxc,
+                z1,
+                z2,
+                alpha,
+            },
+            Some(n_forces),
+        ))
     }
 
     fn observe(&mut self, t: f64, _eta: &Vector3<f64>, nu: &Vector3<f64>, _applied: &Vector3<f64>) {

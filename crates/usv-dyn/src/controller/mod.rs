@@ -7,6 +7,7 @@ use nalgebra::{Matrix3, Vector3};
 use crate::error::Result;
 use crate::integrator::ControllerState;
 use crate::reference::RefSample;
+use crate::vessel::Vessel;
 
 pub mod blf;
 pub mod feedback;
@@ -64,6 +65,30 @@ pub trait Controller {
         reference: &RefSample,
     ) -> Result<ControlOutput<Self::State>> {
         self.control(t, eta, nu, xc, reference)
+    }
+
+    /// As [`Controller::control_rotated`], also returning the law's own model of the
+    /// non-inertial forces `n(nu) = C(nu) nu + D(nu) nu` at the measured `nu` when it computed
+    /// them (the BLF law does, in (15)). The simulator uses that value for the plant's (5)
+    /// instead of computing it a second time, but only when [`Controller::model`] is the plant's
+    /// own vessel and no current acts. Default: `None`.
+    #[inline]
+    fn control_with_forces(
+        &self,
+        t: f64,
+        eta: &Vector3<f64>,
+        nu: &Vector3<f64>,
+        j: &Matrix3<f64>,
+        xc: &Self::State,
+        reference: &RefSample,
+    ) -> Result<(ControlOutput<Self::State>, Option<Vector3<f64>>)> {
+        Ok((self.control_rotated(t, eta, nu, j, xc, reference)?, None))
+    }
+
+    /// The vessel model the law computes with, if it has one (see
+    /// [`Controller::control_with_forces`]). Default: `None`.
+    fn model(&self) -> Option<&Vessel> {
+        None
     }
 
     /// Called by the simulator once at the start of a run and once after each accepted step,

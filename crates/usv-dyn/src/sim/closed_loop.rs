@@ -17,7 +17,7 @@ use crate::integrator::{OdeState, System};
 use crate::plant::PlantModel;
 use crate::reference::RefSample;
 use crate::saturation::Saturation;
-use crate::vessel::{rotation, Vessel};
+use crate::vessel::{Rot, Vessel};
 
 /// The empty guidance state of a time-only reference.
 pub type NoGuidanceState = SVector<f64, 0>;
@@ -79,6 +79,14 @@ pub struct ClosedLoop<C: Controller, R: Guidance, D> {
     /// starts at the previous `t + h`, so this halves the reference evaluations (time-only
     /// references; a guidance depends on the state and is evaluated at every stage).
     pub(crate) ref_cache: (f64, RefSample),
+    /// `psi` at the current step's first stage and `J` there: the other stages get `J` by angle
+    /// addition from it ([`Rot::near`]). `NaN` outside a run (then every stage computes `J`
+    /// afresh).
+    pub(crate) rot_base: (f64, Rot),
+    /// The law's model is the plant's vessel: the forces `n(nu)` the law computed serve the
+    /// plant too (see [`Controller::control_with_forces`]). Set by [`ClosedLoop::from_plant`]
+    /// and again at the start of every run.
+    pub(crate) share_forces: bool,
 }
 
 impl<C: Controller, R: Guidance, D: Disturbance> ClosedLoop<C, R, D> {
@@ -88,7 +96,9 @@ impl<C: Controller, R: Guidance, D: Disturbance> ClosedLoop<C, R, D> {
 
     /// The loop around a given plant model.
     pub fn from_plant(plant: PlantModel<D>, controller: C, reference: R) -> Self {
+        let share_forces = controller.model() == Some(&plant.vessel);
         ClosedLoop {
+            share_forces,
             plant,
             controller,
             reference,
@@ -96,7 +106,15 @@ impl<C: Controller, R: Guidance, D: Disturbance> ClosedLoop<C, R, D> {
             heading_error: HeadingError::Wrapped,
             held: None,
             ref_cache: (f64::NAN, RefSample::default()),
+            rot_base: (f64::NAN, Rot { c: 1.0, s: 0.0 }),
         }
+    }
+
+    /// Re-derive what depends on the (public, mutable) parts: called at the start of a run.
+    pub(crate) fn prepare(&mut self) {
+        self.share_forces = self.controller.model() == Some(&self.plant.vessel);
+        self.ref_cache.0 = f64::NAN;
+        self.rot_base.0 = f64::NAN;
     }
 
     /// `x_d, x_d', x_d''` at `(t, x)`, the heading moved to the branch
@@ -122,18 +140,20 @@ impl<C: Controller, R: Guidance, D: Disturbance> ClosedLoop<C, R, D> {
         rf
     }
 
-    /// The plant and adaptive-state derivative for a given control output; `j = J(psi)`.
-    #[inline]
+    /// The plant and adaptive-state derivative for a given control output; `j = J(psi)`;
+    /// `n_law`: the law's `n(nu)` at this state, if it computed it.
+    #[inline(always)]
     pub(crate) fn deriv_with(
         &mut self,
         t: f64,
         x: &ClosedLoopState<C::State, R::State>,
         j: &Matrix3<f64>,
         out: &ControlOutput<C::State>,
+        n_law: Option<&Vector3<f64>>,
         dx: &mut ClosedLoopState<C::State, R::State>,
     ) -> Result<()> {
         if !out.tau.iter().all(|v| v.is_finite()) {
-            return Err(UsvError::NonFinite { t, what: "tau".into() });
+            return Err(non_finite_tau(t));
         }
         let tau_sat = self.plant.saturation.apply(&out.tau);
         let h = self.plant.force(t, &x.plant);
@@ -143,9 +163,10 @@ impl<C: Controller, R: Guidance, D: Disturbance> ClosedLoop<C, R, D> {
                 what: "disturbance force H".into(),
             });
         }
-        dx.plant = self.plant.rates_with_force(t, &x.plant, j, &tau_sat, &h); // eqs. (4)-(5)
-                                                                              // Caught here, the stage that overflowed is named (a NaN would otherwise reach the next
-                                                                              // stage's control law and surface as an unrelated failure, e.g. a singular solve).
+        let n_hint = if self.share_forces { n_law } else { None };
+        dx.plant = self.plant.rates_with_forces_hint(t, &x.plant, j, &tau_sat, &h, n_hint); // eqs. (4)-(5)
+        // Caught here, the stage that overflowed is named (a NaN would otherwise reach the next
+        // stage's control law and surface as an unrelated failure, e.g. a singular solve).
         if let Some(i) = dx.plant.iter().skip(3).position(|v| !v.is_finite()) {
             return Err(UsvError::NonFinite {
                 t,
@@ -163,20 +184,27 @@ impl<C: Controller, R: Guidance, D: Disturbance> System for ClosedLoop<C, R, D> 
 
     #[inline]
     fn deriv(&mut self, t: f64, x: &Self::State, dx: &mut Self::State) -> Result<()> {
-        let j = rotation(x.plant[2]);
-        let out = match (self.timing, self.held) {
+        let j = Rot::near(x.plant[2], self.rot_base.0, &self.rot_base.1).matrix();
+        let (out, n_law) = match (self.timing, self.held) {
             (ControlTiming::ZeroOrderHold, Some(held)) => {
                 // The law is held; a guidance's own state still evolves at every stage.
                 if !R::TIME_ONLY {
                     self.reference.guide(t, &x.eta(), &x.nu(), &x.xg, &mut dx.xg);
                 }
-                held
+                (held, None)
             }
             _ => {
                 let rf = self.reference_at(t, x, &mut dx.xg);
-                self.controller.control_rotated(t, &x.eta(), &x.nu(), &j, &x.xc, &rf)?
+                self.controller
+                    .control_with_forces(t, &x.eta(), &x.nu(), &j, &x.xc, &rf)?
             }
         };
-        self.deriv_with(t, x, &j, &out, dx)
+        self.deriv_with(t, x, &j, &out, n_law.as_ref(), dx)
     }
+}
+
+#[cold]
+#[inline(never)]
+fn non_finite_tau(t: f64) -> UsvError {
+    UsvError::NonFinite { t, what: "tau".into() }
 }

@@ -15,7 +15,7 @@ use crate::error::{check, Result, Signal, UsvError};
 use crate::guidance::Guidance;
 use crate::integrator::{ControllerState, OdeState, Rk4};
 use crate::plant::STATE_NAMES;
-use crate::vessel::rotation;
+use crate::vessel::{rotation, Rot};
 
 /// How many steps run between two checks of the cancel flag.
 const CANCEL_CHECK_EVERY: u64 = 4096;
@@ -145,7 +145,7 @@ impl<C: Controller, R: Guidance, D: Disturbance> Simulation<C, R, D> {
         };
         sys.heading_error = cfg.heading_error;
         sys.held = None;
-        sys.ref_cache.0 = f64::NAN;
+        sys.prepare();
         sys.controller.reset();
         sys.reference.reset();
         sys.plant.disturbance.reset(cfg.t0);
@@ -176,8 +176,10 @@ impl<C: Controller, R: Guidance, D: Disturbance> Simulation<C, R, D> {
             let eta = x.eta();
             let nu = x.nu();
             let rf = sys.reference_at(t, &x, &mut k1.xg);
-            let j = rotation(eta[2]);
-            let out = sys.controller.control_rotated(t, &eta, &nu, &j, &x.xc, &rf)?;
+            let rot = Rot::new(eta[2]);
+            sys.rot_base = (eta[2], rot);
+            let j = rot.matrix();
+            let (out, n_law) = sys.controller.control_with_forces(t, &eta, &nu, &j, &x.xc, &rf)?;
             check_output(t, &out)?; // every step, the last one included
             let tau_sat = sys.plant.saturation.apply(&out.tau);
             let last = step == n;
@@ -222,23 +224,18 @@ impl<C: Controller, R: Guidance, D: Disturbance> Simulation<C, R, D> {
                 }
             }
             // One RK4 step; k1 reuses the controller evaluation above.
-            sys.held = Some(out);
-            sys.deriv_with(t, &x, &j, &out, &mut k1)?;
+            if sys.timing == ControlTiming::ZeroOrderHold {
+                sys.held = Some(out);
+            }
+            sys.deriv_with(t, &x, &j, &out, n_law.as_ref(), &mut k1)?;
             rk4.set_k1(k1);
             let t_next = cfg.t0 + ((step + 1) as f64) * cfg.dt;
             rk4.step_with_k1(sys, t, cfg.dt, t_next, &mut x)?;
             step += 1;
-            if !x.plant.iter().all(|v| v.is_finite()) {
-                return Err(UsvError::NonFinite {
-                    t: t_next,
-                    what: non_finite_name(&x.plant).into(),
-                });
-            }
-            if !x.xc.all_finite() {
-                return Err(UsvError::NonFinite {
-                    t: t_next,
-                    what: "controller state".into(),
-                });
+            // As in `check_output`: one test, the culprit named only on failure.
+            let probe = x.plant.iter().chain(x.xc.components()).fold(0.0, |a, v| a + (v - v));
+            if probe != 0.0 {
+                return Err(non_finite_state(t_next, &x));
             }
             if !x.xg.all_finite() {
                 return Err(UsvError::NonFinite {
@@ -250,6 +247,7 @@ impl<C: Controller, R: Guidance, D: Disturbance> Simulation<C, R, D> {
             sys.reference.observe(t_next, &x.eta(), &mut x.xg);
         }
         sys.held = None;
+        sys.rot_base.0 = f64::NAN;
         let (metrics, events) = acc.finish();
         Ok(Outcome {
             t_end: cfg.t0 + (n as f64) * cfg.dt,
@@ -265,24 +263,47 @@ impl<C: Controller, R: Guidance, D: Disturbance> Simulation<C, R, D> {
 /// and the metrics at the last step, which no RK4 stage evaluates).
 #[inline]
 fn check_output<S: ControllerState>(t: f64, out: &ControlOutput<S>) -> Result<()> {
+    // One test on the hot path: `x - x` is 0 for finite `x` and NaN otherwise, so the sum is 0
+    // iff every value is finite; the culprit is named only on failure.
+    let mut probe = 0.0;
+    for v in [&out.tau, &out.z1, &out.z2, &out.alpha] {
+        probe += (v[0] - v[0]) + (v[1] - v[1]) + (v[2] - v[2]);
+    }
+    for &v in out.dxc.components() {
+        probe += v - v;
+    }
+    if probe == 0.0 {
+        Ok(())
+    } else {
+        Err(non_finite_output(t, out))
+    }
+}
+
+#[cold]
+#[inline(never)]
+fn non_finite_output<S: ControllerState>(t: f64, out: &ControlOutput<S>) -> UsvError {
     let fields: [(&str, &Vector3<f64>); 4] = [
         ("tau", &out.tau),
         ("z1", &out.z1),
         ("z2", &out.z2),
         ("alpha", &out.alpha),
     ];
-    for (what, v) in fields {
-        if !v.iter().all(|x| x.is_finite()) {
-            return Err(UsvError::NonFinite { t, what: what.into() });
-        }
-    }
-    if !out.dxc.all_finite() {
-        return Err(UsvError::NonFinite {
-            t,
-            what: "controller state derivative".into(),
-        });
-    }
-    Ok(())
+    let what = fields
+        .iter()
+        .find(|(_, v)| !v.iter().all(|x| x.is_finite()))
+        .map_or("controller state derivative", |(what, _)| what);
+    UsvError::NonFinite { t, what: what.into() }
+}
+
+#[cold]
+#[inline(never)]
+fn non_finite_state<S: ControllerState, G>(t: f64, x: &ClosedLoopState<S, G>) -> UsvError {
+    let what = if x.plant.iter().all(|v| v.is_finite()) {
+        "controller state"
+    } else {
+        non_finite_name(&x.plant)
+    };
+    UsvError::NonFinite { t, what: what.into() }
 }
 
 fn non_finite_name(plant: &Vector6<f64>) -> &'static str {

@@ -232,10 +232,14 @@ impl SumSq {
     }
 }
 
-/// `|v|` without overflow or underflow.
+/// `|v|` without overflow or underflow: the plain norm when no square can overflow or
+/// underflow (the usual case, one square root), else scaled by the largest component.
 #[inline]
 fn scaled_norm(v: &Vector3<f64>) -> f64 {
     let m = v.amax();
+    if (1e-150..=1e150).contains(&m) {
+        return v.norm();
+    }
     if m == 0.0 || !m.is_finite() {
         return m;
     }
