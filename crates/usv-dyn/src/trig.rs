@@ -17,6 +17,10 @@
 //! simulation of sane length: `psi` or `w t` above 2^19 rad) the functions defer to libm, lane by
 //! lane, so the result is still right and still the same in every path.
 
+// The constants are written with the digits they are published with (each rounds to the intended
+// double).
+#![allow(clippy::excessive_precision)]
+
 /// Largest `|x|` reduced by the polynomial path (the product `q * PIO2_1` stays exact).
 pub const REDUCE_MAX: f64 = 524_288.0; // 2^19
 
@@ -25,7 +29,7 @@ pub const REDUCE_MAX: f64 = 524_288.0; // 2^19
 const PIO2_1: f64 = 1.570_796_326_734_125_614_17e+00;
 const PIO2_2: f64 = 6.077_100_506_303_965_976_60e-11;
 const PIO2_3: f64 = 2.022_266_248_795_950_631_54e-21;
-const INV_PIO2: f64 = 6.366_197_723_675_813_824_33e-01;
+const INV_PIO2: f64 = std::f64::consts::FRAC_2_PI;
 /// Adding and subtracting `1.5 * 2^52` rounds to the nearest integer (ties to even) for
 /// `|v| < 2^51`, and leaves that integer in the low bits of the sum.
 const ROUND_MAGIC: f64 = 6_755_399_441_055_744.0;
@@ -68,7 +72,7 @@ fn kernel_cos(x: f64, y: f64) -> f64 {
 /// sign flips); NaN and infinities give NaN, as libm.
 #[inline(always)]
 pub fn sin_cos(x: f64) -> (f64, f64) {
-    if !(x.abs() <= REDUCE_MAX) {
+    if x.is_nan() || x.abs() > REDUCE_MAX {
         return x.sin_cos();
     }
     let (s, c) = sin_cos_reduced(x);
@@ -106,9 +110,9 @@ pub fn sin_cos_reduced(x: f64) -> (f64, f64) {
 
 const ATAN_HI: [f64; 4] = [
     4.636_476_090_008_060_935_15e-01, // atan(0.5)
-    7.853_981_633_974_482_789_99e-01, // atan(1)
+    std::f64::consts::FRAC_PI_4,      // atan(1)
     9.827_937_232_473_290_540_82e-01, // atan(1.5)
-    1.570_796_326_794_896_558_00e+00, // atan(inf)
+    std::f64::consts::FRAC_PI_2,      // atan(inf)
 ];
 const ATAN_LO: [f64; 4] = [
     2.269_877_745_296_168_709_24e-17,

@@ -52,7 +52,7 @@ impl Rot {
     #[inline(always)]
     pub fn near(psi: f64, psi0: f64, base: &Rot) -> Self {
         let d = psi - psi0;
-        if !(d.abs() <= Self::NEAR_MAX) {
+        if d.is_nan() || d.abs() > Self::NEAR_MAX {
             return Rot::new(psi);
         }
         let z = d * d;

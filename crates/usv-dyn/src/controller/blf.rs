@@ -21,7 +21,7 @@
 
 use nalgebra::{Matrix3, Vector2, Vector3};
 
-use super::{ControlOutput, Controller};
+use super::{ControlOutput, Controller, WithForces};
 use crate::error::{check, Result, Signal, UsvError};
 use crate::reference::RefSample;
 use crate::vessel::{rotation, Rot, Vessel};
@@ -271,8 +271,7 @@ impl BlfController {
         match self.options.barrier {
             BarrierMode::Strict => {
                 for i in 0..3 {
-                    // `!(|z| < b)` is also true for NaN.
-                    if !(z[i].abs() < b[i]) {
+                    if z[i].is_nan() || z[i].abs() >= b[i] {
                         return Err(barrier_error(t, z[i], b[i], sig(i)));
                     }
                 }
@@ -364,7 +363,7 @@ impl Controller for BlfController {
         j: &Matrix3<f64>,
         xc: &Vector2<f64>,
         rf: &RefSample,
-    ) -> Result<(ControlOutput<Vector2<f64>>, Option<Vector3<f64>>)> {
+    ) -> Result<WithForces<Vector2<f64>>> {
         let g = &self.gains;
         let k = &self.k;
         let (kh, mh) = (xc[0], xc[1]);
@@ -435,7 +434,7 @@ impl Controller for BlfController {
                 let q = self.model.mul_mass_inv(&w2); // M symmetric: M^-T = M^-1
                 let rhs = base + p * (q.dot(&n_forces) + w2.dot(&alpha_dot));
                 let denom = 1.0 + q.dot(&p);
-                if !(denom.abs() >= MIN_SM_DENOMINATOR) {
+                if denom.is_nan() || denom.abs() < MIN_SM_DENOMINATOR {
                     return Err(singular_error(t, denom));
                 }
                 rhs - p * (q.dot(&rhs) / denom)

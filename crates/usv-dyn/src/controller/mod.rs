@@ -32,6 +32,10 @@ pub struct ControlOutput<S> {
     pub alpha: Vector3<f64>,
 }
 
+/// A control output with the law's `n(nu)`, if it computed it
+/// ([`Controller::control_with_forces`]).
+pub type WithForces<S> = (ControlOutput<S>, Option<Vector3<f64>>);
+
 /// A tracking control law.
 pub trait Controller {
     /// The controller's own continuous state, integrated with the plant.
@@ -81,7 +85,7 @@ pub trait Controller {
         j: &Matrix3<f64>,
         xc: &Self::State,
         reference: &RefSample,
-    ) -> Result<(ControlOutput<Self::State>, Option<Vector3<f64>>)> {
+    ) -> Result<WithForces<Self::State>> {
         Ok((self.control_rotated(t, eta, nu, j, xc, reference)?, None))
     }
 

@@ -233,7 +233,11 @@ impl<C: Controller, R: Guidance, D: Disturbance> Simulation<C, R, D> {
             rk4.step_with_k1(sys, t, cfg.dt, t_next, &mut x)?;
             step += 1;
             // As in `check_output`: one test, the culprit named only on failure.
-            let probe = x.plant.iter().chain(x.xc.components()).fold(0.0, |a, v| a + (v - v));
+            let probe = x
+                .plant
+                .iter()
+                .chain(x.xc.components())
+                .fold(0.0, |a, &v| a + nan_unless_finite(v));
             if probe != 0.0 {
                 return Err(non_finite_state(t_next, &x));
             }
@@ -263,20 +267,27 @@ impl<C: Controller, R: Guidance, D: Disturbance> Simulation<C, R, D> {
 /// and the metrics at the last step, which no RK4 stage evaluates).
 #[inline]
 fn check_output<S: ControllerState>(t: f64, out: &ControlOutput<S>) -> Result<()> {
-    // One test on the hot path: `x - x` is 0 for finite `x` and NaN otherwise, so the sum is 0
-    // iff every value is finite; the culprit is named only on failure.
+    // One test on the hot path: the sum of `nan_unless_finite` is 0 iff every value is finite;
+    // the culprit is named only on failure.
     let mut probe = 0.0;
     for v in [&out.tau, &out.z1, &out.z2, &out.alpha] {
-        probe += (v[0] - v[0]) + (v[1] - v[1]) + (v[2] - v[2]);
+        probe += nan_unless_finite(v[0]) + nan_unless_finite(v[1]) + nan_unless_finite(v[2]);
     }
     for &v in out.dxc.components() {
-        probe += v - v;
+        probe += nan_unless_finite(v);
     }
     if probe == 0.0 {
         Ok(())
     } else {
         Err(non_finite_output(t, out))
     }
+}
+
+/// `0` for a finite `v`, NaN otherwise (`inf - inf` and `NaN - NaN` are NaN).
+#[inline(always)]
+#[allow(clippy::eq_op)]
+fn nan_unless_finite(v: f64) -> f64 {
+    v - v
 }
 
 #[cold]
