@@ -893,6 +893,148 @@ def print_table(rows: list[dict[str, Any]]) -> None:
         )
 
 
+# ============================================================================ the speed anchors
+# Independent ports of the same closed loop kept beside the checkout (never copied into this
+# repository): an expert's numba port and C ports. Path relative to the repository root, as CI and
+# the development sessions have `shared/` beside the checkout.
+ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
+DEFAULT_ANCHORS = os.path.join(ROOT, "..", "shared", "anchors", "speed")
+# name -> (source file, extra gcc flags, what it is)
+C_ANCHORS: dict[str, tuple[str, list[str], str]] = {
+    "C op-for-op": ("loop.c", [], "loop.c: the numba port op for op"),
+    "C optimised": ("loop_opt.c", [], "loop_opt.c: redundant work removed"),
+    "C optimised + trig reuse": (
+        "loop_opt.c",
+        ["-DREUSE", "-DSHIFT", "-DSM", "-DPSI"],
+        "loop_opt.c -DREUSE -DSHIFT -DSM -DPSI: plus sin/cos by angle addition",
+    ),
+}
+C_FLAGS = ["-O3", "-march=native", "-ffp-contract=off"]
+ANCHOR_MARGIN = 1e-3  # the anchors' guard margin (Scenario.paper() uses 0.01; the cost is the same)
+
+
+def load_expert_numba(anchors: str) -> Any | None:
+    """The anchors' ``paper_loop_numba`` module, or None (with the reason printed)."""
+    if not HAVE_NUMBA:
+        print("   numba is not installed: no expert-numba row")
+        return None
+    if anchors not in sys.path:
+        sys.path.insert(0, anchors)
+    try:
+        import paper_loop_numba  # type: ignore[import-not-found]
+    except Exception as e:  # report any import failure and go on
+        print(f"   cannot import paper_loop_numba from {anchors}: {e!r}: no expert-numba row")
+        return None
+    return paper_loop_numba
+
+
+def build_c_anchors(anchors: str, outdir: str) -> dict[str, str]:
+    """Compile the C anchors with gcc (the anchors' own flags); {} (said so) without gcc."""
+    import shutil
+    import subprocess
+
+    gcc = shutil.which("gcc")
+    if gcc is None:
+        print("   gcc not found: no C rows (install gcc to build ../shared/anchors/speed/*.c)")
+        return {}
+    built = {}
+    for name, (src, extra, _) in C_ANCHORS.items():
+        exe = os.path.join(outdir, src.replace(".c", "") + "".join(f.lower().replace("-d", "_") for f in extra))
+        cmd = [gcc, *C_FLAGS, *extra, "-o", exe, os.path.join(anchors, src), "-lm"]
+        r = subprocess.run(cmd, capture_output=True, text=True, check=False)
+        if r.returncode != 0:
+            print(f"   building {name} failed ({' '.join(cmd)}): {r.stderr.strip()[:200]}")
+            continue
+        built[name] = exe
+    print(f"   built {len(built)} C anchors with {gcc} {' '.join(C_FLAGS)} into {outdir}")
+    return built
+
+
+def run_c_anchor(exe: str, duration: float) -> float:
+    """Seconds of one run, as the program times itself (process start-up excluded)."""
+    import subprocess
+
+    out = subprocess.run([exe, repr(duration), "1"], capture_output=True, text=True, check=True).stdout
+    # "run 0: 0.123456 s  rows ..."
+    return float(out.split("run 0:")[1].split()[0])
+
+
+def anchor_agreement(nb: Any, quick: bool) -> dict[str, Any]:
+    """The expert numba port against the engine on the paper prefix (before the guard clamp)."""
+    dur = 0.05
+    sc = Scenario.paper(duration=dur)
+    ctrl = sc.controller
+    assert isinstance(ctrl, usvdyn.BacksteppingController)
+    sc = dataclasses.replace(sc, controller=dataclasses.replace(ctrl, margin=ANCHOR_MARGIN))
+    eng = usvdyn.simulate(sc)
+    log = nb.simulate(T=dur, record_every=sc.record_every)
+    cols = ["x", "y", "psi", "u", "v", "r", "kap", "mu"]
+    idx = [nb.COLS.index(c) for c in cols]
+    ref = np.column_stack([eng.eta, eng.nu, eng.kappa_hat, eng.mu_hat])
+    n = min(len(log), len(ref))
+    a, b = log[:n, idx], ref[:n]
+    scale = np.maximum(np.max(np.abs(b), axis=0), 1e-300)
+    rel = float(np.max(np.abs(a - b) / scale))
+    ok = rel <= FIXED_STEP_RTOL and np.array_equal(log[:n, 0], np.asarray(eng.t)[:n])
+    print(
+        f"   AGREEMENT expert numba vs engine (paper prefix, {dur:g} s, margin {ANCHOR_MARGIN:g}): "
+        f"max rel = {rel:.3e} over {n} samples  [{'ok' if ok else 'FAIL'}]"
+    )
+    return {"max_rel": rel, "samples": n, "ok": bool(ok)}
+
+
+def anchor_benchmarks(quick: bool, anchors: str | None, outdir: str) -> tuple[bool, dict[str, Any]]:
+    """Engine vs the anchors on one long paper run, timed round-robin in this process."""
+    print("\n== Speed anchors (independent ports of the same loop, ../shared/anchors/speed)")
+    if anchors is None or not os.path.isfile(os.path.join(anchors, "paper_loop_numba.py")):
+        print(f"   anchors not found at {anchors or DEFAULT_ANCHORS}: skipping the expert-numba and C rows")
+        return True, {"found": False}
+    anchors = os.path.abspath(anchors)
+    nb = load_expert_numba(anchors)
+    agree: dict[str, Any] = {}
+    ok = True
+    if nb is not None:
+        nb.simulate(T=0.05)  # compile
+        agree = anchor_agreement(nb, quick)
+        ok = agree["ok"]
+    c_exes = build_c_anchors(anchors, outdir)
+    duration = 4.0 if quick else 400.0
+    steps = round(duration / 1e-3)
+    sc = dataclasses.replace(Scenario.paper(duration=duration))
+    fns: dict[str, Callable[[], Any]] = {
+        "engine simulate_many (1 run)": lambda: usvdyn.simulate_many([sc], threads=1, record="metrics", progress=False)
+    }
+    if nb is not None:
+        fns["expert numba"] = lambda: nb.simulate(T=duration)
+    for fn in fns.values():  # warm-up
+        fn()
+    repeat = 2 if quick else 5
+    times: dict[str, list[float]] = {k: [] for k in [*fns, *c_exes]}
+    for _ in range(repeat):
+        for k, fn in fns.items():
+            t0 = time.perf_counter()
+            fn()
+            times[k].append(time.perf_counter() - t0)
+        for k, exe in c_exes.items():
+            times[k].append(run_c_anchor(exe, duration))
+    whats = {
+        "engine simulate_many (1 run)": "simulate_many([paper], threads=1, record='metrics')",
+        "expert numba": "paper_loop_numba.simulate: scalar @njit, no fastmath, records every 10th step",
+        **{k: C_ANCHORS[k][2] + " (" + " ".join(C_FLAGS) + ")" for k in c_exes},
+    }
+    rows = [summarize(k, whats[k], v, steps) for k, v in times.items()]
+    base = rows[0]["best_s"]
+    print(f"   {duration:g} s paper run ({steps} RK4 steps), best of {repeat}, round-robin:")
+    print(f"   {'implementation':<30} {'ns/step':>8} {'(median)':>9} {'engine speed-up':>16}")
+    for r in rows:
+        r["engine_speedup"] = r["best_s"] / base  # > 1: the engine is faster
+        print(
+            f"   {r['implementation']:<30} {1e3 * r['us_per_step_best']:>8.0f} {1e3 * r['us_per_step_median']:>9.0f} "
+            f"{r['engine_speedup']:>15.2f}x"
+        )
+    return ok, {"found": True, "path": anchors, "agreement": agree, "duration_s": duration, "rows": rows}
+
+
 # ================================================================================ machine info
 def machine_info() -> dict[str, Any]:
     cpu = "unknown"
@@ -950,6 +1092,13 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--json", metavar="PATH", help="also write the results as JSON to PATH")
     ap.add_argument("--no-numba", action="store_true", help="skip numba even if it is installed")
     ap.add_argument("--no-scipy", action="store_true", help="skip solve_ivp even if scipy is installed")
+    ap.add_argument(
+        "--anchors",
+        metavar="DIR",
+        default=DEFAULT_ANCHORS,
+        help="the speed anchors (default: ../shared/anchors/speed beside the repository)",
+    )
+    ap.add_argument("--no-anchors", action="store_true", help="skip the expert-numba and C anchor rows")
     args = ap.parse_args(argv)
     wall0 = time.perf_counter()
 
@@ -974,6 +1123,13 @@ def main(argv: list[str] | None = None) -> int:
 
     rows = benchmarks(args.quick, have_numba, have_scipy, numba_compile_s, engine_paper)
     print_table(rows)
+    import tempfile
+
+    with tempfile.TemporaryDirectory(prefix="usv-anchors-") as tmp:
+        anchors_ok, anchors = anchor_benchmarks(args.quick, None if args.no_anchors else args.anchors, tmp)
+    if not anchors_ok:
+        print("ANCHOR AGREEMENT: FAIL (the expert numba port does not reproduce the engine)")
+    ok = ok and anchors_ok
     total = time.perf_counter() - wall0
     try:
         info["loadavg_at_end"] = list(os.getloadavg())
@@ -992,6 +1148,7 @@ def main(argv: list[str] | None = None) -> int:
             "agreement": agree,
             "through_guard_clamp_informative": sens,
             "timings": rows,
+            "anchors": anchors,
             "total_wall_s": total,
         }
         with open(args.json, "w", encoding="utf-8") as fh:

@@ -407,39 +407,44 @@ impl Controller for BlfController {
             Vector3::from_fn(|i, _| zc2[i] / (k.b2sq[i] - zc2[i] * zc2[i]))
         };
 
-        // (z2^T)^+, eq. (14).
+        // (z2^T)^+ = z2 / d, eq. (14): d = |z2|^2 (exact; the pseudo-inverse is 0 at z2 = 0) or
+        // |z2|^2 + rho^2 (damped). Every term of (15) along it is gathered into one scalar, so
+        // the law divides by d once instead of forming p = z2 / d.
         let n2 = z2.norm_squared();
-        let p = match self.options.pseudo_inverse {
-            PseudoInverse::Exact => {
-                if n2 == 0.0 {
-                    Vector3::zeros()
-                } else {
-                    z2 / n2
-                }
-            }
-            PseudoInverse::Damped { rho } => z2 / (n2 + rho * rho),
+        let d = match self.options.pseudo_inverse {
+            PseudoInverse::Exact => n2,
+            PseudoInverse::Damped { rho } => n2 + rho * rho,
         };
 
         // Adaptive sum of (15): sum_i (kh z2_i^2/(2eps^2) + mh z2_i^2/(2delta^2) -/+ eps^2/2 -/+ delta^2/2).
         let adaptive_sum = n2 * (kh * k.inv_2e2 + mh * k.inv_2d2) + k.adaptive_constant;
 
         let n_forces = self.model.forces(nu); // C nu + D nu + g (g = 0)
-        let base =
-            n_forces + self.model.mul_mass(&alpha_dot) - rot.apply_t(&w1) - g.k2.component_mul(&z2) - p * adaptive_sum;
+        // The terms of (15) not along p: n + M alpha' - J^T w1 - K2 z2.
+        let rest = n_forces + self.model.mul_mass(&alpha_dot) - rot.apply_t(&w1) - g.k2.component_mul(&z2);
 
-        // The BLF sum with the acceleration, -p w2^T (a - alpha').
-        let tau = match self.options.algebraic_loop {
-            AlgebraicLoop::ImplicitNominal => {
-                // a = M^-1 (tau - n):  (I + p q^T) tau = base + p (q^T n + w2^T alpha'),  q = M^-T w2.
-                let q = self.model.mul_mass_inv(&w2); // M symmetric: M^-T = M^-1
-                let rhs = base + p * (q.dot(&n_forces) + w2.dot(&alpha_dot));
-                let denom = 1.0 + q.dot(&p);
-                if denom.is_nan() || denom.abs() < MIN_SM_DENOMINATOR {
-                    return Err(singular_error(t, denom));
+        // tau = rest - p adaptive_sum - p w2^T (a - alpha').
+        let tau = if d == 0.0 {
+            rest // p = 0
+        } else {
+            match self.options.algebraic_loop {
+                AlgebraicLoop::ImplicitNominal => {
+                    // a = M^-1 (tau - n):  (I + p q^T) tau = rest + p beta,  q = M^-T w2 (M is
+                    // symmetric), beta = q^T n + w2^T alpha' - adaptive_sum. Sherman-Morrison with
+                    // p = z2 / d, multiplied through by d:
+                    // tau = rest + z2 (beta - q^T rest) / (d + q^T z2),  1 + q^T p = (d + q^T z2) / d.
+                    let q = self.model.mul_mass_inv(&w2);
+                    let beta = q.dot(&n_forces) + w2.dot(&alpha_dot) - adaptive_sum;
+                    let dn = d + q.dot(&z2);
+                    if dn.is_nan() || dn.abs() < MIN_SM_DENOMINATOR * d {
+                        return Err(singular_error(t, dn / d));
+                    }
+                    rest + z2 * ((beta - q.dot(&rest)) / dn)
                 }
-                rhs - p * (q.dot(&rhs) / denom)
+                AlgebraicLoop::PreviousStep => {
+                    rest - z2 * ((adaptive_sum + w2.dot(&(self.a_prev - alpha_dot))) / d)
+                }
             }
-            AlgebraicLoop::PreviousStep => base - p * w2.dot(&(self.a_prev - alpha_dot)),
         };
 
         // Adaptive laws (16), with optional leakage.
