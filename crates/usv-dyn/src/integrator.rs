@@ -91,6 +91,7 @@ impl<S: OdeState> Rk4<S> {
     /// evaluation when the caller needed it anyway, e.g. for recording). The last stage is
     /// evaluated at `t_end`, which the caller passes as its own `t + h` (e.g. `t0 + (n + 1) h`,
     /// free of accumulated rounding) so that the next step starts at bit-for-bit the same time.
+    #[inline(always)]
     pub fn step_with_k1<Sys: System<State = S>>(
         &mut self,
         sys: &mut Sys,

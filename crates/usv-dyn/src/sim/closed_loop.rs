@@ -182,7 +182,7 @@ impl<C: Controller, R: Guidance, D: Disturbance> ClosedLoop<C, R, D> {
 impl<C: Controller, R: Guidance, D: Disturbance> System for ClosedLoop<C, R, D> {
     type State = ClosedLoopState<C::State, R::State>;
 
-    #[inline]
+    #[inline(always)]
     fn deriv(&mut self, t: f64, x: &Self::State, dx: &mut Self::State) -> Result<()> {
         let j = Rot::near(x.plant[2], self.rot_base.0, &self.rot_base.1).matrix();
         let (out, n_law) = match (self.timing, self.held) {
