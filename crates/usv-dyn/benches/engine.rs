@@ -92,5 +92,42 @@ fn batch(c: &mut Criterion) {
     g.finish();
 }
 
-criterion_group!(benches, one_step, paper_run, batch);
+/// The polynomial sin/cos and atan of `usv_dyn::trig` on 4096 angles, per CPU path this machine
+/// has (scalar baseline, AVX2 4 lanes, AVX-512 8 lanes), and libm for comparison.
+fn trig(c: &mut Criterion) {
+    use usv_dyn::trig::{atan_slice_on, sin_cos_slice_on, CpuPath};
+    let n = 4096;
+    let x: Vec<f64> = (0..n).map(|i| -20.0 + 40.0 * (i as f64) / (n as f64)).collect();
+    let mut s = vec![0.0; n];
+    let mut co = vec![0.0; n];
+    let mut g = c.benchmark_group("trig_4096");
+    g.throughput(Throughput::Elements(n as u64));
+    g.bench_function("sin_cos/libm", |b| {
+        b.iter(|| {
+            for i in 0..n {
+                (s[i], co[i]) = black_box(x[i]).sin_cos();
+            }
+            black_box(&s);
+        })
+    });
+    g.bench_function("atan/libm", |b| {
+        b.iter(|| {
+            for i in 0..n {
+                s[i] = black_box(x[i]).atan();
+            }
+            black_box(&s);
+        })
+    });
+    for path in CpuPath::available() {
+        g.bench_function(format!("sin_cos/{path:?}"), |b| {
+            b.iter(|| sin_cos_slice_on(path, black_box(&x), &mut s, &mut co))
+        });
+        g.bench_function(format!("atan/{path:?}"), |b| {
+            b.iter(|| atan_slice_on(path, black_box(&x), &mut s))
+        });
+    }
+    g.finish();
+}
+
+criterion_group!(benches, one_step, paper_run, batch, trig);
 criterion_main!(benches);

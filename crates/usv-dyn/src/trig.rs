@@ -135,38 +135,222 @@ const AT: [f64; 11] = [
 ];
 
 /// `atan x` (fdlibm's argument ranges and polynomial). The range is picked by selects on
-/// `|x|`, so one division and one polynomial serve every range; NaN gives NaN, `±inf` gives
-/// `±pi/2`.
+/// `|x|` (no table lookup), so one division and one polynomial serve every range and the
+/// lane-wise form vectorises; NaN gives NaN, `±inf` gives `±pi/2`.
 #[inline(always)]
 pub fn atan(x: f64) -> f64 {
     let ax = x.abs();
     // Ranges: [0, 7/16) -> x; [7/16, 11/16) -> (2x-1)/(2+x); [11/16, 19/16) -> (x-1)/(x+1);
-    // [19/16, 39/16) -> (x-1.5)/(1+1.5x); [39/16, inf] -> -1/x.
-    let (num, den, id) = if ax < 0.4375 {
-        (ax, 1.0, usize::MAX)
+    // [19/16, 39/16) -> (x-1.5)/(1+1.5x); [39/16, inf] and NaN -> -1/x. `hi + lo` is atan of the
+    // range's centre (0 for the first range: then `hi - ((t s - lo) - t)` is `t - t s` exactly).
+    let (num, den, hi, lo) = if ax < 0.4375 {
+        (ax, 1.0, 0.0, 0.0)
     } else if ax < 0.6875 {
-        (2.0 * ax - 1.0, 2.0 + ax, 0)
+        (2.0 * ax - 1.0, 2.0 + ax, ATAN_HI[0], ATAN_LO[0])
     } else if ax < 1.1875 {
-        (ax - 1.0, ax + 1.0, 1)
+        (ax - 1.0, ax + 1.0, ATAN_HI[1], ATAN_LO[1])
     } else if ax < 2.4375 {
-        (ax - 1.5, 1.0 + 1.5 * ax, 2)
+        (ax - 1.5, 1.0 + 1.5 * ax, ATAN_HI[2], ATAN_LO[2])
     } else {
-        (-1.0, ax, 3)
+        (-1.0, ax, ATAN_HI[3], ATAN_LO[3])
     };
-    let t = if id == usize::MAX { num } else { num / den };
+    let t = num / den;
     // Below 2^-27 atan x = x to rounding; the polynomial returns that too (its correction
     // underflows below half an ulp), so no special case is needed.
     let z = t * t;
     let w = z * z;
     let s1 = z * (AT[0] + w * (AT[2] + w * (AT[4] + w * (AT[6] + w * (AT[8] + w * AT[10])))));
     let s2 = w * (AT[1] + w * (AT[3] + w * (AT[5] + w * (AT[7] + w * AT[9]))));
-    let y = if id == usize::MAX {
-        t - t * (s1 + s2)
-    } else {
-        ATAN_HI[id] - ((t * (s1 + s2) - ATAN_LO[id]) - t)
-    };
-    // inf: -1/inf = -0 -> atan_hi[3] = pi/2; NaN: propagates through num/den.
+    let y = hi - ((t * (s1 + s2) - lo) - t);
+    // inf: t = -1/inf = -0 -> pi/2; NaN: propagates through num/den.
     y.copysign(x)
+}
+
+// ================================================================================ lanes
+//
+// The same functions over `N` lanes: each lane runs exactly the scalar operations above (no
+// fused multiply-add on any path), so a lane's result is bit-for-bit the scalar result, whatever
+// the lane count or the instruction set the loop is compiled for. With `N` = 4 (AVX2) or 8
+// (AVX-512) and the whole body inlined, LLVM turns the per-lane loop into vector instructions.
+
+/// `(sin x_i, cos x_i)` for each lane: the polynomial path for every lane, then libm for the
+/// rare lanes beyond [`REDUCE_MAX`] (or NaN), as [`sin_cos`] does one value at a time.
+#[inline(always)]
+pub fn sin_cos_lanes<const N: usize>(x: &[f64; N]) -> ([f64; N], [f64; N]) {
+    let mut s = [0.0; N];
+    let mut c = [0.0; N];
+    for i in 0..N {
+        (s[i], c[i]) = sin_cos_reduced(x[i]);
+    }
+    let mut outside = false;
+    for v in x {
+        outside |= v.is_nan() || v.abs() > REDUCE_MAX;
+    }
+    if outside {
+        for i in 0..N {
+            (s[i], c[i]) = sin_cos(x[i]);
+        }
+    }
+    (s, c)
+}
+
+/// `atan x_i` for each lane ([`atan`] lane by lane; its ranges become selects).
+#[inline(always)]
+pub fn atan_lanes<const N: usize>(x: &[f64; N]) -> [f64; N] {
+    let mut y = [0.0; N];
+    for i in 0..N {
+        y[i] = atan(x[i]);
+    }
+    y
+}
+
+/// Which instruction set the slice functions below run on (chosen at run time).
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum CpuPath {
+    /// Scalar code for the baseline x86-64 (SSE2), or any other architecture.
+    Baseline,
+    /// 4 lanes of 256-bit AVX2.
+    Avx2,
+    /// 8 lanes of 512-bit AVX-512 (F, DQ, VL).
+    Avx512,
+}
+
+impl CpuPath {
+    /// The widest path this CPU supports.
+    pub fn detect() -> Self {
+        #[cfg(target_arch = "x86_64")]
+        {
+            if std::arch::is_x86_feature_detected!("avx512f")
+                && std::arch::is_x86_feature_detected!("avx512dq")
+                && std::arch::is_x86_feature_detected!("avx512vl")
+            {
+                return CpuPath::Avx512;
+            }
+            if std::arch::is_x86_feature_detected!("avx2") {
+                return CpuPath::Avx2;
+            }
+        }
+        CpuPath::Baseline
+    }
+
+    /// Every path this CPU can run, narrowest first.
+    pub fn available() -> Vec<Self> {
+        let best = Self::detect();
+        [CpuPath::Baseline, CpuPath::Avx2, CpuPath::Avx512]
+            .into_iter()
+            .filter(|p| *p as u8 <= best as u8)
+            .collect()
+    }
+}
+
+/// `s[i], c[i] = sin x[i], cos x[i]` on the widest path of this CPU. Panics if the slices differ
+/// in length.
+pub fn sin_cos_slice(x: &[f64], s: &mut [f64], c: &mut [f64]) {
+    sin_cos_slice_on(CpuPath::detect(), x, s, c);
+}
+
+/// `y[i] = atan x[i]` on the widest path of this CPU. Panics if the slices differ in length.
+pub fn atan_slice(x: &[f64], y: &mut [f64]) {
+    atan_slice_on(CpuPath::detect(), x, y);
+}
+
+/// As [`sin_cos_slice`] on a given path; a path this CPU lacks runs as [`CpuPath::Baseline`].
+pub fn sin_cos_slice_on(path: CpuPath, x: &[f64], s: &mut [f64], c: &mut [f64]) {
+    assert!(
+        x.len() == s.len() && x.len() == c.len(),
+        "slices must have equal lengths"
+    );
+    #[cfg(target_arch = "x86_64")]
+    {
+        if path == CpuPath::Avx512 && CpuPath::detect() == CpuPath::Avx512 {
+            // SAFETY: the CPU has AVX-512 F/DQ/VL (checked just above).
+            unsafe { x86::sin_cos_avx512(x, s, c) };
+            return;
+        }
+        if path != CpuPath::Baseline && CpuPath::detect() != CpuPath::Baseline {
+            // SAFETY: the CPU has AVX2 (checked just above).
+            unsafe { x86::sin_cos_avx2(x, s, c) };
+            return;
+        }
+    }
+    let _ = path;
+    sin_cos_chunks::<1>(x, s, c);
+}
+
+/// As [`atan_slice`] on a given path; a path this CPU lacks runs as [`CpuPath::Baseline`].
+pub fn atan_slice_on(path: CpuPath, x: &[f64], y: &mut [f64]) {
+    assert!(x.len() == y.len(), "slices must have equal lengths");
+    #[cfg(target_arch = "x86_64")]
+    {
+        if path == CpuPath::Avx512 && CpuPath::detect() == CpuPath::Avx512 {
+            // SAFETY: the CPU has AVX-512 F/DQ/VL (checked just above).
+            unsafe { x86::atan_avx512(x, y) };
+            return;
+        }
+        if path != CpuPath::Baseline && CpuPath::detect() != CpuPath::Baseline {
+            // SAFETY: the CPU has AVX2 (checked just above).
+            unsafe { x86::atan_avx2(x, y) };
+            return;
+        }
+    }
+    let _ = path;
+    atan_chunks::<1>(x, y);
+}
+
+#[inline(always)]
+fn sin_cos_chunks<const N: usize>(x: &[f64], s: &mut [f64], c: &mut [f64]) {
+    let n = x.len() / N * N;
+    for ((xs, ss), cs) in x[..n]
+        .chunks_exact(N)
+        .zip(s[..n].chunks_exact_mut(N))
+        .zip(c[..n].chunks_exact_mut(N))
+    {
+        let lane: &[f64; N] = xs.try_into().expect("chunk of N");
+        let (a, b) = sin_cos_lanes(lane);
+        ss.copy_from_slice(&a);
+        cs.copy_from_slice(&b);
+    }
+    for i in n..x.len() {
+        (s[i], c[i]) = sin_cos(x[i]);
+    }
+}
+
+#[inline(always)]
+fn atan_chunks<const N: usize>(x: &[f64], y: &mut [f64]) {
+    let n = x.len() / N * N;
+    for (xs, ys) in x[..n].chunks_exact(N).zip(y[..n].chunks_exact_mut(N)) {
+        let lane: &[f64; N] = xs.try_into().expect("chunk of N");
+        ys.copy_from_slice(&atan_lanes(lane));
+    }
+    for i in n..x.len() {
+        y[i] = atan(x[i]);
+    }
+}
+
+#[cfg(target_arch = "x86_64")]
+mod x86 {
+    //! The lane loops compiled for wider instruction sets. No `fma` feature is enabled, so the
+    //! compiler cannot fuse a multiply and an add: every path rounds as the scalar code does.
+
+    #[target_feature(enable = "avx2")]
+    pub(super) unsafe fn sin_cos_avx2(x: &[f64], s: &mut [f64], c: &mut [f64]) {
+        super::sin_cos_chunks::<4>(x, s, c);
+    }
+
+    #[target_feature(enable = "avx512f,avx512dq,avx512vl")]
+    pub(super) unsafe fn sin_cos_avx512(x: &[f64], s: &mut [f64], c: &mut [f64]) {
+        super::sin_cos_chunks::<8>(x, s, c);
+    }
+
+    #[target_feature(enable = "avx2")]
+    pub(super) unsafe fn atan_avx2(x: &[f64], y: &mut [f64]) {
+        super::atan_chunks::<4>(x, y);
+    }
+
+    #[target_feature(enable = "avx512f,avx512dq,avx512vl")]
+    pub(super) unsafe fn atan_avx512(x: &[f64], y: &mut [f64]) {
+        super::atan_chunks::<8>(x, y);
+    }
 }
 
 #[cfg(test)]
@@ -289,5 +473,51 @@ mod tests {
         assert_eq!(atan(f64::NEG_INFINITY), -std::f64::consts::FRAC_PI_2);
         assert!(atan(f64::NAN).is_nan());
         assert_eq!(atan(-0.0).to_bits(), (-0.0f64).to_bits());
+    }
+
+    /// Every CPU path and every lane position gives the scalar function's bits.
+    #[test]
+    fn lanes_and_cpu_paths_match_the_scalar_functions_bit_for_bit() {
+        let mut rng = Rng(3);
+        // Mixed magnitudes, including lanes beyond the reduction bound and NaN/inf, so that the
+        // libm patch of a chunk is exercised next to polynomial lanes.
+        let mut x: Vec<f64> = (0..4099).map(|_| rng.uniform(-50.0, 50.0)).collect();
+        for (k, v) in [
+            (5, 1e7),
+            (17, f64::NAN),
+            (18, f64::INFINITY),
+            (33, -REDUCE_MAX),
+            (64, 3e300),
+        ] {
+            x[k] = v;
+        }
+        let paths = CpuPath::available();
+        assert!(paths.contains(&CpuPath::Baseline));
+        for &path in &[CpuPath::Baseline, CpuPath::Avx2, CpuPath::Avx512] {
+            let mut s = vec![0.0; x.len()];
+            let mut c = vec![0.0; x.len()];
+            let mut a = vec![0.0; x.len()];
+            sin_cos_slice_on(path, &x, &mut s, &mut c);
+            atan_slice_on(path, &x, &mut a);
+            for i in 0..x.len() {
+                let (s0, c0) = sin_cos(x[i]);
+                assert_eq!(s[i].to_bits(), s0.to_bits(), "{path:?} sin lane {i}, x = {}", x[i]);
+                assert_eq!(c[i].to_bits(), c0.to_bits(), "{path:?} cos lane {i}, x = {}", x[i]);
+                assert_eq!(
+                    a[i].to_bits(),
+                    atan(x[i]).to_bits(),
+                    "{path:?} atan lane {i}, x = {}",
+                    x[i]
+                );
+            }
+        }
+        // The same value at every position of a chunk.
+        for pos in 0..8 {
+            let mut lane = [0.25; 8];
+            lane[pos] = 1.234_567_890_123;
+            let (s, c) = sin_cos_lanes(&lane);
+            let (s0, c0) = sin_cos(1.234_567_890_123);
+            assert_eq!((s[pos].to_bits(), c[pos].to_bits()), (s0.to_bits(), c0.to_bits()));
+        }
     }
 }

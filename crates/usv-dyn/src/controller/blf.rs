@@ -420,7 +420,7 @@ impl Controller for BlfController {
         let adaptive_sum = n2 * (kh * k.inv_2e2 + mh * k.inv_2d2) + k.adaptive_constant;
 
         let n_forces = self.model.forces(nu); // C nu + D nu + g (g = 0)
-        // The terms of (15) not along p: n + M alpha' - J^T w1 - K2 z2.
+                                              // The terms of (15) not along p: n + M alpha' - J^T w1 - K2 z2.
         let rest = n_forces + self.model.mul_mass(&alpha_dot) - rot.apply_t(&w1) - g.k2.component_mul(&z2);
 
         // tau = rest - p adaptive_sum - p w2^T (a - alpha').
@@ -441,9 +441,7 @@ impl Controller for BlfController {
                     }
                     rest + z2 * ((beta - q.dot(&rest)) / dn)
                 }
-                AlgebraicLoop::PreviousStep => {
-                    rest - z2 * ((adaptive_sum + w2.dot(&(self.a_prev - alpha_dot))) / d)
-                }
+                AlgebraicLoop::PreviousStep => rest - z2 * ((adaptive_sum + w2.dot(&(self.a_prev - alpha_dot))) / d),
             }
         };
 
