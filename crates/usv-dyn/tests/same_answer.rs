@@ -1,0 +1,109 @@
+//! Same answer everywhere: a scenario's result is bit-for-bit the same whether it runs alone or
+//! in a batch, whatever the batch size, its position in the batch and the thread count; and a
+//! strict-barrier run that stops early fails alone exactly as in a batch, without touching its
+//! neighbours.
+
+use usv_dyn::batch::run_batch;
+use usv_dyn::spec::{ControllerSpec, ScenarioSpec, SpecRun};
+use usv_dyn::UsvError;
+
+/// Paper scenarios made different from each other (initial state, a gain), 2 s each.
+fn scenario(k: usize) -> ScenarioSpec {
+    let mut s = ScenarioSpec::paper();
+    s.duration = 2.0;
+    let f = k as f64;
+    s.initial.eta[0] += 0.01 * f;
+    s.initial.nu[2] -= 0.003 * f;
+    if let ControllerSpec::Blf(b) = &mut s.controller {
+        b.k2[0] += 0.05 * f;
+    }
+    s
+}
+
+/// Every number a metrics-only run returns, as bits.
+fn fingerprint(r: &SpecRun) -> Vec<u64> {
+    let m = &r.metrics;
+    let mut v: Vec<f64> = vec![r.t_end, r.steps as f64, m.thrust_integral];
+    for x in [
+        &r.final_eta,
+        &r.final_nu,
+        &m.max_abs_z1,
+        &m.max_abs_z2,
+        &m.rms_z1_second_half,
+        &m.rms_z2_second_half,
+        &m.saturation_fraction,
+        &m.max_abs_tau_sat,
+    ] {
+        v.extend(x.iter());
+    }
+    v.extend(&r.final_xc);
+    for e in r.events.iter().flatten() {
+        v.extend([
+            e.time_outside,
+            e.time_guarded,
+            e.max_abs,
+            e.first_t.unwrap_or(-1.0),
+            e.last_t.unwrap_or(-1.0),
+        ]);
+    }
+    v.into_iter().map(f64::to_bits).collect()
+}
+
+#[test]
+fn alone_or_in_any_batch_position_size_and_thread_count_bit_for_bit() {
+    let alone: Vec<Vec<u64>> = (0..5).map(|k| fingerprint(&scenario(k).run(false, None).unwrap())).collect();
+    // The five scenarios differ from each other (else the test could not see a mix-up).
+    for a in 0..5 {
+        for b in a + 1..5 {
+            assert_ne!(alone[a], alone[b], "scenarios {a} and {b} coincide");
+        }
+    }
+    for size in [1usize, 3, 8, 13] {
+        for threads in [1usize, 2] {
+            for offset in 0..5 {
+                let ids: Vec<usize> = (0..size).map(|i| (i + offset) % 5).collect();
+                let specs: Vec<ScenarioSpec> = ids.iter().map(|&k| scenario(k)).collect();
+                let out = run_batch(&specs, threads, false, None, None).unwrap();
+                for (pos, (k, r)) in ids.iter().zip(&out).enumerate() {
+                    let r = r.as_ref().unwrap();
+                    assert_eq!(
+                        fingerprint(r),
+                        alone[*k],
+                        "scenario {k} at position {pos} of {size}, {threads} thread(s)"
+                    );
+                }
+            }
+        }
+    }
+}
+
+#[test]
+fn a_run_that_stops_early_fails_the_same_alone_and_in_a_batch() {
+    // Strict barrier from the paper's start: z1[2] leaves its bound at t = 0.059 s.
+    let mut strict = scenario(0);
+    if let ControllerSpec::Blf(b) = &mut strict.controller {
+        b.barrier = usv_dyn::spec::BarrierKind::Strict;
+    }
+    let alone = strict.run(false, None).unwrap_err();
+    let UsvError::ConstraintViolated { t, value, .. } = alone else {
+        panic!("expected a constraint exit, got {alone:?}")
+    };
+    let specs = vec![scenario(1), strict.clone(), scenario(2), strict];
+    let out = run_batch(&specs, 2, false, None, None).unwrap();
+    for pos in [1, 3] {
+        match &out[pos] {
+            Err(UsvError::ConstraintViolated { t: t2, value: v2, .. }) => {
+                assert_eq!((t.to_bits(), value.to_bits()), (t2.to_bits(), v2.to_bits()));
+            }
+            other => panic!("position {pos}: expected the same constraint exit, got {other:?}"),
+        }
+    }
+    assert_eq!(
+        fingerprint(out[0].as_ref().unwrap()),
+        fingerprint(&scenario(1).run(false, None).unwrap())
+    );
+    assert_eq!(
+        fingerprint(out[2].as_ref().unwrap()),
+        fingerprint(&scenario(2).run(false, None).unwrap())
+    );
+}
