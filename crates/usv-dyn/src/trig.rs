@@ -297,32 +297,31 @@ pub fn atan_slice_on(path: CpuPath, x: &[f64], y: &mut [f64]) {
     atan_chunks::<1>(x, y);
 }
 
+/// The slice loops: one pass over every value with the polynomial path (a loop LLVM's loop
+/// vectoriser turns into `N`-wide code for the enabled instruction set), then libm for the rare
+/// values beyond [`REDUCE_MAX`]. `N` only documents the intended width; every value gets the
+/// scalar function's bits.
 #[inline(always)]
 fn sin_cos_chunks<const N: usize>(x: &[f64], s: &mut [f64], c: &mut [f64]) {
-    let n = x.len() / N * N;
-    for ((xs, ss), cs) in x[..n]
-        .chunks_exact(N)
-        .zip(s[..n].chunks_exact_mut(N))
-        .zip(c[..n].chunks_exact_mut(N))
-    {
-        let lane: &[f64; N] = xs.try_into().expect("chunk of N");
-        let (a, b) = sin_cos_lanes(lane);
-        ss.copy_from_slice(&a);
-        cs.copy_from_slice(&b);
+    let n = x.len().min(s.len()).min(c.len());
+    let (x, s, c) = (&x[..n], &mut s[..n], &mut c[..n]);
+    let mut outside = false;
+    for i in 0..n {
+        (s[i], c[i]) = sin_cos_reduced(x[i]);
+        outside |= x[i].is_nan() || x[i].abs() > REDUCE_MAX;
     }
-    for i in n..x.len() {
-        (s[i], c[i]) = sin_cos(x[i]);
+    if outside {
+        for i in 0..n {
+            (s[i], c[i]) = sin_cos(x[i]);
+        }
     }
 }
 
 #[inline(always)]
 fn atan_chunks<const N: usize>(x: &[f64], y: &mut [f64]) {
-    let n = x.len() / N * N;
-    for (xs, ys) in x[..n].chunks_exact(N).zip(y[..n].chunks_exact_mut(N)) {
-        let lane: &[f64; N] = xs.try_into().expect("chunk of N");
-        ys.copy_from_slice(&atan_lanes(lane));
-    }
-    for i in n..x.len() {
+    let n = x.len().min(y.len());
+    let (x, y) = (&x[..n], &mut y[..n]);
+    for i in 0..n {
         y[i] = atan(x[i]);
     }
 }
