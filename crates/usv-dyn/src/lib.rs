@@ -10,7 +10,8 @@
 //! you can step yourself ([`plant`], [`plant_batch`]), the adaptive barrier-Lyapunov
 //! backstepping law ([`controller::blf`]), baselines ([`controller::pid`]) and your own law
 //! ([`controller::feedback`]), an allocation-free fixed-step RK4 closed loop ([`sim`],
-//! [`integrator`]), plain-data scenarios ([`spec`]) and batch runs on a thread pool ([`batch`]).
+//! [`integrator`]), plain-data scenarios ([`spec`]), batch runs on a thread pool ([`batch`]) and
+//! the polynomial trigonometry of the hot loop, scalar and lane-wise ([`trig`]).
 //!
 //! The crate knows nothing of Python; the `usvdyn` Python package is a thin layer over it.
 //!

@@ -51,7 +51,9 @@ fn fingerprint(r: &SpecRun) -> Vec<u64> {
 
 #[test]
 fn alone_or_in_any_batch_position_size_and_thread_count_bit_for_bit() {
-    let alone: Vec<Vec<u64>> = (0..5).map(|k| fingerprint(&scenario(k).run(false, None).unwrap())).collect();
+    let alone: Vec<Vec<u64>> = (0..5)
+        .map(|k| fingerprint(&scenario(k).run(false, None).unwrap()))
+        .collect();
     // The five scenarios differ from each other (else the test could not see a mix-up).
     for a in 0..5 {
         for b in a + 1..5 {
