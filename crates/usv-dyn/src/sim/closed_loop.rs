@@ -157,21 +157,17 @@ impl<C: Controller, R: Guidance, D: Disturbance> ClosedLoop<C, R, D> {
         }
         let tau_sat = self.plant.saturation.apply(&out.tau);
         let h = self.plant.force(t, &x.plant);
-        if !h.iter().all(|v| v.is_finite()) {
-            return Err(UsvError::NonFinite {
-                t,
-                what: "disturbance force H".into(),
-            });
-        }
         let n_hint = if self.share_forces { n_law } else { None };
         dx.plant = self.plant.rates_with_forces_hint(t, &x.plant, j, &tau_sat, &h, n_hint); // eqs. (4)-(5)
-        // Caught here, the stage that overflowed is named (a NaN would otherwise reach the next
-        // stage's control law and surface as an unrelated failure, e.g. a singular solve).
-        if let Some(i) = dx.plant.iter().skip(3).position(|v| !v.is_finite()) {
-            return Err(UsvError::NonFinite {
-                t,
-                what: format!("nu'[{i}] (acceleration)"),
-            });
+                                                                                            // A non-finite H or acceleration is caught here, in the stage that produced it (a NaN would
+                                                                                            // otherwise reach the next stage's control law and surface as an unrelated failure, e.g. a
+                                                                                            // singular solve). One test on the hot path; the culprit is named only on failure.
+        let probe = h
+            .iter()
+            .chain(dx.plant.iter().skip(3))
+            .fold(0.0, |a, &v| a + nan_unless_finite(v));
+        if probe != 0.0 {
+            return Err(non_finite_stage(t, &h, &dx.plant));
         }
         dx.xc = out.dxc;
         // dx.xg was written where the reference was evaluated.
@@ -207,4 +203,28 @@ impl<C: Controller, R: Guidance, D: Disturbance> System for ClosedLoop<C, R, D> 
 #[inline(never)]
 fn non_finite_tau(t: f64) -> UsvError {
     UsvError::NonFinite { t, what: "tau".into() }
+}
+
+/// `0` for a finite `v`, NaN otherwise (`inf - inf` and `NaN - NaN` are NaN): a sum of these is
+/// 0 iff every term is finite, one test for many values.
+#[inline(always)]
+#[allow(clippy::eq_op)]
+pub(crate) fn nan_unless_finite(v: f64) -> f64 {
+    v - v
+}
+
+#[cold]
+#[inline(never)]
+fn non_finite_stage(t: f64, h: &Vector3<f64>, rates: &Vector6<f64>) -> UsvError {
+    if !h.iter().all(|v| v.is_finite()) {
+        return UsvError::NonFinite {
+            t,
+            what: "disturbance force H".into(),
+        };
+    }
+    let i = rates.iter().skip(3).position(|v| !v.is_finite()).unwrap_or(0);
+    UsvError::NonFinite {
+        t,
+        what: format!("nu'[{i}] (acceleration)"),
+    }
 }

@@ -5,7 +5,7 @@ use std::sync::atomic::{AtomicBool, Ordering};
 
 use nalgebra::{Vector3, Vector6};
 
-use super::closed_loop::{ClosedLoop, ClosedLoopState, NoGuidanceState};
+use super::closed_loop::{nan_unless_finite, ClosedLoop, ClosedLoopState, NoGuidanceState};
 use super::config::{ControlTiming, InitialState, SimConfig};
 use super::metrics::{Accumulator, ConstraintEvent, Metrics};
 use super::recording::{Observer, Recording, Sample};
@@ -281,13 +281,6 @@ fn check_output<S: ControllerState>(t: f64, out: &ControlOutput<S>) -> Result<()
     } else {
         Err(non_finite_output(t, out))
     }
-}
-
-/// `0` for a finite `v`, NaN otherwise (`inf - inf` and `NaN - NaN` are NaN).
-#[inline(always)]
-#[allow(clippy::eq_op)]
-fn nan_unless_finite(v: f64) -> f64 {
-    v - v
 }
 
 #[cold]
