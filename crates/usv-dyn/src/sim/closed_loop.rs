@@ -158,14 +158,15 @@ impl<C: Controller, R: Guidance, D: Disturbance> ClosedLoop<C, R, D> {
         let tau_sat = self.plant.saturation.apply(&out.tau);
         let h = self.plant.force(t, &x.plant);
         let n_hint = if self.share_forces { n_law } else { None };
-        dx.plant = self.plant.rates_with_forces_hint(t, &x.plant, j, &tau_sat, &h, n_hint); // eqs. (4)-(5)
-                                                                                            // A non-finite H or acceleration is caught here, in the stage that produced it (a NaN would
-                                                                                            // otherwise reach the next stage's control law and surface as an unrelated failure, e.g. a
-                                                                                            // singular solve). One test on the hot path; the culprit is named only on failure.
-        let probe = h
-            .iter()
-            .chain(dx.plant.iter().skip(3))
-            .fold(0.0, |a, &v| a + nan_unless_finite(v));
+        // eqs. (4)-(5)
+        dx.plant = self.plant.rates_with_forces_hint(t, &x.plant, j, &tau_sat, &h, n_hint);
+        // A non-finite H or acceleration is caught here, in the stage that produced it (a NaN would
+        // otherwise reach the next stage's control law and surface as an unrelated failure, e.g. a
+        // singular solve). One test on the hot path; the culprit is named only on failure.
+        let mut probe = 0.0;
+        for i in 0..3 {
+            probe += nan_unless_finite(h[i]) + nan_unless_finite(dx.plant[3 + i]);
+        }
         if probe != 0.0 {
             return Err(non_finite_stage(t, &h, &dx.plant));
         }

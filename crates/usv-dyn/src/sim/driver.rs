@@ -233,11 +233,13 @@ impl<C: Controller, R: Guidance, D: Disturbance> Simulation<C, R, D> {
             rk4.step_with_k1(sys, t, cfg.dt, t_next, &mut x)?;
             step += 1;
             // As in `check_output`: one test, the culprit named only on failure.
-            let probe = x
-                .plant
-                .iter()
-                .chain(x.xc.components())
-                .fold(0.0, |a, &v| a + nan_unless_finite(v));
+            let mut probe = 0.0;
+            for &v in x.plant.iter() {
+                probe += nan_unless_finite(v);
+            }
+            for &v in x.xc.components() {
+                probe += nan_unless_finite(v);
+            }
             if probe != 0.0 {
                 return Err(non_finite_state(t_next, &x));
             }
