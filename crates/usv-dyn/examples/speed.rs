@@ -3,10 +3,12 @@
 //! optimisation leaves the answer alone. Also the target of the callgrind profile in
 //! BENCHMARKS.md.
 //!
-//! `cargo run --release --example speed -- [duration_s] [repeats]`
+//! `cargo run --release --example speed -- [duration_s] [repeats] [blf|qlf|pid]`
+//! (`qlf`: the same gains without barrier terms; `pid`: the Python package's default PID gains).
 use std::time::Instant;
 
-use usv_dyn::spec::ScenarioSpec;
+use usv_dyn::controller::AntiWindup;
+use usv_dyn::spec::{ControllerSpec, PidSpec, ScenarioSpec};
 
 fn main() -> usv_dyn::Result<()> {
     let args: Vec<String> = std::env::args().collect();
@@ -14,6 +16,24 @@ fn main() -> usv_dyn::Result<()> {
     let repeats: usize = args.get(2).map_or(5, |s| s.parse().expect("repeats"));
     let mut spec = ScenarioSpec::paper();
     spec.duration = duration;
+    let law = args.get(3).map_or("blf", String::as_str);
+    if let ControllerSpec::Blf(b) = spec.controller.clone() {
+        spec.controller = match law {
+            "blf" => ControllerSpec::Blf(b),
+            "qlf" => ControllerSpec::Qlf(b),
+            "pid" => ControllerSpec::Pid(PidSpec {
+                kp: [645.0, 845.0, 69.0],
+                ki: [322.5, 422.5, 34.5],
+                kd: [258.0, 338.0, 27.6],
+                feedforward: true,
+                anti_windup: AntiWindup::Clamping,
+                b1: b.b1,
+                b2: b.b2,
+                model: None,
+            }),
+            other => panic!("unknown law {other:?} (blf, qlf, pid)"),
+        };
+    }
     let mut best = f64::INFINITY;
     let mut last = None;
     for _ in 0..repeats {
