@@ -17,7 +17,7 @@ fn main() -> usv_dyn::Result<()> {
     let mut spec = ScenarioSpec::paper();
     spec.duration = duration;
     let law = args.get(3).map_or("blf", String::as_str);
-    if let ControllerSpec::Blf(b) = spec.controller.clone() {
+    if let ControllerSpec::Blf(b) = spec.controller {
         spec.controller = match law {
             "blf" => ControllerSpec::Blf(b),
             "qlf" => ControllerSpec::Qlf(b),
