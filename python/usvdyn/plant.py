@@ -32,8 +32,10 @@ __all__ = ["Plant", "PlantBatch", "Rollout"]
 
 FloatArray = npt.NDArray[np.float64]
 
-#: Vessels in a batch below which :class:`PlantBatch` steps on one thread by default.
-THREADED_FROM = 512
+#: Vessels in a batch below which :class:`PlantBatch` steps on one thread by default: waking a
+#: second thread costs tens of microseconds per call here, as much as stepping ~1000 vessels
+#: (BENCHMARKS.md, "Open loop").
+THREADED_FROM = 4096
 #: Most threads a :class:`PlantBatch` may start (the batch runners' limit).
 MAX_THREADS = _core.MAX_THREADS
 

@@ -32,11 +32,16 @@ fn plant_step(c: &mut Criterion) {
 }
 
 fn batch_step(c: &mut Criterion) {
-    let n = 1024;
+    for n in [1024, 4096, 16384] {
+        batch_n(c, n);
+    }
+}
+
+fn batch_n(c: &mut Criterion, n: usize) {
     let taus: Vec<Vector3<f64>> = (0..n)
         .map(|i| Vector3::new(10.0 + (i % 7) as f64, 1.0, 0.1 * (i % 5) as f64))
         .collect();
-    let mut g = c.benchmark_group("plant_batch_1024");
+    let mut g = c.benchmark_group(format!("plant_batch_{n}"));
     g.throughput(Throughput::Elements(n as u64));
     let mut batch = PlantBatch::new(vec![plant(); n]).unwrap();
     g.bench_function("sequential", |b| b.iter(|| batch.step(black_box(&taus), 1e-3).unwrap()));

@@ -146,7 +146,6 @@ pub struct Plant<D> {
     t_grid: f64,
     n_grid: u64,
     dt_grid: f64,
-    rk4: Rk4<Vector6<f64>>,
 }
 
 impl<D: Disturbance> Plant<D> {
@@ -162,7 +161,6 @@ impl<D: Disturbance> Plant<D> {
             t_grid: 0.0,
             n_grid: 0,
             dt_grid: f64::NAN,
-            rk4: Rk4::new(),
         };
         p.reset(eta, nu, t0)?;
         Ok(p)
@@ -219,13 +217,15 @@ impl<D: Disturbance> Plant<D> {
         let h = self.model.force(self.t, &x);
         let rot = Rot::new(x[2]);
         let k1 = self.model.rates_with_force(self.t, &x, &rot.matrix(), &tau_sat, &h);
-        self.rk4.set_k1(k1);
+        // Stage buffers on the stack: a plant stays small (a batch of many fits in cache).
+        let mut rk4 = Rk4::new();
+        rk4.set_k1(k1);
         let mut held = Held {
             model: &mut self.model,
             tau_sat,
             base: (x[2], rot),
         };
-        self.rk4.step_with_k1(&mut held, self.t, dt, t_next, &mut x)?;
+        rk4.step_with_k1(&mut held, self.t, dt, t_next, &mut x)?;
         if let Some(i) = x.iter().position(|v| !v.is_finite()) {
             return Err(UsvError::NonFinite {
                 t: t_next,

@@ -69,42 +69,41 @@ impl<D: Disturbance> PlantBatch<D> {
     /// vessel's step is refused, every vessel is put back where it was and the error names it.
     pub fn step(&mut self, taus: &[Vector3<f64>], dt: f64) -> Result<()> {
         self.check_taus(taus, dt)?;
-        self.save();
-        let failed = self
-            .plants
-            .iter_mut()
-            .zip(taus)
-            .enumerate()
-            .find_map(|(i, (p, tau))| p.step(tau, dt).err().map(|e| (i, e)));
+        let failed = step_chunk(0, &mut self.plants, &mut self.saved, taus, dt);
         self.finish(failed)
     }
 
-    /// As [`PlantBatch::step`], on the threads of `pool` (vessels split into chunks of at least
-    /// `min_chunk`). The result is the same, bit for bit, as the sequential step.
+    /// As [`PlantBatch::step`], split into contiguous chunks of at least `min_chunk` vessels,
+    /// one per thread of `pool`; the calling thread steps the first chunk itself (so a short
+    /// step does not wait for a pool thread to wake up twice). The result is the same, bit for
+    /// bit, as the sequential step.
     #[cfg(feature = "parallel")]
     pub fn par_step(&mut self, taus: &[Vector3<f64>], dt: f64, pool: &rayon::ThreadPool, min_chunk: usize) -> Result<()>
     where
         D: Send,
     {
-        use rayon::prelude::*;
-        self.check_taus(taus, dt)?;
-        self.save();
-        let failed = pool.install(|| {
-            self.plants
-                .par_iter_mut()
-                .zip(taus.par_iter())
-                .enumerate()
-                .with_min_len(min_chunk.max(1))
-                .filter_map(|(i, (p, tau))| p.step(tau, dt).err().map(|e| (i, e)))
-                .min_by_key(|(i, _)| *i)
-        });
-        self.finish(failed)
-    }
-
-    fn save(&mut self) {
-        for (s, p) in self.saved.iter_mut().zip(&self.plants) {
-            *s = p.snapshot();
+        let n = self.plants.len();
+        let parts = pool.current_num_threads().min(n / min_chunk.max(1)).max(1);
+        if parts == 1 {
+            return self.step(taus, dt);
         }
+        self.check_taus(taus, dt)?;
+        let chunk = n.div_ceil(parts);
+        let mut failures: Vec<Option<(usize, UsvError)>> = vec![None; parts];
+        pool.install(|| {
+            use rayon::prelude::*;
+            self.plants
+                .par_chunks_mut(chunk)
+                .zip(self.saved.par_chunks_mut(chunk))
+                .zip(taus.par_chunks(chunk))
+                .zip(failures.par_iter_mut())
+                .enumerate()
+                .for_each(|(k, (((plants, saved), taus), slot))| {
+                    *slot = step_chunk(k * chunk, plants, saved, taus, dt);
+                });
+        });
+        let failed = failures.into_iter().flatten().min_by_key(|(i, _)| *i);
+        self.finish(failed)
     }
 
     fn finish(&mut self, failed: Option<(usize, UsvError)>) -> Result<()> {
@@ -127,4 +126,24 @@ impl<D: Disturbance> PlantBatch<D> {
             other => other,
         })
     }
+}
+
+/// Save each plant's snapshot in `saved` (for [`PlantBatch::finish`] to restore on a failure),
+/// then step `plants[k]` under `taus[k]`; every plant is saved and stepped (so that restoring
+/// them all is right), and the first failure is returned, its index offset by `start`.
+fn step_chunk<D: Disturbance>(
+    start: usize,
+    plants: &mut [Plant<D>],
+    saved: &mut [PlantSnapshot],
+    taus: &[Vector3<f64>],
+    dt: f64,
+) -> Option<(usize, UsvError)> {
+    let mut first = None;
+    for (i, ((p, s), tau)) in plants.iter_mut().zip(saved).zip(taus).enumerate() {
+        *s = p.snapshot();
+        if let Err(e) = p.step(tau, dt) {
+            first.get_or_insert((start + i, e));
+        }
+    }
+    first
 }

@@ -316,3 +316,40 @@ fn the_state_vector_layout_is_eta_then_nu() {
     .unwrap();
     assert_eq!(plant.state(), &Vector6::new(1.0, 2.0, 3.0, 4.0, 5.0, 6.0));
 }
+
+#[test]
+fn a_threaded_batch_step_equals_the_sequential_one_and_is_all_or_nothing() {
+    let n = 300;
+    let make = |i: usize| {
+        let g = GaussMarkovDisturbance::new(i as u64, 4.0, Vector3::new(3.0, 3.0, 1.0), 1.0, 0.05).unwrap();
+        let model = PlantModel::new(skjetne(), Saturation::unlimited(), g);
+        Plant::new(model, Vector3::new(0.0, i as f64, 0.0), Vector3::zeros(), 0.0).unwrap()
+    };
+    let mut seq = PlantBatch::new((0..n).map(make).collect()).unwrap();
+    let mut par = PlantBatch::new((0..n).map(make).collect()).unwrap();
+    let pool = rayon::ThreadPoolBuilder::new().num_threads(2).build().unwrap();
+    let mut taus: Vec<Vector3<f64>> = (0..n).map(|i| schedule(i as f64)).collect();
+    for _ in 0..50 {
+        seq.step(&taus, 0.01).unwrap();
+        par.par_step(&taus, 0.01, &pool, 16).unwrap();
+    }
+    for (a, b) in seq.plants().iter().zip(par.plants()) {
+        assert_eq!(a.state(), b.state());
+    }
+    // Vessel 250 (in the second thread's chunk) overflows: nobody moves, and it is named.
+    let before: Vec<Vector6<f64>> = par.plants().iter().map(|p| *p.state()).collect();
+    taus[250] = Vector3::new(1e307, 0.0, 0.0);
+    match par.par_step(&taus, 1.0, &pool, 16) {
+        Err(UsvError::NonFinite { what, .. }) => assert!(what.starts_with("vessel 250:"), "{what}"),
+        other => panic!("{other:?}"),
+    }
+    for (p, x) in par.plants().iter().zip(&before) {
+        assert_eq!(p.state(), x);
+    }
+    taus[7][1] = f64::NAN;
+    match seq.step(&taus, 0.01) {
+        Err(UsvError::InvalidParameter { name, .. }) => assert_eq!(name, "taus[7, 1]"),
+        other => panic!("{other:?}"),
+    }
+    assert!(PlantBatch::<NoDisturbance>::new(Vec::new()).is_err());
+}
