@@ -196,8 +196,10 @@ def main(argv: list[str] | None = None) -> int:
     if args.tud_rl:
         res["tud_rl_cs2_step_s"] = tud_rl_step(args.tud_rl, 1_000 if q else 20_000, repeat)
     n = 1024
-    for threads in (1, 2):
-        res[f"batch_{n}_threads{threads}_s_per_vessel_step"] = batch_step(n, 20 if q else 500, threads, repeat)
+    for size in (n, 16 * n):
+        for threads in (1, 2):
+            k = f"batch_{size}_threads{threads}_s_per_vessel_step"
+            res[k] = batch_step(size, (20 if q else 500) * n // size, threads, repeat)
     try:
         s, v = vector_env(64 if q else n, 20 if q else 400, 1 if q else 3)
         res["vector_env_sync_s_per_env_step"], res["vector_env_usvdyn_s_per_env_step"] = s, v
@@ -211,11 +213,12 @@ def main(argv: list[str] | None = None) -> int:
         print(
             f"TUD_RL CyberShipII step (Euler):   {a * 1e6:8.3f} us per call ({a / res['plant_step_s']:.0f}x Plant.step)"
         )
-    for threads in (1, 2):
-        v = res[f"batch_{n}_threads{threads}_s_per_vessel_step"]
-        print(f"PlantBatch n={n}, {threads} thread(s):    {1 / v / 1e6:8.2f} M vessel-steps/s")
-    t1, t2 = (res[f"batch_{n}_threads{k}_s_per_vessel_step"] for k in (1, 2))
-    print(f"  2 threads / 1 thread:             {t1 / t2:8.2f}x")
+    for size in (n, 16 * n):
+        for threads in (1, 2):
+            v = res[f"batch_{size}_threads{threads}_s_per_vessel_step"]
+            print(f"PlantBatch n={size:5d}, {threads} thread(s): {1 / v / 1e6:8.2f} M vessel-steps/s")
+        t1, t2 = (res[f"batch_{size}_threads{k}_s_per_vessel_step"] for k in (1, 2))
+        print(f"  2 threads / 1 thread:             {t1 / t2:8.2f}x")
     if "vector_env_sync_s_per_env_step" in res:
         s, v = res["vector_env_sync_s_per_env_step"], res["vector_env_usvdyn_s_per_env_step"]
         print(f"SyncVectorEnv(TrackingEnv):        {s * 1e6:8.2f} us per env-step")
