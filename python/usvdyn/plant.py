@@ -25,7 +25,7 @@ import numpy as np
 import numpy.typing as npt
 
 from . import _core
-from ._fields import as_float, as_int, bad
+from ._fields import as_float, as_int, as_vec, bad
 from .scenario import Disturbance, Saturation, Scenario, Vessel
 
 __all__ = ["Plant", "PlantBatch", "Rollout"]
@@ -61,13 +61,6 @@ def _scenario(
     if dt is not None:
         changes["dt"] = dt
     return dataclasses.replace(scenario, **changes) if changes else scenario
-
-
-def _vec3(name: str, v: object) -> list[float]:
-    a = np.asarray(v, dtype=np.float64) if not isinstance(v, np.ndarray) else v
-    if a.shape != (3,):
-        raise bad(name, v, f"must be 3 numbers, got shape {a.shape}")
-    return [as_float(f"{name}[{i}]", float(x)) for i, x in enumerate(a)]
 
 
 @dataclass(frozen=True)
@@ -120,8 +113,8 @@ class Plant:
     ) -> FloatArray:  # fmt: skip
         """Put the vessel at ``eta``, ``nu`` (default: the scenario's initial state) at time ``t0``
         and restart the disturbance there. Returns the state ``[x, y, psi, u, v, r]``."""
-        e = _vec3("eta", self.scenario.initial.eta if eta is None else eta)
-        n = _vec3("nu", self.scenario.initial.nu if nu is None else nu)
+        e = list(as_vec("eta", self.scenario.initial.eta if eta is None else eta, 3))
+        n = list(as_vec("nu", self.scenario.initial.nu if nu is None else nu, 3))
         self._core.reset(e, n, as_float("t0", t0))
         return self._core.state
 

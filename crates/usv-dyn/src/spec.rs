@@ -724,10 +724,14 @@ impl ScenarioSpec {
 }
 
 impl ScenarioSpec {
-    /// The plant of this scenario (vessel, saturation, disturbance), for stepping by hand.
-    pub fn plant_model(&self) -> Result<PlantModel<AnyDisturbance>> {
-        let p = self.parts()?;
-        Ok(PlantModel::new(p.vessel, p.saturation, p.disturbance))
+    /// The plant of this scenario (vessel, saturation, disturbance), for stepping by hand, with
+    /// every disturbance seed offset by `seed_offset` ([`DisturbanceSpec::reseeded`]; 0: the
+    /// scenario's own). Builds nothing else (no reference, no controller).
+    pub fn plant_model(&self, seed_offset: u64) -> Result<PlantModel<AnyDisturbance>> {
+        let vessel = Vessel::with_coriolis(self.vessel.params, self.vessel.coriolis)?;
+        let saturation = Saturation::new(self.saturation.tau_max.into())?;
+        let disturbance = self.disturbance.reseeded(seed_offset).build()?;
+        Ok(PlantModel::new(vessel, saturation, disturbance))
     }
 
     /// The reference of this scenario, when it is a function of time (waypoint guidance is

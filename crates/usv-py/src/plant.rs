@@ -99,9 +99,7 @@ fn step_error(py: Python<'_>, e: UsvError, t: f64) -> PyErr {
 }
 
 fn model_of(py: Python<'_>, spec: &ScenarioSpec, seed_offset: u64) -> PyResult<PlantModel<AnyDisturbance>> {
-    let mut spec = spec.clone();
-    spec.disturbance = spec.disturbance.reseeded(seed_offset);
-    spec.plant_model().map_err(|e| usv_error_to_py(py, e))
+    spec.plant_model(seed_offset).map_err(|e| usv_error_to_py(py, e))
 }
 
 /// One vessel you step yourself (`usvdyn.Plant` wraps it).
@@ -381,26 +379,8 @@ impl PlantBatch {
         taus: PyReadonlyArray2<'py, f64>,
         dt: f64,
     ) -> PyResult<Bound<'py, PyArray2<f64>>> {
-        if let Some(i) = self.ready.iter().position(|r| !r) {
-            return Err(not_reset(py, &format!("PlantBatch.step (vessel {i} was never reset)")));
-        }
-        let a = taus.as_array();
-        let n = self.inner.len();
-        if a.dim() != (n, 3) {
-            return Err(invalid(
-                py,
-                "taus",
-                &format!("array of shape ({}, {})", a.nrows(), a.ncols()),
-                &format!("must have shape ({n}, 3)"),
-            ));
-        }
-        let rows: Vec<Vector3<f64>> = a.rows().into_iter().map(|r| Vector3::new(r[0], r[1], r[2])).collect();
-        let (inner, pool) = (&mut self.inner, &self.pool);
-        py.detach(|| match pool {
-            Some(pool) => inner.par_step(&rows, dt, pool, MIN_CHUNK),
-            None => inner.step(&rows, dt),
-        })
-        .map_err(|e| usv_error_to_py(py, e))?;
+        let rows = self.rows_for_step(py, &taus, "taus", "PlantBatch.step")?;
+        self.advance(py, &rows, dt)?;
         Ok(self.states(py))
     }
 
@@ -416,19 +396,8 @@ impl PlantBatch {
 
     /// Observations `(n, 9)` (float32) and `z1` `(n, 3)` at the current states.
     fn task_observe<'py>(&self, py: Python<'py>) -> PyResult<ObsArrays<'py>> {
-        let (task, reference) = self.task_ref(py)?;
-        let n = self.inner.len();
-        let (mut obs, mut z1) = (Array2::<f32>::zeros((n, OBS_DIM)), Array2::<f64>::zeros((n, 3)));
-        for (i, p) in self.inner.plants().iter().enumerate() {
-            let (o, z) = task.observe(p.state(), &reference.sample(p.t()));
-            for j in 0..OBS_DIM {
-                obs[(i, j)] = o[j] as f32;
-            }
-            for j in 0..3 {
-                z1[(i, j)] = z[j];
-            }
-        }
-        Ok((obs.into_pyarray(py), z1.into_pyarray(py)))
+        let (obs, z1, _, _) = self.task_arrays(py, None)?;
+        Ok((obs, z1))
     }
 
     /// One step of the task: actions `(n, 3)` -> `(obs, reward, outside, z1)`.
@@ -438,24 +407,9 @@ impl PlantBatch {
         actions: PyReadonlyArray2<'py, f64>,
         dt: f64,
     ) -> PyResult<TaskArrays<'py>> {
-        if let Some(i) = self.ready.iter().position(|r| !r) {
-            return Err(not_reset(
-                py,
-                &format!("the environment's step (vessel {i} was never reset)"),
-            ));
-        }
         let (task, _) = *self.task_ref(py)?;
-        let a = actions.as_array();
-        let n = self.inner.len();
-        if a.dim() != (n, 3) {
-            return Err(invalid(
-                py,
-                "action",
-                &format!("array of shape ({}, {})", a.nrows(), a.ncols()),
-                &format!("must have shape ({n}, 3)"),
-            ));
-        }
-        let acts: Vec<Vector3<f64>> = a.rows().into_iter().map(|r| Vector3::new(r[0], r[1], r[2])).collect();
+        let acts = self.rows_for_step(py, &actions, "action", "the environment's step")?;
+        let n = acts.len();
         let mut taus = Vec::with_capacity(n);
         for (i, act) in acts.iter().enumerate() {
             let tau = task.force(act).map_err(|e| {
@@ -471,34 +425,9 @@ impl PlantBatch {
             })?;
             taus.push(tau);
         }
-        let (inner, pool) = (&mut self.inner, &self.pool);
-        py.detach(|| match pool {
-            Some(pool) => inner.par_step(&taus, dt, pool, MIN_CHUNK),
-            None => inner.step(&taus, dt),
-        })
-        .map_err(|e| usv_error_to_py(py, e))?;
-        let (_, reference) = self.task_ref(py)?;
-        let mut obs = Array2::<f32>::zeros((n, OBS_DIM));
-        let mut z1 = Array2::<f64>::zeros((n, 3));
-        let mut reward = Vec::with_capacity(n);
-        let mut outside = Vec::with_capacity(n);
-        for (i, (p, act)) in self.inner.plants().iter().zip(&acts).enumerate() {
-            let s = task.evaluate(p.state(), &reference.sample(p.t()), act);
-            for j in 0..OBS_DIM {
-                obs[(i, j)] = s.obs[j] as f32;
-            }
-            for j in 0..3 {
-                z1[(i, j)] = s.z1[j];
-            }
-            reward.push(s.reward);
-            outside.push(s.outside);
-        }
-        Ok((
-            obs.into_pyarray(py),
-            Array1::from_vec(reward).into_pyarray(py),
-            Array1::from_vec(outside).into_pyarray(py),
-            z1.into_pyarray(py),
-        ))
+        self.advance(py, &taus, dt)?;
+        let (obs, z1, reward, outside) = self.task_arrays(py, Some(&acts))?;
+        Ok((obs, reward, outside, z1))
     }
 
     #[getter]
@@ -529,7 +458,82 @@ impl PlantBatch {
     }
 }
 
+type TaskAll<'py> = (
+    Bound<'py, PyArray2<f32>>,
+    Bound<'py, PyArray2<f64>>,
+    Bound<'py, PyArray1<f64>>,
+    Bound<'py, PyArray1<bool>>,
+);
+
 impl PlantBatch {
+    /// The `(n, 3)` rows of `a` (named `field`) for a step of every vessel, once each was reset.
+    fn rows_for_step(
+        &self,
+        py: Python<'_>,
+        a: &PyReadonlyArray2<'_, f64>,
+        field: &str,
+        what: &str,
+    ) -> PyResult<Vec<Vector3<f64>>> {
+        if let Some(i) = self.ready.iter().position(|r| !r) {
+            return Err(not_reset(py, &format!("{what} (vessel {i} was never reset)")));
+        }
+        let a = a.as_array();
+        let n = self.inner.len();
+        if a.dim() != (n, 3) {
+            return Err(invalid(
+                py,
+                field,
+                &format!("array of shape ({}, {})", a.nrows(), a.ncols()),
+                &format!("must have shape ({n}, 3)"),
+            ));
+        }
+        Ok(a.rows().into_iter().map(|r| Vector3::new(r[0], r[1], r[2])).collect())
+    }
+
+    /// Step every vessel under `taus` with the GIL released, on the pool if there is one.
+    fn advance(&mut self, py: Python<'_>, taus: &[Vector3<f64>], dt: f64) -> PyResult<()> {
+        let (inner, pool) = (&mut self.inner, &self.pool);
+        py.detach(|| match pool {
+            Some(pool) => inner.par_step(taus, dt, pool, MIN_CHUNK),
+            None => inner.step(taus, dt),
+        })
+        .map_err(|e| usv_error_to_py(py, e))
+    }
+
+    /// Observations, `z1` and, for the actions `acts` that led here, rewards and constraint
+    /// flags (zeros and `false` without actions).
+    fn task_arrays<'py>(&self, py: Python<'py>, acts: Option<&[Vector3<f64>]>) -> PyResult<TaskAll<'py>> {
+        let (task, reference) = self.task_ref(py)?;
+        let n = self.inner.len();
+        let mut obs = Array2::<f32>::zeros((n, OBS_DIM));
+        let mut z1 = Array2::<f64>::zeros((n, 3));
+        let mut reward = vec![0.0; n];
+        let mut outside = vec![false; n];
+        for (i, p) in self.inner.plants().iter().enumerate() {
+            let rf = reference.sample(p.t());
+            let (o, z) = match acts {
+                Some(acts) => {
+                    let s = task.evaluate(p.state(), &rf, &acts[i]);
+                    (reward[i], outside[i]) = (s.reward, s.outside);
+                    (s.obs, s.z1)
+                }
+                None => task.observe(p.state(), &rf),
+            };
+            for j in 0..OBS_DIM {
+                obs[(i, j)] = o[j] as f32;
+            }
+            for j in 0..3 {
+                z1[(i, j)] = z[j];
+            }
+        }
+        Ok((
+            obs.into_pyarray(py),
+            z1.into_pyarray(py),
+            Array1::from_vec(reward).into_pyarray(py),
+            Array1::from_vec(outside).into_pyarray(py),
+        ))
+    }
+
     fn task_ref(&self, py: Python<'_>) -> PyResult<&(TrackingTask, AnyReference)> {
         self.task
             .as_ref()
