@@ -1,13 +1,17 @@
 //! Many runs in parallel on a rayon thread pool. Results come back in input order and are
 //! bit-identical whatever the thread count: each run is sequential and owns all its state.
+//! BLF/QLF runs with a time-only reference are integrated several at a time in SIMD lanes
+//! ([`crate::sim::lanes`], [`LanePolicy`]), with bit for bit the results they have alone.
 
 use std::sync::atomic::{AtomicBool, AtomicUsize, Ordering};
 
 use rayon::prelude::*;
 
 use crate::error::{Result, UsvError};
+use crate::sim::lanes::{lane_compatible, run_lanes, LaneKey};
 use crate::sim::{Recording, DEFAULT_MAX_RECORD_BYTES};
-use crate::spec::{ScenarioSpec, SpecRun};
+use crate::spec::{BlfSimulation, ScenarioSpec, SpecRun};
+use crate::trig::CpuPath;
 
 /// Largest `threads` accepted by [`par_map`] and [`run_batch`]. No more threads than items are
 /// started in any case (results do not depend on the thread count).
@@ -49,6 +53,7 @@ pub const MAX_BATCH_RECORD_BYTES: u64 = 4 << 30;
 /// Run every scenario; a failed run (bad input, constraint exit in strict mode, non-finite
 /// state) is an `Err` in its slot and the others complete. After `cancel` is set, runs still
 /// to start return [`UsvError::Cancelled`] and running ones stop within a few thousand steps.
+/// Compatible runs go through the lane kernel ([`LanePolicy::Auto`]).
 pub fn run_batch(
     specs: &[ScenarioSpec],
     threads: usize,
@@ -56,13 +61,108 @@ pub fn run_batch(
     cancel: Option<&AtomicBool>,
     done: Option<&AtomicUsize>,
 ) -> Result<Vec<Result<SpecRun>>> {
+    run_batch_with(specs, threads, record, cancel, done, LanePolicy::Auto)
+}
+
+/// Whether a batch integrates compatible runs (BLF/QLF law at every stage with the implicit
+/// nominal solve, a time-only reference, no current: [`lane_compatible`]) in SIMD lanes. Every
+/// choice gives the same bits; only the speed differs.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub enum LanePolicy {
+    /// The widest path of this CPU: 8 lanes with AVX-512, 4 with AVX2, else 2. Default.
+    #[default]
+    Auto,
+    /// This path, or the widest this CPU has if it lacks it.
+    Path(CpuPath),
+    /// Every run alone in [`crate::sim::Simulation::run`] (the scalar driver).
+    Off,
+}
+
+/// Most runs one worker takes at a time (several lane groups' worth: threads stay balanced).
+const CHUNK: usize = 64;
+
+/// As [`run_batch`], with a [`LanePolicy`].
+pub fn run_batch_with(
+    specs: &[ScenarioSpec],
+    threads: usize,
+    record: bool,
+    cancel: Option<&AtomicBool>,
+    done: Option<&AtomicUsize>,
+    lanes: LanePolicy,
+) -> Result<Vec<Result<SpecRun>>> {
     check_batch(specs, threads, record)?;
-    par_map(specs, threads, done, |spec| {
-        if cancel.is_some_and(|c| c.load(Ordering::Relaxed)) {
-            return Err(UsvError::Cancelled { t: 0.0 });
+    let path = match lanes {
+        LanePolicy::Off => {
+            return par_map(specs, threads, done, |spec| {
+                if cancel.is_some_and(|c| c.load(Ordering::Relaxed)) {
+                    return Err(UsvError::Cancelled { t: 0.0 });
+                }
+                spec.run(record, cancel)
+            });
         }
-        spec.run(record, cancel)
-    })
+        LanePolicy::Auto => None,
+        LanePolicy::Path(p) => Some(p),
+    };
+    let cores = std::thread::available_parallelism().map_or(1, |n| n.get());
+    let workers = if threads == 0 { cores } else { threads }.max(1);
+    let chunk = specs.len().div_ceil(workers).clamp(1, CHUNK);
+    let chunks: Vec<&[ScenarioSpec]> = specs.chunks(chunk).collect();
+    let out = par_map(&chunks, threads, None, |c| run_chunk(c, record, path, cancel, done))?;
+    Ok(out.into_iter().flatten().collect())
+}
+
+/// One worker's share: compatible runs in lane groups (one per structure), the others alone.
+fn run_chunk(
+    specs: &[ScenarioSpec],
+    record: bool,
+    path: Option<CpuPath>,
+    cancel: Option<&AtomicBool>,
+    done: Option<&AtomicUsize>,
+) -> Vec<Result<SpecRun>> {
+    let mut results: Vec<Option<Result<SpecRun>>> = (0..specs.len()).map(|_| None).collect();
+    let mut groups: Vec<(LaneKey, Vec<usize>, Vec<BlfSimulation>)> = Vec::new();
+    let count = || {
+        if let Some(d) = done {
+            d.fetch_add(1, Ordering::Relaxed);
+        }
+    };
+    for (i, spec) in specs.iter().enumerate() {
+        if cancel.is_some_and(|c| c.load(Ordering::Relaxed)) {
+            results[i] = Some(Err(UsvError::Cancelled { t: 0.0 }));
+            count();
+            continue;
+        }
+        match spec.blf_simulation() {
+            Err(e) => {
+                results[i] = Some(Err(e));
+                count();
+            }
+            Ok(Some(sim)) if lane_compatible(&sim).is_some() => {
+                let key = lane_compatible(&sim).expect("checked");
+                match groups.iter_mut().find(|g| g.0 == key) {
+                    Some(g) => {
+                        g.1.push(i);
+                        g.2.push(sim);
+                    }
+                    None => groups.push((key, vec![i], vec![sim])),
+                }
+            }
+            Ok(_) => {
+                results[i] = Some(spec.run(record, cancel));
+                count();
+            }
+        }
+    }
+    for (_, ids, sims) in groups {
+        let rec = vec![record; sims.len()];
+        for (i, r) in ids.into_iter().zip(run_lanes(sims, &rec, path, cancel, done)) {
+            results[i] = Some(r.map(|(rec, o)| SpecRun::of_blf(rec, o)));
+        }
+    }
+    results
+        .into_iter()
+        .map(|r| r.unwrap_or(Err(UsvError::Cancelled { t: 0.0 })))
+        .collect()
 }
 
 /// `threads` must not exceed [`MAX_THREADS`].

@@ -81,6 +81,7 @@ pub mod integrator;
 pub mod plant;
 pub mod plant_batch;
 pub mod random;
+pub mod real;
 pub mod reference;
 pub mod saturation;
 pub mod sim;

@@ -21,8 +21,9 @@ use nalgebra::{Matrix3, Vector2, Vector3, Vector6};
 use crate::disturbance::Disturbance;
 use crate::error::{check, Result, UsvError};
 use crate::integrator::{Rk4, System};
+use crate::real::{Real, V3};
 use crate::saturation::Saturation;
-use crate::vessel::{Rot, Vessel};
+use crate::vessel::{CoriolisForm, Rot, Vessel, VesselCoeffs};
 
 /// Largest `|t|` (s) of a plant or a run: beyond it `t + dt` loses the step size to rounding.
 pub const MAX_T: f64 = 1.0e9;
@@ -89,26 +90,58 @@ impl<D: Disturbance> PlantModel<D> {
         n_hint: Option<&Vector3<f64>>,
     ) -> Vector6<f64> {
         let nu = x.fixed_rows::<3>(3).into_owned();
-        // eq. (4), kinematics (J nu on the structure of J).
-        let eta_dot = Rot::of(j).apply(&nu);
         // Current (crate::sea): the kinetics act on nu_r = nu - nu_c, nu_c = J^T V_c.
         let vc = self.disturbance.current(t);
-        let nu_dot = if vc.vel == Vector2::zeros() && vc.acc == Vector2::zeros() {
-            // eq. (5).
-            match n_hint {
-                Some(n) => self.vessel.acceleration_with_forces(n, tau_sat, h),
-                None => self.vessel.acceleration(&nu, tau_sat, h),
-            }
+        let (eta_dot, nu_dot) = if vc.vel == Vector2::zeros() && vc.acc == Vector2::zeros() {
+            let (eta_dot, nu_dot) = rates_still_water(
+                self.vessel.coeffs(),
+                self.vessel.coriolis_form(),
+                &Rot::of(j),
+                V3::of(&nu),
+                V3::of(tau_sat),
+                V3::of(h),
+                n_hint.map(V3::of),
+            );
+            (eta_dot.to_vector(), nu_dot.to_vector())
         } else {
+            // eq. (4), kinematics (J nu on the structure of J).
+            let eta_dot = Rot::of(j).apply(&nu);
             let jt = j.transpose();
             let nu_c = jt * Vector3::new(vc.vel[0], vc.vel[1], 0.0);
             // eq. (5), in nu_r.
             let nu_r_dot = self.vessel.acceleration(&(nu - nu_c), tau_sat, h);
             // nu_c' = r S^T nu_c + J^T V_c',  S^T w = [w_1, -w_0, 0].
-            nu_r_dot + Vector3::new(nu_c[1], -nu_c[0], 0.0) * nu[2] + jt * Vector3::new(vc.acc[0], vc.acc[1], 0.0)
+            let nu_dot =
+                nu_r_dot + Vector3::new(nu_c[1], -nu_c[0], 0.0) * nu[2] + jt * Vector3::new(vc.acc[0], vc.acc[1], 0.0);
+            (eta_dot, nu_dot)
         };
         Vector6::new(eta_dot[0], eta_dot[1], eta_dot[2], nu_dot[0], nu_dot[1], nu_dot[2])
     }
+}
+
+/// Eqs. (4)-(5) in still water (no current), over any [`Real`]: `(eta', nu')` for the body
+/// velocity `nu`, `rot = J(psi)`, the applied force `tau_sat` and the disturbance `h`; `n`, if
+/// given, is `C(nu) nu + D(nu) nu` already computed (by a law whose model is this vessel). The
+/// one implementation of these equations for a single plant ([`PlantModel::rates`]) and for a
+/// lane of plants ([`crate::sim::lanes`]).
+#[inline(always)]
+pub fn rates_still_water<T: Real>(
+    k: &VesselCoeffs<T>,
+    form: CoriolisForm,
+    rot: &Rot<T>,
+    nu: V3<T>,
+    tau_sat: V3<T>,
+    h: V3<T>,
+    n: Option<V3<T>>,
+) -> (V3<T>, V3<T>) {
+    // eq. (4), kinematics (J nu on the structure of J).
+    let eta_dot = rot.rotate(nu);
+    // eq. (5).
+    let n = match n {
+        Some(n) => n,
+        None => k.forces(form, nu),
+    };
+    (eta_dot, k.acceleration_with_forces(n, tau_sat, h))
 }
 
 /// The plant under a force held constant over a step (the ODE that [`Plant::step`] integrates).

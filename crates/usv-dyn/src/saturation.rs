@@ -4,6 +4,7 @@
 use nalgebra::Vector3;
 
 use crate::error::{Result, UsvError};
+use crate::real::{Real, V3};
 
 /// Per-axis thrust limits `tau_max = [X_max (N), Y_max (N), N_max (N m)]`.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -48,11 +49,7 @@ impl Saturation {
     /// `sat(tau)`, eq. (1). NaN in gives NaN out (caught by the simulator's finiteness check).
     #[inline]
     pub fn apply(&self, tau: &Vector3<f64>) -> Vector3<f64> {
-        Vector3::from_fn(|i, _| {
-            let lim = self.tau_max[i];
-            // sign(tau) min(lim, |tau|); clamp keeps NaN as NaN.
-            tau[i].clamp(-lim, lim)
-        })
+        saturate(V3::of(tau), V3::of(&self.tau_max)).to_vector()
     }
 
     /// `dtau = sat(tau) - tau`, eq. (2).
@@ -66,4 +63,15 @@ impl Saturation {
     pub fn active(&self, tau: &Vector3<f64>) -> [bool; 3] {
         [0, 1, 2].map(|i| tau[i].abs() > self.tau_max[i])
     }
+}
+
+/// `sat(tau)`, eq. (1): `sign(tau_i) min(tau_max_i, |tau_i|)` (as `f64::clamp`, so NaN stays
+/// NaN), over any [`Real`]: the one implementation for one run and for a lane of runs.
+#[inline(always)]
+pub fn saturate<T: Real>(tau: V3<T>, tau_max: V3<T>) -> V3<T> {
+    V3::new(
+        tau[0].clamp_sym(tau_max[0]),
+        tau[1].clamp_sym(tau_max[1]),
+        tau[2].clamp_sym(tau_max[2]),
+    )
 }

@@ -24,7 +24,8 @@ use crate::reference::{AnyReference, Circle, PaperReference, StraightLine};
 use crate::saturation::Saturation;
 use crate::sea::{Current, Spectrum, Waves, Wind};
 use crate::sim::{
-    ClosedLoop, ConstraintEvent, ControlTiming, InitialState, Metrics, NoRecording, Recording, SimConfig, Simulation,
+    ClosedLoop, ConstraintEvent, ControlTiming, InitialState, Metrics, NoRecording, Recording, RunOutcome, SimConfig,
+    Simulation,
 };
 use crate::vessel::{CoriolisForm, Vessel, VesselParams};
 use std::sync::atomic::AtomicBool;
@@ -754,6 +755,46 @@ impl ScenarioSpec {
     /// controller section is not used.
     pub fn run_with<C: Controller>(&self, controller: C, record: bool, cancel: Option<&AtomicBool>) -> Result<SpecRun> {
         self.parts()?.run(controller, self.config(), record, cancel)
+    }
+}
+
+/// A BLF or QLF run with a time-only reference, the type the lane kernel
+/// ([`crate::sim::lanes`]) integrates.
+pub type BlfSimulation = Simulation<BlfController, AnyReference, AnyDisturbance>;
+
+impl ScenarioSpec {
+    /// This scenario built and validated exactly as [`ScenarioSpec::run`] builds it (same
+    /// errors), when its law is BLF or QLF and its reference a function of time; `None`
+    /// otherwise (PID, waypoint guidance).
+    pub fn blf_simulation(&self) -> Result<Option<BlfSimulation>> {
+        let p = self.parts()?;
+        let c = self.vessel.coriolis;
+        let law = match &self.controller {
+            ControllerSpec::Blf(b) => b.build(&p.vessel, c, false)?,
+            ControllerSpec::Qlf(b) => b.build(&p.vessel, c, true)?,
+            ControllerSpec::Pid(_) => return Ok(None),
+        };
+        match &p.reference {
+            PartsReference::Time(r) => Ok(Some(p.simulation(law, *r, self.config())?)),
+            PartsReference::Waypoints(_) => Ok(None),
+        }
+    }
+}
+
+impl SpecRun {
+    /// The result of a run of a [`BlfSimulation`] (e.g. from the lane kernel).
+    pub fn of_blf(recording: Option<Recording>, outcome: RunOutcome<BlfController, AnyReference>) -> Self {
+        SpecRun {
+            recording,
+            t_end: outcome.t_end,
+            steps: outcome.steps,
+            metrics: outcome.metrics,
+            events: outcome.events,
+            final_eta: outcome.final_state.eta(),
+            final_nu: outcome.final_state.nu(),
+            final_xc: outcome.final_state.xc.components().to_vec(),
+            waypoints: None,
+        }
     }
 }
 

@@ -16,6 +16,7 @@
 use nalgebra::{Matrix3, Vector3};
 
 use crate::error::{check, Result, UsvError};
+use crate::real::{Real, V3};
 
 /// Rotation from body to earth frame, `J(psi)` (eq. 4). `sin`/`cos` from [`crate::trig`].
 #[inline]
@@ -25,22 +26,23 @@ pub fn rotation(psi: f64) -> Matrix3<f64> {
 
 /// `J(psi) = [[c, -s, 0], [s, c, 0], [0, 0, 1]]` held as `(c, s)`: its products with a vector
 /// written on that structure (a dense `Matrix3` product cannot drop the zeros: `0 * x` is not
-/// `0` for every IEEE `x`). The results are those of the dense product, bit for bit.
+/// `0` for every IEEE `x`). The results are those of the dense product, bit for bit. Over any
+/// [`Real`]: one rotation, or a lane of them.
 #[derive(Debug, Clone, Copy, PartialEq)]
-pub struct Rot {
-    pub c: f64,
-    pub s: f64,
+pub struct Rot<T = f64> {
+    pub c: T,
+    pub s: T,
 }
 
-impl Rot {
-    #[inline]
-    pub fn new(psi: f64) -> Self {
-        let (s, c) = crate::trig::sin_cos(psi);
+/// Largest `|psi - psi0|` for which [`Rot::near`] uses angle addition.
+pub const NEAR_MAX: f64 = 0.0625;
+
+impl<T: Real> Rot<T> {
+    #[inline(always)]
+    pub fn new(psi: T) -> Self {
+        let (s, c) = psi.sin_cos();
         Rot { c, s }
     }
-
-    /// Largest `|psi - psi0|` for which [`Rot::near`] uses angle addition.
-    pub const NEAR_MAX: f64 = 0.0625;
 
     /// `J(psi)` from `base = J(psi0)` by angle addition, `sin(psi0 + d) = s0 cos d + c0 sin d`,
     /// with `sin d`, `cos d - 1` from their Taylor series (to `d^9`, `d^10`: truncation below
@@ -50,20 +52,49 @@ impl Rot {
     /// stages use it around the step's first stage: one `sin_cos` of `psi` per step instead of
     /// four.
     #[inline(always)]
-    pub fn near(psi: f64, psi0: f64, base: &Rot) -> Self {
+    pub fn near(psi: T, psi0: T, base: &Rot<T>) -> Self {
         let d = psi - psi0;
-        if d.is_nan() || d.abs() > Self::NEAR_MAX {
+        let far = T::or(d.is_nan(), d.abs().gt(T::splat(NEAR_MAX)));
+        if T::LANES == 1 && T::any(far) {
             return Rot::new(psi);
         }
         let z = d * d;
-        let sd = d + d * z * (-1.0 / 6.0 + z * (1.0 / 120.0 + z * (-1.0 / 5040.0 + z * (1.0 / 362_880.0))));
-        let cd1 = z * (-0.5 + z * (1.0 / 24.0 + z * (-1.0 / 720.0 + z * (1.0 / 40_320.0 + z * (-1.0 / 3_628_800.0)))));
+        let sd = d + d * z * (z * (z * (z * (1.0 / 362_880.0) + (-1.0 / 5040.0)) + 1.0 / 120.0) + (-1.0 / 6.0));
+        let cd1 =
+            z * (z * (z * (z * (z * (-1.0 / 3_628_800.0) + 1.0 / 40_320.0) + (-1.0 / 720.0)) + 1.0 / 24.0) + (-0.5));
         let (c0, s0) = (base.c, base.s);
-        Rot {
+        let near = Rot {
             c: c0 + (c0 * cd1 - s0 * sd),
             s: s0 + (s0 * cd1 + c0 * sd),
+        };
+        if T::any(far) {
+            let fresh = Rot::new(psi);
+            return Rot {
+                c: T::select(far, fresh.c, near.c),
+                s: T::select(far, fresh.s, near.s),
+            };
         }
+        near
     }
+
+    /// `J v`.
+    #[inline(always)]
+    pub fn rotate(&self, v: V3<T>) -> V3<T> {
+        let (c, s) = (self.c, self.s);
+        V3::new(c * v[0] - s * v[1], s * v[0] + c * v[1], v[2])
+    }
+
+    /// `J^T v`.
+    #[inline(always)]
+    pub fn rotate_t(&self, v: V3<T>) -> V3<T> {
+        let (c, s) = (self.c, self.s);
+        V3::new(c * v[0] + s * v[1], c * v[1] - s * v[0], v[2])
+    }
+}
+
+impl Rot<f64> {
+    /// Largest `|psi - psi0|` for which [`Rot::near`] uses angle addition.
+    pub const NEAR_MAX: f64 = NEAR_MAX;
 
     /// The `(c, s)` of a matrix made by [`rotation`].
     #[inline]
@@ -83,15 +114,13 @@ impl Rot {
     /// `J v`.
     #[inline]
     pub fn apply(&self, v: &Vector3<f64>) -> Vector3<f64> {
-        let (c, s) = (self.c, self.s);
-        Vector3::new(c * v[0] - s * v[1], s * v[0] + c * v[1], v[2])
+        self.rotate(V3::of(v)).to_vector()
     }
 
     /// `J^T v`.
     #[inline]
     pub fn apply_t(&self, v: &Vector3<f64>) -> Vector3<f64> {
-        let (c, s) = (self.c, self.s);
-        Vector3::new(c * v[0] + s * v[1], c * v[1] - s * v[0], v[2])
+        self.rotate_t(V3::of(v)).to_vector()
     }
 }
 
@@ -387,6 +416,7 @@ pub struct Vessel {
     coriolis: CoriolisForm,
     m: Matrix3<f64>,
     m_inv: Matrix3<f64>,
+    k: VesselCoeffs<f64>,
 }
 
 impl Vessel {
@@ -407,6 +437,7 @@ impl Vessel {
             coriolis,
             m,
             m_inv,
+            k: VesselCoeffs::new(&params, &m, &m_inv),
         })
     }
 
@@ -423,6 +454,10 @@ impl Vessel {
     /// `M^-1`.
     pub fn mass_inv(&self) -> &Matrix3<f64> {
         &self.m_inv
+    }
+    /// The coefficients of eq. (5) as the generic code ([`VesselCoeffs`]) uses them.
+    pub fn coeffs(&self) -> &VesselCoeffs<f64> {
+        &self.k
     }
 
     /// Coriolis–centripetal matrix `C(nu)` in the configured form.
@@ -447,43 +482,23 @@ impl Vessel {
         self.params.damping(nu)
     }
 
-    /// `n(nu) = C(nu) nu + D(nu) nu + g(eta)` with `g = 0`: the non-inertial forces of eq. (4).
-    /// Written out on the sparsity of `C` and `D` (equal to `(C(nu) + D(nu)) nu`, see the tests).
+    /// `n(nu) = C(nu) nu + D(nu) nu + g(eta)` with `g = 0`: the non-inertial forces of eq. (4)
+    /// ([`VesselCoeffs::forces`]; equal to `(C(nu) + D(nu)) nu`, see the tests).
     #[inline(always)]
     pub fn forces(&self, nu: &Vector3<f64>) -> Vector3<f64> {
-        let (u, v, r) = (nu[0], nu[1], nu[2]);
-        let m11 = self.m[(0, 0)];
-        let a = self.m[(1, 1)] * v + self.m[(1, 2)] * r;
-        let c_nu = match self.coriolis {
-            // C = [[0, 0, -a], [0, 0, m11 u], [a, -m11 u, 0]]
-            CoriolisForm::SkewSymmetric => Vector3::new(-a * r, m11 * u * r, a * u - m11 * u * v),
-            CoriolisForm::Printed => {
-                let p = &self.params;
-                let c13 = (-p.m - p.y_dv) * v - (p.m * p.xg - p.y_dr) * r;
-                Vector3::new(c13 * r, m11 * u * r, a * u + m11 * u * v)
-            }
-        };
-        // D(nu) as in [`VesselParams::damping`], entry by entry.
-        let p = &self.params;
-        let (au, av, ar) = (u.abs(), v.abs(), r.abs());
-        let d11 = -p.x_u - p.x_uu * au - p.x_uuu * u * u;
-        let d22 = -p.y_v - p.y_vv * av - p.y_rv * ar;
-        let d23 = -p.y_r - p.y_vr * av - p.y_rr * ar;
-        let d32 = -p.n_v - p.n_vv * av - p.n_rv * ar;
-        let d33 = -p.n_r - p.n_vr * av - p.n_rr * ar;
-        c_nu + Vector3::new(d11 * u, d22 * v + d23 * r, d32 * v + d33 * r)
+        self.k.forces(self.coriolis, V3::of(nu)).to_vector()
     }
 
     /// `M v` on the sparsity of `M` (surge decoupled from the sway-yaw block).
     #[inline]
     pub fn mul_mass(&self, v: &Vector3<f64>) -> Vector3<f64> {
-        sparse_mul(&self.m, v)
+        self.k.mul_mass(V3::of(v)).to_vector()
     }
 
     /// `M^-1 v` (same sparsity as `M`).
     #[inline]
     pub fn mul_mass_inv(&self, v: &Vector3<f64>) -> Vector3<f64> {
-        sparse_mul(&self.m_inv, v)
+        self.k.mul_mass_inv(V3::of(v)).to_vector()
     }
 
     /// `nu' = M^-1 (tau + H - C(nu) nu - D(nu) nu - g)`, eq. (5). `tau` is the force actually
@@ -496,16 +511,158 @@ impl Vessel {
     /// Eq. (5) with `n = C(nu) nu + D(nu) nu` already computed (by [`Vessel::forces`]).
     #[inline(always)]
     pub fn acceleration_with_forces(&self, n: &Vector3<f64>, tau: &Vector3<f64>, h: &Vector3<f64>) -> Vector3<f64> {
-        self.mul_mass_inv(&(tau + h - n))
+        self.k
+            .acceleration_with_forces(V3::of(n), V3::of(tau), V3::of(h))
+            .to_vector()
     }
 }
 
-/// `A v` for `A = [[a11, 0, 0], [0, a22, a23], [0, a32, a33]]` (the structure of `M` and `M^-1`).
-#[inline]
-fn sparse_mul(a: &Matrix3<f64>, v: &Vector3<f64>) -> Vector3<f64> {
-    Vector3::new(
-        a[(0, 0)] * v[0],
-        a[(1, 1)] * v[1] + a[(1, 2)] * v[2],
-        a[(2, 1)] * v[1] + a[(2, 2)] * v[2],
-    )
+/// The entries of `M`, `M^-1`, `C` and `D` that eq. (5) uses, over any [`Real`]: the one
+/// implementation of the kinetics, for one vessel (`T = f64`, inside [`Vessel`]) and for a lane
+/// of vessels ([`crate::sim::lanes`]). Names as in [`VesselParams`]; `mIJ`, `iIJ` are entries of
+/// `M` and `M^-1`; `c13v`, `c13r` the printed Coriolis form's `C_13 = c13v v - c13r r`.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct VesselCoeffs<T> {
+    pub m11: T,
+    pub m22: T,
+    pub m23: T,
+    pub m32: T,
+    pub m33: T,
+    pub i11: T,
+    pub i22: T,
+    pub i23: T,
+    pub i32: T,
+    pub i33: T,
+    pub c13v: T,
+    pub c13r: T,
+    pub x_u: T,
+    pub x_uu: T,
+    pub x_uuu: T,
+    pub y_v: T,
+    pub y_vv: T,
+    pub y_rv: T,
+    pub y_r: T,
+    pub y_vr: T,
+    pub y_rr: T,
+    pub n_v: T,
+    pub n_vv: T,
+    pub n_rv: T,
+    pub n_r: T,
+    pub n_vr: T,
+    pub n_rr: T,
+}
+
+crate::lane_struct!(VesselCoeffs {
+    m11,
+    m22,
+    m23,
+    m32,
+    m33,
+    i11,
+    i22,
+    i23,
+    i32,
+    i33,
+    c13v,
+    c13r,
+    x_u,
+    x_uu,
+    x_uuu,
+    y_v,
+    y_vv,
+    y_rv,
+    y_r,
+    y_vr,
+    y_rr,
+    n_v,
+    n_vv,
+    n_rv,
+    n_r,
+    n_vr,
+    n_rr
+});
+
+impl VesselCoeffs<f64> {
+    fn new(p: &VesselParams, m: &Matrix3<f64>, m_inv: &Matrix3<f64>) -> Self {
+        VesselCoeffs {
+            m11: m[(0, 0)],
+            m22: m[(1, 1)],
+            m23: m[(1, 2)],
+            m32: m[(2, 1)],
+            m33: m[(2, 2)],
+            i11: m_inv[(0, 0)],
+            i22: m_inv[(1, 1)],
+            i23: m_inv[(1, 2)],
+            i32: m_inv[(2, 1)],
+            i33: m_inv[(2, 2)],
+            c13v: -p.m - p.y_dv,
+            c13r: p.m * p.xg - p.y_dr,
+            x_u: p.x_u,
+            x_uu: p.x_uu,
+            x_uuu: p.x_uuu,
+            y_v: p.y_v,
+            y_vv: p.y_vv,
+            y_rv: p.y_rv,
+            y_r: p.y_r,
+            y_vr: p.y_vr,
+            y_rr: p.y_rr,
+            n_v: p.n_v,
+            n_vv: p.n_vv,
+            n_rv: p.n_rv,
+            n_r: p.n_r,
+            n_vr: p.n_vr,
+            n_rr: p.n_rr,
+        }
+    }
+}
+
+impl<T: Real> VesselCoeffs<T> {
+    /// `n(nu) = C(nu) nu + D(nu) nu` (g = 0), written out on the sparsity of `C` and `D`.
+    #[inline(always)]
+    pub fn forces(&self, form: CoriolisForm, nu: V3<T>) -> V3<T> {
+        let (u, v, r) = (nu[0], nu[1], nu[2]);
+        let a = self.m22 * v + self.m23 * r;
+        let c_nu = match form {
+            // C = [[0, 0, -a], [0, 0, m11 u], [a, -m11 u, 0]]
+            CoriolisForm::SkewSymmetric => V3::new(-a * r, self.m11 * u * r, a * u - self.m11 * u * v),
+            CoriolisForm::Printed => {
+                let c13 = self.c13v * v - self.c13r * r;
+                V3::new(c13 * r, self.m11 * u * r, a * u + self.m11 * u * v)
+            }
+        };
+        // D(nu) as in [`VesselParams::damping`], entry by entry.
+        let (au, av, ar) = (u.abs(), v.abs(), r.abs());
+        let d11 = -self.x_u - self.x_uu * au - self.x_uuu * u * u;
+        let d22 = -self.y_v - self.y_vv * av - self.y_rv * ar;
+        let d23 = -self.y_r - self.y_vr * av - self.y_rr * ar;
+        let d32 = -self.n_v - self.n_vv * av - self.n_rv * ar;
+        let d33 = -self.n_r - self.n_vr * av - self.n_rr * ar;
+        c_nu + V3::new(d11 * u, d22 * v + d23 * r, d32 * v + d33 * r)
+    }
+
+    /// `M v` (surge decoupled from the sway-yaw block).
+    #[inline(always)]
+    pub fn mul_mass(&self, v: V3<T>) -> V3<T> {
+        V3::new(
+            self.m11 * v[0],
+            self.m22 * v[1] + self.m23 * v[2],
+            self.m32 * v[1] + self.m33 * v[2],
+        )
+    }
+
+    /// `M^-1 v` (same sparsity as `M`).
+    #[inline(always)]
+    pub fn mul_mass_inv(&self, v: V3<T>) -> V3<T> {
+        V3::new(
+            self.i11 * v[0],
+            self.i22 * v[1] + self.i23 * v[2],
+            self.i32 * v[1] + self.i33 * v[2],
+        )
+    }
+
+    /// Eq. (5): `nu' = M^-1 (tau + H - n)`, `n = C(nu) nu + D(nu) nu`.
+    #[inline(always)]
+    pub fn acceleration_with_forces(&self, n: V3<T>, tau: V3<T>, h: V3<T>) -> V3<T> {
+        self.mul_mass_inv(tau + h - n)
+    }
 }

@@ -23,8 +23,9 @@ use nalgebra::{Matrix3, Vector2, Vector3};
 
 use super::{ControlOutput, Controller, WithForces};
 use crate::error::{check, Result, Signal, UsvError};
+use crate::real::{Real, V3};
 use crate::reference::RefSample;
-use crate::vessel::{rotation, Rot, Vessel};
+use crate::vessel::{rotation, CoriolisForm, Rot, Vessel, VesselCoeffs};
 
 /// How the acceleration `a = nu'` inside the second sum of (15) is obtained. A causal
 /// controller cannot read the true `a` (it depends on `sat(tau)` and on the unknown `H`).
@@ -154,26 +155,56 @@ pub struct BlfController {
     has_prev: bool,
     a_prev: Vector3<f64>,
     /// Constants of the law, derived once from `gains` and `options` (not per evaluation).
-    k: Derived,
+    k: BlfConstants<f64>,
 }
 
-/// What the law would otherwise recompute at every evaluation.
+/// The gains of the law over any [`Real`], with what it would otherwise recompute at every
+/// evaluation (`b^2`, the guard clamps, `1/(2 eps^2)`, ...): one run's (`T = f64`) or a lane of
+/// runs' ([`crate::sim::lanes`]).
 #[derive(Debug, Clone, Copy, PartialEq)]
-struct Derived {
+pub struct BlfConstants<T> {
+    pub k1: V3<T>,
+    pub k2: V3<T>,
+    pub b1: V3<T>,
+    pub b2: V3<T>,
     /// `b1_i^2`, `b2_i^2`.
-    b1sq: Vector3<f64>,
-    b2sq: Vector3<f64>,
+    pub b1sq: V3<T>,
+    pub b2sq: V3<T>,
     /// Guarded mode: the clamp `(1 - margin) b`; strict mode: unused.
-    lim1: Vector3<f64>,
-    lim2: Vector3<f64>,
+    pub lim1: V3<T>,
+    pub lim2: V3<T>,
     /// `1 / (2 eps^2)`, `1 / (2 delta^2)`.
-    inv_2e2: f64,
-    inv_2d2: f64,
+    pub inv_2e2: T,
+    pub inv_2d2: T,
     /// The constant of the adaptive sum of (15), sign included: `-/+ 3 (eps^2/2 + delta^2/2)`.
-    adaptive_constant: f64,
+    pub adaptive_constant: T,
+    pub gamma0: T,
+    pub beta0: T,
+    /// `rho^2` of [`PseudoInverse::Damped`] (0 otherwise).
+    pub rho2: T,
+    /// [`BlfOptions::leakage`].
+    pub sigma: T,
 }
 
-impl Derived {
+crate::lane_struct!(BlfConstants {
+    k1,
+    k2,
+    b1,
+    b2,
+    b1sq,
+    b2sq,
+    lim1,
+    lim2,
+    inv_2e2,
+    inv_2d2,
+    adaptive_constant,
+    gamma0,
+    beta0,
+    rho2,
+    sigma
+});
+
+impl BlfConstants<f64> {
     fn new(g: &BlfGains, o: &BlfOptions) -> Self {
         let margin = match o.barrier {
             BarrierMode::Guarded { margin } => margin,
@@ -181,17 +212,63 @@ impl Derived {
         };
         let (e2, d2) = (g.eps * g.eps, g.delta * g.delta);
         let constant = 3.0 * (0.5 * e2 + 0.5 * d2);
-        Derived {
-            b1sq: g.b1.component_mul(&g.b1),
-            b2sq: g.b2.component_mul(&g.b2),
-            lim1: g.b1 * (1.0 - margin),
-            lim2: g.b2 * (1.0 - margin),
+        let (b1, b2) = (V3::of(&g.b1), V3::of(&g.b2));
+        BlfConstants {
+            k1: V3::of(&g.k1),
+            k2: V3::of(&g.k2),
+            b1,
+            b2,
+            b1sq: b1.cmul(b1),
+            b2sq: b2.cmul(b2),
+            lim1: b1 * (1.0 - margin),
+            lim2: b2 * (1.0 - margin),
             inv_2e2: 1.0 / (2.0 * e2),
             inv_2d2: 1.0 / (2.0 * d2),
             adaptive_constant: match o.eps_delta_sign {
                 EpsDeltaSign::Printed => -constant,
                 EpsDeltaSign::Corrected => constant,
             },
+            gamma0: g.gamma0,
+            beta0: g.beta0,
+            rho2: match o.pseudo_inverse {
+                PseudoInverse::Exact => 0.0,
+                PseudoInverse::Damped { rho } => rho * rho,
+            },
+            sigma: o.leakage,
+        }
+    }
+}
+
+/// What one evaluation of the law gives, over any [`Real`]: `tau` of (15), the rates (16) of
+/// `[kappa_hat, mu_hat]`, the errors and the virtual control, and the model forces `n(nu)` it
+/// computed on the way.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct LawOutput<T> {
+    pub tau: V3<T>,
+    pub dxc: [T; 2],
+    pub z1: V3<T>,
+    pub z2: V3<T>,
+    pub alpha: V3<T>,
+    pub n_forces: V3<T>,
+}
+
+/// The reference `x_d, x_d', x_d''` at one instant over any [`Real`].
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct RefLanes<T> {
+    pub pos: V3<T>,
+    pub vel: V3<T>,
+    pub acc: V3<T>,
+}
+
+crate::lane_struct!(RefLanes { pos, vel, acc });
+
+impl RefLanes<f64> {
+    #[inline(always)]
+    pub fn of(rf: &RefSample) -> Self {
+        RefLanes {
+            pos: V3::of(&rf.pos),
+            vel: V3::of(&rf.vel),
+            acc: V3::of(&rf.acc),
         }
     }
 }
@@ -233,7 +310,7 @@ impl BlfController {
             prev_t: 0.0,
             has_prev: false,
             a_prev: Vector3::zeros(),
-            k: Derived::new(&gains, &options),
+            k: BlfConstants::new(&gains, &options),
         })
     }
 
@@ -253,39 +330,6 @@ impl BlfController {
     }
     pub fn model(&self) -> &Vessel {
         &self.model
-    }
-
-    /// Strict mode: fail if `|z_i| >= b_i`. Guarded: return the error clamped to `lim` and
-    /// whether each component is clamped (its time derivative is then zero).
-    #[inline(always)]
-    fn barrier_arg(
-        &self,
-        t: f64,
-        z: &Vector3<f64>,
-        b: &Vector3<f64>,
-        lim: &Vector3<f64>,
-        sig: fn(usize) -> Signal,
-    ) -> Result<(Vector3<f64>, [bool; 3])> {
-        let mut zc = *z;
-        let mut clamped = [false; 3];
-        match self.options.barrier {
-            BarrierMode::Strict => {
-                for i in 0..3 {
-                    if z[i].is_nan() || z[i].abs() >= b[i] {
-                        return Err(barrier_error(t, z[i], b[i], sig(i)));
-                    }
-                }
-            }
-            BarrierMode::Guarded { .. } => {
-                for i in 0..3 {
-                    if z[i].abs() > lim[i] {
-                        zc[i] = lim[i].copysign(z[i]);
-                        clamped[i] = true;
-                    }
-                }
-            }
-        }
-        Ok((zc, clamped))
     }
 }
 
@@ -364,102 +408,28 @@ impl Controller for BlfController {
         xc: &Vector2<f64>,
         rf: &RefSample,
     ) -> Result<WithForces<Vector2<f64>>> {
-        let g = &self.gains;
-        let k = &self.k;
-        let (kh, mh) = (xc[0], xc[1]);
-        // J(psi) = [[c, -s, 0], [s, c, 0], [0, 0, 1]]: products written on its structure.
-        let rot = Rot::of(j);
-        let r = nu[2];
-
-        // Step 1: position error and virtual control, eqs. (9)-(10).
-        let z1 = eta - rf.pos;
-        let z1_dot = rot.apply(nu) - rf.vel; // z1' = J nu - x_d'
-        let (q1, q1_dot, w1) = if self.options.quadratic {
-            // QLF: V1 = 1/2 z1^T z1  =>  Q1 = K1 z1, coupling term z1 (not z1/(b^2 - z^2)).
-            (g.k1.component_mul(&z1), g.k1.component_mul(&z1_dot), z1)
-        } else {
-            let (zc, clamped) = self.barrier_arg(t, &z1, &g.b1, &k.lim1, Signal::Z1)?;
-            let mut q1 = Vector3::zeros();
-            let mut q1_dot = Vector3::zeros();
-            let mut w1 = Vector3::zeros();
-            for i in 0..3 {
-                let gap = k.b1sq[i] - zc[i] * zc[i];
-                q1[i] = gap * g.k1[i] * zc[i]; // (10)
-                let zc_dot = if clamped[i] { 0.0 } else { z1_dot[i] };
-                q1_dot[i] = g.k1[i] * (k.b1sq[i] - 3.0 * zc[i] * zc[i]) * zc_dot;
-                w1[i] = zc[i] / gap;
-            }
-            (q1, q1_dot, w1)
-        };
-        let v_ref = rf.vel - q1;
-        let alpha = rot.apply_t(&v_ref); // (9)
-                                         // alpha' = (J')^T (x_d' - Q1) + J^T (x_d'' - Q1'),  J' = r J S,
-                                         // S^T (J^T v) = [(J^T v)_1, -(J^T v)_0, 0].
-        let st_jv = Vector3::new(alpha[1], -alpha[0], 0.0);
-        let alpha_dot = st_jv * r + rot.apply_t(&(rf.acc - q1_dot));
-
-        // Step 2: velocity error.
-        let z2 = nu - alpha;
-        let w2 = if self.options.quadratic {
-            Vector3::zeros()
-        } else {
-            let (zc2, _) = self.barrier_arg(t, &z2, &g.b2, &k.lim2, Signal::Z2)?;
-            Vector3::from_fn(|i, _| zc2[i] / (k.b2sq[i] - zc2[i] * zc2[i]))
-        };
-
-        // (z2^T)^+ = z2 / d, eq. (14): d = |z2|^2 (exact; the pseudo-inverse is 0 at z2 = 0) or
-        // |z2|^2 + rho^2 (damped). Every term of (15) along it is gathered into one scalar, so
-        // the law divides by d once instead of forming p = z2 / d.
-        let n2 = z2.norm_squared();
-        let d = match self.options.pseudo_inverse {
-            PseudoInverse::Exact => n2,
-            PseudoInverse::Damped { rho } => n2 + rho * rho,
-        };
-
-        // Adaptive sum of (15): sum_i (kh z2_i^2/(2eps^2) + mh z2_i^2/(2delta^2) -/+ eps^2/2 -/+ delta^2/2).
-        let adaptive_sum = n2 * (kh * k.inv_2e2 + mh * k.inv_2d2) + k.adaptive_constant;
-
-        let n_forces = self.model.forces(nu); // C nu + D nu + g (g = 0)
-                                              // The terms of (15) not along p: n + M alpha' - J^T w1 - K2 z2.
-        let rest = n_forces + self.model.mul_mass(&alpha_dot) - rot.apply_t(&w1) - g.k2.component_mul(&z2);
-
-        // tau = rest - p adaptive_sum - p w2^T (a - alpha').
-        let tau = if d == 0.0 {
-            rest // p = 0
-        } else {
-            match self.options.algebraic_loop {
-                AlgebraicLoop::ImplicitNominal => {
-                    // a = M^-1 (tau - n):  (I + p q^T) tau = rest + p beta,  q = M^-T w2 (M is
-                    // symmetric), beta = q^T n + w2^T alpha' - adaptive_sum. Sherman-Morrison with
-                    // p = z2 / d, multiplied through by d:
-                    // tau = rest + z2 (beta - q^T rest) / (d + q^T z2),  1 + q^T p = (d + q^T z2) / d.
-                    let q = self.model.mul_mass_inv(&w2);
-                    let beta = q.dot(&n_forces) + w2.dot(&alpha_dot) - adaptive_sum;
-                    let dn = d + q.dot(&z2);
-                    if dn.is_nan() || dn.abs() < MIN_SM_DENOMINATOR * d {
-                        return Err(singular_error(t, dn / d));
-                    }
-                    rest + z2 * ((beta - q.dot(&rest)) / dn)
-                }
-                AlgebraicLoop::PreviousStep => rest - z2 * ((adaptive_sum + w2.dot(&(self.a_prev - alpha_dot))) / d),
-            }
-        };
-
-        // Adaptive laws (16), with optional leakage.
-        let sigma = self.options.leakage;
-        let dxc = Vector2::new(
-            g.gamma0 * (n2 * k.inv_2e2 - sigma * kh),
-            g.beta0 * (n2 * k.inv_2d2 - sigma * mh),
-        );
+        let out = blf_law(
+            &self.k,
+            self.model.coeffs(),
+            self.model.coriolis_form(),
+            &self.options,
+            t,
+            V3::of(eta),
+            V3::of(nu),
+            &Rot::of(j),
+            [xc[0], xc[1]],
+            &RefLanes::of(rf),
+            V3::of(&self.a_prev),
+        )?;
         Ok((
             ControlOutput {
-                tau,
-                dxc,
-                z1,
-                z2,
-                alpha,
+                tau: out.tau.to_vector(),
+                dxc: Vector2::new(out.dxc[0], out.dxc[1]),
+                z1: out.z1.to_vector(),
+                z2: out.z2.to_vector(),
+                alpha: out.alpha.to_vector(),
             },
-            Some(n_forces),
+            Some(out.n_forces.to_vector()),
         ))
     }
 
@@ -488,8 +458,194 @@ impl Controller for BlfController {
 
     fn guard_bounds(&self) -> Option<(Vector3<f64>, Vector3<f64>)> {
         match self.options.barrier {
-            BarrierMode::Guarded { .. } if !self.options.quadratic => Some((self.k.lim1, self.k.lim2)),
+            BarrierMode::Guarded { .. } if !self.options.quadratic => {
+                Some((self.k.lim1.to_vector(), self.k.lim2.to_vector()))
+            }
             _ => None,
         }
+    }
+}
+
+impl BlfController {
+    /// The law's constants ([`BlfConstants`]).
+    pub fn constants(&self) -> &BlfConstants<f64> {
+        &self.k
+    }
+}
+
+/// Strict mode: fail if `|z_i| >= b_i` (lane by lane; the error names lane 0's values, which
+/// is the run's own for `T = f64`). Guarded: return the error clamped to `lim` and where each
+/// component is clamped (its time derivative is then zero).
+#[inline(always)]
+fn barrier_arg<T: Real>(
+    o: &BlfOptions,
+    t: f64,
+    z: V3<T>,
+    b: V3<T>,
+    lim: V3<T>,
+    sig: fn(usize) -> Signal,
+) -> Result<(V3<T>, [T::Mask; 3])> {
+    match o.barrier {
+        BarrierMode::Strict => {
+            for i in 0..3 {
+                if T::any(T::or(z[i].is_nan(), z[i].abs().ge(b[i]))) {
+                    return Err(barrier_error(t, z[i].first(), b[i].first(), sig(i)));
+                }
+            }
+            Ok((z, [T::NONE; 3]))
+        }
+        BarrierMode::Guarded { .. } => {
+            let mut zc = z;
+            let mut clamped = [T::NONE; 3];
+            for i in 0..3 {
+                let over = z[i].abs().gt(lim[i]);
+                zc[i] = T::select(over, lim[i].copysign(z[i]), z[i]);
+                clamped[i] = over;
+            }
+            Ok((zc, clamped))
+        }
+    }
+}
+
+/// The law, eqs. (9), (10), (15), (16), over any [`Real`]: the one implementation, for a single
+/// run ([`BlfController`], `T = f64`) and for a lane of runs ([`crate::sim::lanes`]). `k`: the
+/// gains; `model`: the law's model of the vessel; `o`: the options (one for every lane);
+/// `rot = J(psi)`; `xc = [kappa_hat, mu_hat]`; `a_prev`: the measured acceleration of
+/// [`AlgebraicLoop::PreviousStep`] (unused otherwise).
+#[inline(always)]
+#[allow(clippy::too_many_arguments)]
+pub fn blf_law<T: Real>(
+    k: &BlfConstants<T>,
+    model: &VesselCoeffs<T>,
+    form: CoriolisForm,
+    o: &BlfOptions,
+    t: f64,
+    eta: V3<T>,
+    nu: V3<T>,
+    rot: &Rot<T>,
+    xc: [T; 2],
+    rf: &RefLanes<T>,
+    a_prev: V3<T>,
+) -> Result<LawOutput<T>> {
+    let (kh, mh) = (xc[0], xc[1]);
+    let r = nu[2];
+    let zero = T::splat(0.0);
+
+    // Step 1: position error and virtual control, eqs. (9)-(10).
+    let z1 = eta - rf.pos;
+    let z1_dot = rot.rotate(nu) - rf.vel; // z1' = J nu - x_d'
+    let (q1, q1_dot, w1) = if o.quadratic {
+        // QLF: V1 = 1/2 z1^T z1  =>  Q1 = K1 z1, coupling term z1 (not z1/(b^2 - z^2)).
+        (k.k1.cmul(z1), k.k1.cmul(z1_dot), z1)
+    } else {
+        let (zc, clamped) = barrier_arg(o, t, z1, k.b1, k.lim1, Signal::Z1)?;
+        let mut q1 = V3::zeros();
+        let mut q1_dot = V3::zeros();
+        let mut w1 = V3::zeros();
+        for i in 0..3 {
+            let gap = k.b1sq[i] - zc[i] * zc[i];
+            q1[i] = gap * k.k1[i] * zc[i]; // (10)
+            let zc_dot = T::select(clamped[i], zero, z1_dot[i]);
+            q1_dot[i] = k.k1[i] * (k.b1sq[i] - zc[i] * 3.0 * zc[i]) * zc_dot;
+            w1[i] = zc[i] / gap;
+        }
+        (q1, q1_dot, w1)
+    };
+    let alpha = rot.rotate_t(rf.vel - q1); // (9)
+
+    // alpha' = (J')^T (x_d' - Q1) + J^T (x_d'' - Q1'),  J' = r J S,
+    // S^T (J^T v) = [(J^T v)_1, -(J^T v)_0, 0].
+    let st_jv = V3::new(alpha[1], -alpha[0], zero);
+    let alpha_dot = st_jv * r + rot.rotate_t(rf.acc - q1_dot);
+
+    // Step 2: velocity error.
+    let z2 = nu - alpha;
+    let w2 = if o.quadratic {
+        V3::zeros()
+    } else {
+        let (zc2, _) = barrier_arg(o, t, z2, k.b2, k.lim2, Signal::Z2)?;
+        V3::new(
+            zc2[0] / (k.b2sq[0] - zc2[0] * zc2[0]),
+            zc2[1] / (k.b2sq[1] - zc2[1] * zc2[1]),
+            zc2[2] / (k.b2sq[2] - zc2[2] * zc2[2]),
+        )
+    };
+
+    // (z2^T)^+ = z2 / d, eq. (14): d = |z2|^2 (exact; the pseudo-inverse is 0 at z2 = 0) or
+    // |z2|^2 + rho^2 (damped). Every term of (15) along it is gathered into one scalar, so
+    // the law divides by d once instead of forming p = z2 / d.
+    let n2 = z2.norm_squared();
+    let d = match o.pseudo_inverse {
+        PseudoInverse::Exact => n2,
+        PseudoInverse::Damped { .. } => n2 + k.rho2,
+    };
+
+    // Adaptive sum of (15): sum_i (kh z2_i^2/(2eps^2) + mh z2_i^2/(2delta^2) -/+ eps^2/2 -/+ delta^2/2).
+    let adaptive_sum = n2 * (kh * k.inv_2e2 + mh * k.inv_2d2) + k.adaptive_constant;
+
+    let n_forces = model.forces(form, nu); // C nu + D nu + g (g = 0)
+                                           // The terms of (15) not along p: n + M alpha' - J^T w1 - K2 z2.
+    let rest = n_forces + model.mul_mass(alpha_dot) - rot.rotate_t(w1) - k.k2.cmul(z2);
+
+    // tau = rest - p adaptive_sum - p w2^T (a - alpha'); p = 0 where d = 0.
+    let p_zero = d.eq(zero);
+    if T::LANES == 1 && T::any(p_zero) {
+        return Ok(law_output(rest, k, n2, kh, mh, z1, z2, alpha, n_forces));
+    }
+    let along = match o.algebraic_loop {
+        AlgebraicLoop::ImplicitNominal => {
+            // a = M^-1 (tau - n):  (I + p q^T) tau = rest + p beta,  q = M^-T w2 (M is
+            // symmetric), beta = q^T n + w2^T alpha' - adaptive_sum. Sherman-Morrison with
+            // p = z2 / d, multiplied through by d:
+            // tau = rest + z2 (beta - q^T rest) / (d + q^T z2),  1 + q^T p = (d + q^T z2) / d.
+            let q = model.mul_mass_inv(w2);
+            let beta = q.dot(n_forces) + w2.dot(alpha_dot) - adaptive_sum;
+            let dn = d + q.dot(z2);
+            let singular = T::and(T::not(p_zero), T::or(dn.is_nan(), dn.abs().lt(d * MIN_SM_DENOMINATOR)));
+            if T::any(singular) {
+                return Err(singular_error(t, (dn / d).first()));
+            }
+            (beta - q.dot(rest)) / dn
+        }
+        AlgebraicLoop::PreviousStep => -((adaptive_sum + w2.dot(a_prev - alpha_dot)) / d),
+    };
+    let tau_p = rest + z2 * along;
+    let tau = if T::any(p_zero) {
+        V3::new(
+            T::select(p_zero, rest[0], tau_p[0]),
+            T::select(p_zero, rest[1], tau_p[1]),
+            T::select(p_zero, rest[2], tau_p[2]),
+        )
+    } else {
+        tau_p
+    };
+    Ok(law_output(tau, k, n2, kh, mh, z1, z2, alpha, n_forces))
+}
+
+/// The output of (15), with the adaptive laws (16) (optional leakage).
+#[inline(always)]
+#[allow(clippy::too_many_arguments)]
+fn law_output<T: Real>(
+    tau: V3<T>,
+    k: &BlfConstants<T>,
+    n2: T,
+    kh: T,
+    mh: T,
+    z1: V3<T>,
+    z2: V3<T>,
+    alpha: V3<T>,
+    n_forces: V3<T>,
+) -> LawOutput<T> {
+    let dxc = [
+        k.gamma0 * (n2 * k.inv_2e2 - k.sigma * kh),
+        k.beta0 * (n2 * k.inv_2d2 - k.sigma * mh),
+    ];
+    LawOutput {
+        tau,
+        dxc,
+        z1,
+        z2,
+        alpha,
+        n_forces,
     }
 }

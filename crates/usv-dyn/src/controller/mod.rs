@@ -13,7 +13,10 @@ pub mod blf;
 pub mod feedback;
 pub mod pid;
 
-pub use blf::{AlgebraicLoop, BarrierMode, BlfController, BlfGains, BlfOptions, EpsDeltaSign, PseudoInverse};
+pub use blf::{
+    blf_law, AlgebraicLoop, BarrierMode, BlfConstants, BlfController, BlfGains, BlfOptions, EpsDeltaSign, LawOutput,
+    PseudoInverse, RefLanes,
+};
 pub use feedback::{Sampled, StateFeedback};
 pub use pid::{AntiWindup, PidController, PidGains};
 

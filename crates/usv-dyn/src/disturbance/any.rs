@@ -54,6 +54,12 @@ impl Disturbance for AnyDisturbance {
             _ => Ok(()),
         }
     }
+    fn has_current(&self) -> bool {
+        match self {
+            AnyDisturbance::Sea(d) => d.has_current(),
+            _ => false,
+        }
+    }
     #[inline]
     fn current(&mut self, t: f64) -> CurrentSample {
         match self {

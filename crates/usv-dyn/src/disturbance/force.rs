@@ -36,6 +36,11 @@ pub trait Disturbance {
     fn current(&mut self, _t: f64) -> CurrentSample {
         CurrentSample::default()
     }
+    /// Whether [`Disturbance::current`] can be non-zero. `false` lets a simulator use the
+    /// still-water form of eq. (5) without asking (the lane kernel, [`crate::sim::lanes`]).
+    fn has_current(&self) -> bool {
+        false
+    }
 }
 
 /// Which frame a force vector is given in. Earth-frame forces are rotated into the body frame

@@ -389,6 +389,10 @@ impl Disturbance for SeaDisturbance {
         self.wind.map_or(Ok(()), |w| w.check_horizon(t0, t_end))
     }
     #[inline]
+    fn has_current(&self) -> bool {
+        self.current.is_some()
+    }
+    #[inline]
     fn current(&mut self, t: f64) -> CurrentSample {
         self.current.map_or_else(CurrentSample::default, |c| c.sample(t))
     }

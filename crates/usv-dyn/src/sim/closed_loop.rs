@@ -202,7 +202,7 @@ impl<C: Controller, R: Guidance, D: Disturbance> System for ClosedLoop<C, R, D> 
 
 #[cold]
 #[inline(never)]
-fn non_finite_tau(t: f64) -> UsvError {
+pub(crate) fn non_finite_tau(t: f64) -> UsvError {
     UsvError::NonFinite { t, what: "tau".into() }
 }
 
@@ -216,7 +216,7 @@ pub(crate) fn nan_unless_finite(v: f64) -> f64 {
 
 #[cold]
 #[inline(never)]
-fn non_finite_stage(t: f64, h: &Vector3<f64>, rates: &Vector6<f64>) -> UsvError {
+pub(crate) fn non_finite_stage(t: f64, h: &Vector3<f64>, rates: &Vector6<f64>) -> UsvError {
     if !h.iter().all(|v| v.is_finite()) {
         return UsvError::NonFinite {
             t,

@@ -18,7 +18,7 @@ use crate::plant::STATE_NAMES;
 use crate::vessel::{rotation, Rot};
 
 /// How many steps run between two checks of the cancel flag.
-const CANCEL_CHECK_EVERY: u64 = 4096;
+pub(crate) const CANCEL_CHECK_EVERY: u64 = 4096;
 
 /// What a completed run returns.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -268,7 +268,7 @@ impl<C: Controller, R: Guidance, D: Disturbance> Simulation<C, R, D> {
 /// The recorded control output must be finite (a NaN here would otherwise reach the recording
 /// and the metrics at the last step, which no RK4 stage evaluates).
 #[inline]
-fn check_output<S: ControllerState>(t: f64, out: &ControlOutput<S>) -> Result<()> {
+pub(crate) fn check_output<S: ControllerState>(t: f64, out: &ControlOutput<S>) -> Result<()> {
     // One test on the hot path: the sum of `nan_unless_finite` is 0 iff every value is finite;
     // the culprit is named only on failure.
     let mut probe = 0.0;
@@ -287,7 +287,7 @@ fn check_output<S: ControllerState>(t: f64, out: &ControlOutput<S>) -> Result<()
 
 #[cold]
 #[inline(never)]
-fn non_finite_output<S: ControllerState>(t: f64, out: &ControlOutput<S>) -> UsvError {
+pub(crate) fn non_finite_output<S: ControllerState>(t: f64, out: &ControlOutput<S>) -> UsvError {
     let fields: [(&str, &Vector3<f64>); 4] = [
         ("tau", &out.tau),
         ("z1", &out.z1),
@@ -303,7 +303,7 @@ fn non_finite_output<S: ControllerState>(t: f64, out: &ControlOutput<S>) -> UsvE
 
 #[cold]
 #[inline(never)]
-fn non_finite_state<S: ControllerState, G>(t: f64, x: &ClosedLoopState<S, G>) -> UsvError {
+pub(crate) fn non_finite_state<S: ControllerState, G>(t: f64, x: &ClosedLoopState<S, G>) -> UsvError {
     let what = if x.plant.iter().all(|v| v.is_finite()) {
         "controller state"
     } else {

@@ -13,6 +13,7 @@
 pub mod closed_loop;
 pub mod config;
 pub mod driver;
+pub mod lanes;
 pub mod metrics;
 pub mod recording;
 

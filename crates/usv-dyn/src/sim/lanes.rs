@@ -1,0 +1,867 @@
+//! The lane kernel: `N` runs of the BLF closed loop integrated side by side, one run per SIMD
+//! lane (`N` = 8 on AVX-512, 4 on AVX2, 2 on baseline x86-64), chosen at run time.
+//!
+//! Every lane computes exactly what [`Simulation::run`] computes for its run, operation for
+//! operation: the law ([`blf_law`]), the plant ([`rates_still_water`]), the saturation
+//! ([`saturate`]) and `J(psi)` ([`Rot`]) are the same generic functions at `T = f64` and at
+//! `T = Lanes<N>`, the RK4 combination is written in the same order, and the reference and
+//! the disturbance are evaluated lane by lane by the run's own (scalar) objects. So a run's
+//! result is bit for bit the same alone or in a batch, at any lane position, on any thread
+//! count and on any of the instruction sets (see `tests/same_answer.rs`).
+//!
+//! Runs of one group must share a structure ([`LaneKey`]): Coriolis forms of the plant and of
+//! the law's model, and the law's option kinds. Gains, bounds, vessels, saturation limits,
+//! references, disturbances, initial states, time grids and lengths may all differ. A run whose
+//! setup the kernel does not cover ([`lane_compatible`]: a guidance with a state, a zero-order
+//! hold, [`AlgebraicLoop::PreviousStep`], a current) runs in [`Simulation::run`].
+//!
+//! A lane whose run ends (its last step, a strict barrier exit, a non-finite value, a
+//! cancellation) takes the next run of the queue; when the queue is empty it shadows a running
+//! lane (a copy whose results are dropped). When any lane fails inside a step, the step is redone
+//! lane by lane, each run alone in the kernel, which gives the failing run the error
+//! [`Simulation::run`] reports (same time, signal and value) and the others their normal step.
+
+use std::sync::atomic::{AtomicBool, AtomicUsize, Ordering};
+
+use nalgebra::{Vector2, Vector3, Vector6};
+
+use super::closed_loop::{non_finite_stage, non_finite_tau, ClosedLoopState};
+use super::config::ControlTiming;
+use super::driver::{check_output, non_finite_output, non_finite_state, RunOutcome, Simulation, CANCEL_CHECK_EVERY};
+use super::metrics::Accumulator;
+use super::recording::{Observer, Recording, Sample};
+use crate::controller::{blf_law, AlgebraicLoop, BarrierMode, BlfConstants, BlfController, BlfOptions, Controller};
+use crate::controller::{ControlOutput, LawOutput, PseudoInverse, RefLanes};
+use crate::disturbance::Disturbance;
+use crate::error::{Result, UsvError};
+use crate::guidance::Guidance;
+use crate::integrator::OdeState;
+use crate::plant::rates_still_water;
+use crate::real::{Lane, Lanes, Real, V3};
+use crate::reference::RefSample;
+use crate::saturation::saturate;
+use crate::trig::CpuPath;
+use crate::vessel::{rotation, CoriolisForm, Rot, VesselCoeffs};
+
+/// What runs of one lane group share. Runs with equal keys can be integrated together.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct LaneKey {
+    pub plant_coriolis: CoriolisForm,
+    pub model_coriolis: CoriolisForm,
+    pub quadratic: bool,
+    pub strict: bool,
+    pub damped: bool,
+}
+
+/// A run the lane kernel covers: BLF/QLF law evaluated at every RK4 stage with
+/// [`AlgebraicLoop::ImplicitNominal`], a time-only reference and no current. `None` otherwise.
+pub fn lane_compatible<R: Guidance, D: Disturbance>(sim: &Simulation<BlfController, R, D>) -> Option<LaneKey> {
+    let o = sim.system.controller.options();
+    let ok = R::TIME_ONLY
+        && !R::FOLLOWS_PATH
+        && sim.config.timing == ControlTiming::Continuous
+        && o.algebraic_loop == AlgebraicLoop::ImplicitNominal
+        && !sim.system.plant.disturbance.has_current();
+    ok.then(|| LaneKey {
+        plant_coriolis: sim.system.plant.vessel.coriolis_form(),
+        model_coriolis: sim.system.controller.model().coriolis_form(),
+        quadratic: o.quadratic,
+        strict: matches!(o.barrier, BarrierMode::Strict),
+        damped: matches!(o.pseudo_inverse, PseudoInverse::Damped { .. }),
+    })
+}
+
+/// One run's result: its recording (if asked for) and outcome.
+pub type LaneResult<R> = Result<(Option<Recording>, RunOutcome<BlfController, R>)>;
+
+/// The lane width of a CPU path: 8 (AVX-512), 4 (AVX2), 2 (baseline SSE2).
+pub fn lane_width(path: CpuPath) -> usize {
+    match path {
+        CpuPath::Avx512 => 8,
+        CpuPath::Avx2 => 4,
+        CpuPath::Baseline => 2,
+    }
+}
+
+/// Run `sims` (all of one [`LaneKey`]; checked) on the widest lane path of this CPU, or on
+/// `path` if given (a path the CPU lacks runs as the widest it has). `record[i]`: record run
+/// `i`. Results come back in input order; `done` is incremented as each run ends.
+pub fn run_lanes<R, D>(
+    sims: Vec<Simulation<BlfController, R, D>>,
+    record: &[bool],
+    path: Option<CpuPath>,
+    cancel: Option<&AtomicBool>,
+    done: Option<&AtomicUsize>,
+) -> Vec<LaneResult<R>>
+where
+    R: Guidance + Clone,
+    D: Disturbance + Clone,
+{
+    let best = CpuPath::detect();
+    let path = match path {
+        Some(p) if (p as u8) <= (best as u8) => p,
+        _ => best,
+    };
+    let n = sims.len();
+    let mut results: Vec<Option<LaneResult<R>>> = (0..n).map(|_| None).collect();
+    let Some(key) = sims.first().and_then(lane_compatible) else {
+        return Vec::new();
+    };
+    if let Some(i) = sims.iter().position(|s| lane_compatible(s) != Some(key)) {
+        return (0..n)
+            .map(|_| {
+                Err(UsvError::invalid(
+                    format!("scenarios[{i}]"),
+                    "a different structure",
+                    "every run of a lane group must have the structure of the first (law options, Coriolis forms; \
+                     a time-only reference; no current)",
+                ))
+            })
+            .collect();
+    }
+    let mut queue = Queue {
+        sims: sims.into_iter().map(Some).collect(),
+        record,
+        next: 0,
+        cancel,
+        done,
+        results: &mut results,
+    };
+    match path {
+        #[cfg(target_arch = "x86_64")]
+        // SAFETY: `path` is at most the CPU's widest path (checked above).
+        CpuPath::Avx512 => unsafe { x86::run_avx512(key, &mut queue) },
+        #[cfg(target_arch = "x86_64")]
+        // SAFETY: as above.
+        CpuPath::Avx2 => unsafe { x86::run_avx2(key, &mut queue) },
+        _ => run_group::<2, R, D>(key, &mut queue),
+    }
+    results
+        .into_iter()
+        .map(|r| r.unwrap_or(Err(UsvError::Cancelled { t: 0.0 })))
+        .collect()
+}
+
+#[cfg(target_arch = "x86_64")]
+mod x86 {
+    //! The kernel compiled for the wider instruction sets (no `fma`: see [`crate::real`]).
+    use super::*;
+
+    #[target_feature(enable = "avx2")]
+    pub(super) unsafe fn run_avx2<R: Guidance + Clone, D: Disturbance + Clone>(key: LaneKey, q: &mut Queue<'_, R, D>) {
+        run_group::<4, R, D>(key, q);
+    }
+
+    #[target_feature(enable = "avx512f,avx512dq,avx512vl")]
+    pub(super) unsafe fn run_avx512<R: Guidance + Clone, D: Disturbance + Clone>(
+        key: LaneKey,
+        q: &mut Queue<'_, R, D>,
+    ) {
+        run_group::<8, R, D>(key, q);
+    }
+}
+
+/// Run `sims` with exactly `N` lanes (`N = 1` is the scalar path of the kernel), in this
+/// build's baseline instruction set. For tests and benchmarks.
+pub fn run_lanes_exact<const N: usize, R, D>(
+    sims: Vec<Simulation<BlfController, R, D>>,
+    record: &[bool],
+) -> Vec<LaneResult<R>>
+where
+    R: Guidance + Clone,
+    D: Disturbance + Clone,
+{
+    let n = sims.len();
+    let mut results: Vec<Option<LaneResult<R>>> = (0..n).map(|_| None).collect();
+    let Some(key) = sims.first().and_then(lane_compatible) else {
+        return Vec::new();
+    };
+    assert!(
+        sims.iter().all(|s| lane_compatible(s) == Some(key)),
+        "one structure per lane group"
+    );
+    let mut queue = Queue {
+        sims: sims.into_iter().map(Some).collect(),
+        record,
+        next: 0,
+        cancel: None,
+        done: None,
+        results: &mut results,
+    };
+    run_group::<N, R, D>(key, &mut queue);
+    results.into_iter().map(|r| r.expect("every run ends")).collect()
+}
+
+/// The runs still to start, and where results go.
+struct Queue<'a, R: Guidance, D> {
+    sims: Vec<Option<Simulation<BlfController, R, D>>>,
+    record: &'a [bool],
+    next: usize,
+    cancel: Option<&'a AtomicBool>,
+    done: Option<&'a AtomicUsize>,
+    results: &'a mut Vec<Option<LaneResult<R>>>,
+}
+
+impl<R: Guidance, D> Queue<'_, R, D> {
+    fn pop(&mut self) -> Option<(usize, Simulation<BlfController, R, D>)> {
+        while self.next < self.sims.len() {
+            let i = self.next;
+            self.next += 1;
+            if let Some(sim) = self.sims[i].take() {
+                if self.cancel.is_some_and(|c| c.load(Ordering::Relaxed)) {
+                    self.finish(i, Err(UsvError::Cancelled { t: 0.0 }));
+                    continue;
+                }
+                return Some((i, sim));
+            }
+        }
+        None
+    }
+
+    fn finish(&mut self, job: usize, result: LaneResult<R>) {
+        self.results[job] = Some(result);
+        if let Some(d) = self.done {
+            d.fetch_add(1, Ordering::Relaxed);
+        }
+    }
+}
+
+/// The integrated state of a lane: `[eta, nu]` and `[kappa_hat, mu_hat]`.
+#[derive(Debug, Clone, Copy, PartialEq)]
+struct State<T> {
+    eta: V3<T>,
+    nu: V3<T>,
+    kh: T,
+    mh: T,
+}
+
+crate::lane_struct!(State { eta, nu, kh, mh });
+
+impl<T: Real> State<T> {
+    /// `self + a x`, in the order of [`crate::integrator::OdeState::axpy`].
+    #[inline(always)]
+    fn axpy(&self, a: T, x: &Self) -> Self {
+        State {
+            eta: V3::new(
+                self.eta[0] + a * x.eta[0],
+                self.eta[1] + a * x.eta[1],
+                self.eta[2] + a * x.eta[2],
+            ),
+            nu: V3::new(
+                self.nu[0] + a * x.nu[0],
+                self.nu[1] + a * x.nu[1],
+                self.nu[2] + a * x.nu[2],
+            ),
+            kh: self.kh + a * x.kh,
+            mh: self.mh + a * x.mh,
+        }
+    }
+
+    /// The sum of `nan_unless_finite` over every component: 0 iff all are finite.
+    #[inline(always)]
+    fn probe(&self) -> T {
+        let mut p = self.eta[0].nan_unless_finite();
+        for v in [
+            self.eta[1],
+            self.eta[2],
+            self.nu[0],
+            self.nu[1],
+            self.nu[2],
+            self.kh,
+            self.mh,
+        ] {
+            p = p + v.nan_unless_finite();
+        }
+        p
+    }
+}
+
+/// What a lane's run brings to the kernel, packed: plant, law and time grid.
+#[derive(Debug, Clone, Copy, PartialEq)]
+struct Consts<T> {
+    plant: VesselCoeffs<T>,
+    model: VesselCoeffs<T>,
+    law: BlfConstants<T>,
+    tau_max: V3<T>,
+}
+
+impl<const N: usize> Lane<N> for Consts<Lanes<N>> {
+    type One = Consts<f64>;
+    #[inline(always)]
+    fn get(&self, i: usize) -> Consts<f64> {
+        Consts {
+            plant: self.plant.get(i),
+            model: self.model.get(i),
+            law: self.law.get(i),
+            tau_max: self.tau_max.get(i),
+        }
+    }
+    #[inline(always)]
+    fn set(&mut self, i: usize, v: &Consts<f64>) {
+        self.plant.set(i, &v.plant);
+        self.model.set(i, &v.model);
+        self.law.set(i, &v.law);
+        self.tau_max.set(i, &v.tau_max);
+    }
+    #[inline(always)]
+    fn splat_from(v: &Consts<f64>) -> Self {
+        Consts {
+            plant: Lane::<N>::splat_from(&v.plant),
+            model: Lane::<N>::splat_from(&v.model),
+            law: Lane::<N>::splat_from(&v.law),
+            tau_max: Lane::<N>::splat_from(&v.tau_max),
+        }
+    }
+}
+
+/// One lane's run and its bookkeeping (everything that is not packed).
+struct Slot<R: Guidance, D> {
+    job: usize,
+    sim: Simulation<BlfController, R, D>,
+    rec: Option<Recording>,
+    acc: Accumulator,
+    /// Steps done, steps in all, the middle of the run.
+    k: u64,
+    n: u64,
+    t_half: f64,
+    /// The law's model is the plant's vessel (its `n(nu)` serves the plant).
+    share: bool,
+    /// The last reference sample (before the heading branch is chosen) and its time.
+    cache: (f64, RefSample),
+    /// The step whose sample went to the metrics and the recording (each goes once, even when
+    /// the step's first stage is computed again because another lane's run ended).
+    seen: u64,
+}
+
+impl<R: Guidance, D: Disturbance> Slot<R, D> {
+    fn t(&self, k: u64) -> f64 {
+        self.sim.config.t0 + (k as f64) * self.sim.config.dt
+    }
+}
+
+/// The lane group: `N` slots (a `None` slot shadows lane `src[i]`) and the packed data.
+struct Group<const N: usize, R: Guidance, D> {
+    key: LaneKey,
+    options: BlfOptions,
+    slots: Vec<Option<Slot<R, D>>>,
+    /// The lane whose run a lane computes: itself, or the live lane it shadows.
+    src: [usize; N],
+    x: State<Lanes<N>>,
+    c: Consts<Lanes<N>>,
+    /// Every live lane's law model is its plant's vessel.
+    share_all: bool,
+}
+
+/// Run everything in `q` with `N` lanes.
+#[inline(always)]
+fn run_group<const N: usize, R: Guidance + Clone, D: Disturbance + Clone>(key: LaneKey, q: &mut Queue<'_, R, D>) {
+    let (slot0, x0, c0) = loop {
+        let Some((job, sim)) = q.pop() else { return };
+        match start(job, sim, q.record[job]) {
+            Ok(started) => break started,
+            Err(e) => q.finish(job, Err(e)),
+        }
+    };
+    let options = *slot0.sim.system.controller.options();
+    let mut g = Group::<N, R, D> {
+        key,
+        options,
+        slots: (0..N).map(|_| None).collect(),
+        src: [0; N],
+        x: Lane::<N>::splat_from(&x0),
+        c: Lane::<N>::splat_from(&c0),
+        share_all: true,
+    };
+    g.slots[0] = Some(slot0);
+    for i in 1..N {
+        g.fill(i, q);
+    }
+    g.reshadow();
+    while g.slots.iter().any(Option::is_some) {
+        g.step(q);
+    }
+}
+
+/// A started run and its lane's packed data.
+type Started<R, D> = (Slot<R, D>, State<f64>, Consts<f64>);
+
+/// A run's setup, as [`Simulation::run`] does it, with its packed lane data.
+fn start<R: Guidance, D: Disturbance>(
+    job: usize,
+    mut sim: Simulation<BlfController, R, D>,
+    record: bool,
+) -> Result<Started<R, D>> {
+    let cfg = sim.config;
+    let sys = &mut sim.system;
+    sys.controller.reset();
+    sys.reference.reset();
+    sys.plant.disturbance.reset(cfg.t0);
+    let share = sys.controller.model() == &sys.plant.vessel;
+    let xc = sys.controller.initial_state();
+    let init = sim.initial;
+    let acc = Accumulator::new(
+        sim.system.controller.constraint_bounds(),
+        sim.system.controller.guard_bounds(),
+    );
+    let x = State {
+        eta: V3::of(&init.eta),
+        nu: V3::of(&init.nu),
+        kh: xc[0],
+        mh: xc[1],
+    };
+    let c = Consts {
+        plant: *sim.system.plant.vessel.coeffs(),
+        model: *sim.system.controller.model().coeffs(),
+        law: *sim.system.controller.constants(),
+        tau_max: V3::of(sim.system.plant.saturation.limits()),
+    };
+    let n = sim.steps();
+    let rec = if record {
+        // The same check as the scalar path: refused before the run starts.
+        Some(Recording::for_run(&cfg, 2, false)?)
+    } else {
+        None
+    };
+    let slot = Slot {
+        job,
+        t_half: cfg.t0 + 0.5 * (n as f64) * cfg.dt,
+        n,
+        k: 0,
+        share,
+        cache: (f64::NAN, RefSample::default()),
+        seen: u64::MAX,
+        acc,
+        rec,
+        sim,
+    };
+    Ok((slot, x, c))
+}
+
+/// What the first stage of a step gives: `J(psi)`, the reference and the law's output.
+struct Stage1<T> {
+    rot: Rot<T>,
+    rf: RefLanes<T>,
+    out: LawOutput<T>,
+}
+
+impl<const N: usize, R: Guidance + Clone, D: Disturbance + Clone> Group<N, R, D> {
+    /// Start the next run of the queue in lane `i` (none left: the lane stays empty).
+    fn fill(&mut self, i: usize, q: &mut Queue<'_, R, D>) {
+        while let Some((job, sim)) = q.pop() {
+            match start(job, sim, q.record[job]) {
+                Ok((slot, x, c)) => {
+                    self.x.set(i, &x);
+                    self.c.set(i, &c);
+                    self.slots[i] = Some(slot);
+                    return;
+                }
+                Err(e) => q.finish(job, Err(e)),
+            }
+        }
+    }
+
+    /// Point every empty slot at a live lane and copy that lane's data into it.
+    fn reshadow(&mut self) {
+        let Some(live) = self.slots.iter().position(Option::is_some) else {
+            return;
+        };
+        for i in 0..N {
+            if self.slots[i].is_some() {
+                self.src[i] = i;
+            } else {
+                self.src[i] = live;
+                let (x, c) = (self.x.get(live), self.c.get(live));
+                self.x.set(i, &x);
+                self.c.set(i, &c);
+            }
+        }
+        self.share_all = self.slots.iter().flatten().all(|s| s.share);
+    }
+
+    /// End lane `i`'s run with `result` and refill the lane from the queue.
+    fn end(
+        &mut self,
+        i: usize,
+        result: std::result::Result<RunOutcome<BlfController, R>, UsvError>,
+        q: &mut Queue<'_, R, D>,
+    ) {
+        let slot = self.slots[i].take().expect("a live lane");
+        q.finish(slot.job, result.map(|o| (slot.rec, o)));
+        self.fill(i, q);
+        self.reshadow();
+    }
+
+    /// Times of step `k` (per lane) and of `k + 1`.
+    fn times(&self) -> ([f64; N], [f64; N], [f64; N]) {
+        let mut t = [0.0; N];
+        let mut t_next = [0.0; N];
+        let mut dt = [0.0; N];
+        for i in 0..N {
+            let s = self.slots[self.src[i]].as_ref().expect("a live source");
+            t[i] = s.t(s.k);
+            t_next[i] = s.t(s.k + 1);
+            dt[i] = s.sim.config.dt;
+        }
+        (t, t_next, dt)
+    }
+
+    /// The reference of every lane at its time `t[i]`, in the branch its heading asks for
+    /// ([`crate::sim::ClosedLoop::reference_at`], lane by lane, with the same one-entry cache).
+    #[inline(always)]
+    fn reference(&mut self, t: &Lanes<N>, x: &State<Lanes<N>>) -> RefLanes<Lanes<N>> {
+        let mut rf = RefLanes::<Lanes<N>>::splat_from(&RefLanes::of(&RefSample::default()));
+        for i in 0..N {
+            if self.src[i] != i {
+                continue;
+            }
+            let s = self.slots[i].as_mut().expect("a live lane");
+            let ti = t.0[i];
+            if s.cache.0.to_bits() != ti.to_bits() {
+                let one = x.get(i);
+                let (eta, nu) = (one.eta.to_vector(), one.nu.to_vector());
+                let mut dxg = <R::State as OdeState>::zero();
+                let xg = <R::State as OdeState>::zero();
+                s.cache = (ti, s.sim.system.reference.guide(ti, &eta, &nu, &xg, &mut dxg));
+            }
+            let mut sample = s.cache.1;
+            s.sim.config.heading_error.apply(x.eta[2].0[i], &mut sample);
+            rf.set(i, &RefLanes::of(&sample));
+        }
+        for i in 0..N {
+            if self.src[i] != i {
+                let v = rf.get(self.src[i]);
+                rf.set(i, &v);
+            }
+        }
+        rf
+    }
+
+    /// The disturbance force of every lane at `(t[i], x[i])` (`PlantModel::force`).
+    #[inline(always)]
+    fn force(&mut self, t: &Lanes<N>, x: &State<Lanes<N>>) -> V3<Lanes<N>> {
+        let mut h = V3::<Lanes<N>>::zeros();
+        for i in 0..N {
+            if self.src[i] != i {
+                continue;
+            }
+            let s = self.slots[i].as_mut().expect("a live lane");
+            let one = x.get(i);
+            let f = s
+                .sim
+                .system
+                .plant
+                .disturbance
+                .force(t.0[i], &one.eta.to_vector(), &one.nu.to_vector());
+            h.set(i, &V3::of(&f));
+        }
+        for i in 0..N {
+            if self.src[i] != i {
+                let v = h.get(self.src[i]);
+                h.set(i, &v);
+            }
+        }
+        h
+    }
+
+    /// The law at a stage: `rot = J(psi)` given.
+    #[inline(always)]
+    fn law(
+        &mut self,
+        t: &Lanes<N>,
+        x: &State<Lanes<N>>,
+        rot: &Rot<Lanes<N>>,
+    ) -> Result<(RefLanes<Lanes<N>>, LawOutput<Lanes<N>>)> {
+        let rf = self.reference(t, x);
+        let out = blf_law(
+            &self.c.law,
+            &self.c.model,
+            self.key.model_coriolis,
+            &self.options,
+            t.0[0],
+            x.eta,
+            x.nu,
+            rot,
+            [x.kh, x.mh],
+            &rf,
+            V3::zeros(),
+        )?;
+        Ok((rf, out))
+    }
+
+    /// The state derivative for a law output ([`crate::sim::ClosedLoop::deriv_with`]).
+    #[inline(always)]
+    fn deriv(
+        &mut self,
+        t: &Lanes<N>,
+        x: &State<Lanes<N>>,
+        rot: &Rot<Lanes<N>>,
+        out: &LawOutput<Lanes<N>>,
+    ) -> Result<State<Lanes<N>>> {
+        let mut probe =
+            out.tau[0].nan_unless_finite() + out.tau[1].nan_unless_finite() + out.tau[2].nan_unless_finite();
+        if Lanes::any(probe.is_nan()) {
+            return Err(non_finite_tau(t.0[0]));
+        }
+        let tau_sat = saturate(out.tau, self.c.tau_max);
+        let h = self.force(t, x);
+        let n_hint = if self.share_all { Some(out.n_forces) } else { None };
+        // eqs. (4)-(5)
+        let (eta_dot, nu_dot) =
+            rates_still_water(&self.c.plant, self.key.plant_coriolis, rot, x.nu, tau_sat, h, n_hint);
+        probe = h[0].nan_unless_finite();
+        for v in [h[1], h[2], nu_dot[0], nu_dot[1], nu_dot[2]] {
+            probe = probe + v.nan_unless_finite();
+        }
+        if Lanes::any(probe.is_nan()) {
+            let (h0, n0) = (h.get(0), nu_dot.get(0));
+            let rates = Vector6::new(0.0, 0.0, 0.0, n0[0], n0[1], n0[2]);
+            return Err(non_finite_stage(t.0[0], &h0.to_vector(), &rates));
+        }
+        Ok(State {
+            eta: eta_dot,
+            nu: nu_dot,
+            kh: out.dxc[0],
+            mh: out.dxc[1],
+        })
+    }
+
+    /// The first stage of a step: the law at the step's start, checked as the driver checks the
+    /// recorded output.
+    #[inline(always)]
+    fn stage1(&mut self, t: &Lanes<N>) -> Result<Stage1<Lanes<N>>> {
+        let x = self.x;
+        let rot = Rot::new(x.eta[2]);
+        let (rf, out) = self.law(t, &x, &rot)?;
+        let mut probe = out.dxc[0].nan_unless_finite() + out.dxc[1].nan_unless_finite();
+        for v in [out.tau, out.z1, out.z2, out.alpha] {
+            probe = probe + v[0].nan_unless_finite() + v[1].nan_unless_finite() + v[2].nan_unless_finite();
+        }
+        if Lanes::any(probe.is_nan()) {
+            // Lane 0's error when it is the culprit (always, for a lane alone).
+            let o = output_of(&out, 0);
+            check_output(t.0[0], &o)?;
+            return Err(non_finite_output(t.0[0], &o));
+        }
+        Ok(Stage1 { rot, rf, out })
+    }
+
+    /// The rest of the step from `s1` ([`crate::integrator::Rk4::step_with_k1`]): the new state.
+    #[inline(always)]
+    fn stages(
+        &mut self,
+        t: &Lanes<N>,
+        t_next: &Lanes<N>,
+        dt: &Lanes<N>,
+        s1: &Stage1<Lanes<N>>,
+    ) -> Result<State<Lanes<N>>> {
+        let x = self.x;
+        let k1 = self.deriv(t, &x, &s1.rot, &s1.out)?;
+        let h2 = *dt * 0.5;
+        let t2 = *t + h2;
+        let (psi0, base) = (x.eta[2], s1.rot);
+        let tmp = x.axpy(h2, &k1);
+        let k2 = self.stage(&t2, &tmp, psi0, &base)?;
+        let tmp = x.axpy(h2, &k2);
+        let k3 = self.stage(&t2, &tmp, psi0, &base)?;
+        let tmp = x.axpy(*dt, &k3);
+        let k4 = self.stage(t_next, &tmp, psi0, &base)?;
+        let h6 = *dt / 6.0;
+        let h3 = h6 * 2.0;
+        let xn = x.axpy(h6, &k1).axpy(h3, &k2).axpy(h3, &k3).axpy(h6, &k4);
+        if Lanes::any(xn.probe().is_nan()) {
+            let one = xn.get(0);
+            let cl = ClosedLoopState {
+                plant: Vector6::new(one.eta[0], one.eta[1], one.eta[2], one.nu[0], one.nu[1], one.nu[2]),
+                xc: Vector2::new(one.kh, one.mh),
+                xg: (),
+            };
+            return Err(non_finite_state(t_next.0[0], &cl));
+        }
+        Ok(xn)
+    }
+
+    /// An RK4 stage after the first: `J` by angle addition from the step's first stage.
+    #[inline(always)]
+    fn stage(
+        &mut self,
+        t: &Lanes<N>,
+        x: &State<Lanes<N>>,
+        psi0: Lanes<N>,
+        base: &Rot<Lanes<N>>,
+    ) -> Result<State<Lanes<N>>> {
+        let rot = Rot::near(x.eta[2], psi0, base);
+        let (_, out) = self.law(t, x, &rot)?;
+        self.deriv(t, x, &rot, &out)
+    }
+
+    /// Lane `i` alone: every lane set to it (so lane 0's values, which errors name, are its
+    /// own), then restored. The caller passes lane `i`'s times to every lane likewise.
+    fn alone<T>(&mut self, i: usize, f: impl FnOnce(&mut Self) -> T) -> T {
+        let (x, c, src, share) = (self.x, self.c, self.src, self.share_all);
+        let (xi, ci) = (x.get(i), c.get(i));
+        self.x = Lane::<N>::splat_from(&xi);
+        self.c = Lane::<N>::splat_from(&ci);
+        self.src = [i; N];
+        self.share_all = self.slots[i].as_ref().is_some_and(|s| s.share);
+        let r = f(self);
+        (self.x, self.c, self.src, self.share_all) = (x, c, src, share);
+        r
+    }
+
+    /// One step of every lane.
+    fn step(&mut self, q: &mut Queue<'_, R, D>) {
+        let (t, t_next, dt) = self.times();
+        let (t, t_next, dt) = (Lanes(t), Lanes(t_next), Lanes(dt));
+        let s1 = match self.stage1(&t) {
+            Ok(s1) => s1,
+            Err(group_error) => {
+                // Some lane failed: find which, alone, with their own errors; then retry.
+                let mut failed = Vec::new();
+                for i in 0..N {
+                    if self.src[i] == i {
+                        let ti = Lanes::splat(t.0[i]);
+                        if let Err(e) = self.alone(i, |g| g.stage1(&ti).map(drop)) {
+                            failed.push((i, e));
+                        }
+                    }
+                }
+                if failed.is_empty() {
+                    // Cannot happen (lanes are independent); ending a run keeps the loop finite.
+                    debug_assert!(false, "a lane group failed with no lane failing alone");
+                    let i = self.src[0];
+                    failed.push((i, group_error));
+                }
+                for (i, e) in failed {
+                    self.end(i, Err(e), q);
+                }
+                return;
+            }
+        };
+        // Metrics, events and recording, lane by lane ([`Simulation::run`]).
+        let mut ended = false;
+        for i in 0..N {
+            if self.src[i] != i {
+                continue;
+            }
+            let s = self.slots[i].as_mut().expect("a live lane");
+            if s.seen == s.k {
+                continue;
+            }
+            s.seen = s.k;
+            let out = output_of(&s1.out, i);
+            let tau_sat = saturate(V3::of(&out.tau), V3::of(s.sim.system.plant.saturation.limits())).to_vector();
+            let last = s.k == s.n;
+            let ti = t.0[i];
+            s.acc.add(
+                ti,
+                ti >= s.t_half,
+                &out,
+                &tau_sat,
+                s.sim.system.plant.saturation.active(&out.tau),
+                if last { 0.0 } else { dt.0[i] },
+            );
+            if let Some(rec) = s.rec.as_mut() {
+                if last || s.k % s.sim.config.record_every == 0 {
+                    let rf = s1.rf.get(i);
+                    let reference = RefSample {
+                        pos: rf.pos.to_vector(),
+                        vel: rf.vel.to_vector(),
+                        acc: rf.acc.to_vector(),
+                    };
+                    let xi = self.x.get(i);
+                    let nu_d = rotation(reference.pos[2]).transpose() * reference.vel;
+                    rec.observe(&Sample {
+                        t: ti,
+                        eta: xi.eta.to_vector(),
+                        nu: xi.nu.to_vector(),
+                        reference: &reference,
+                        nu_d,
+                        control: &out,
+                        tau_sat,
+                        xc: &out_xc(&xi),
+                        path: None,
+                    });
+                }
+            }
+            if last {
+                let (metrics, events) = s.acc.finish();
+                let xi = self.x.get(i);
+                let outcome = super::driver::Outcome {
+                    t_end: s.t(s.n),
+                    steps: s.n,
+                    final_state: ClosedLoopState {
+                        plant: Vector6::new(xi.eta[0], xi.eta[1], xi.eta[2], xi.nu[0], xi.nu[1], xi.nu[2]),
+                        xc: out_xc(&xi),
+                        xg: <R::State as OdeState>::zero(),
+                    },
+                    metrics,
+                    events,
+                };
+                self.end(i, Ok(outcome), q);
+                ended = true;
+                continue;
+            }
+            if s.k % CANCEL_CHECK_EVERY == 0 && q.cancel.is_some_and(|c| c.load(Ordering::Relaxed)) {
+                self.end(i, Err(UsvError::Cancelled { t: ti }), q);
+                ended = true;
+            }
+        }
+        if ended {
+            // New or shadowed lanes: their first stage is not the one computed above.
+            return;
+        }
+        match self.stages(&t, &t_next, &dt, &s1) {
+            Ok(xn) => {
+                self.x = xn;
+                for s in self.slots.iter_mut().flatten() {
+                    s.k += 1;
+                }
+            }
+            Err(_) => {
+                // Redo the step lane by lane: the failing runs end with their own errors, the
+                // others take their step.
+                let mut xn = self.x;
+                let mut failed = Vec::new();
+                for i in 0..N {
+                    if self.src[i] != i {
+                        continue;
+                    }
+                    let (ti, ni, di) = (Lanes::splat(t.0[i]), Lanes::splat(t_next.0[i]), Lanes::splat(dt.0[i]));
+                    let r = self.alone(i, |g| {
+                        let s1 = g.stage1(&ti)?;
+                        g.stages(&ti, &ni, &di, &s1)
+                    });
+                    match r {
+                        Ok(x) => {
+                            xn.set(i, &x.get(0));
+                            self.slots[i].as_mut().expect("a live lane").k += 1;
+                        }
+                        Err(e) => failed.push((i, e)),
+                    }
+                }
+                self.x = xn;
+                for (i, e) in failed {
+                    self.end(i, Err(e), q);
+                }
+                self.reshadow();
+            }
+        }
+    }
+}
+
+/// The controller state `[kappa_hat, mu_hat]` of a lane's state.
+fn out_xc(x: &State<f64>) -> Vector2<f64> {
+    Vector2::new(x.kh, x.mh)
+}
+
+/// Lane `i` of a law output, as the scalar path's [`ControlOutput`].
+fn output_of<const N: usize>(out: &LawOutput<Lanes<N>>, i: usize) -> ControlOutput<Vector2<f64>> {
+    let v = |a: &V3<Lanes<N>>| Vector3::new(a[0].0[i], a[1].0[i], a[2].0[i]);
+    ControlOutput {
+        tau: v(&out.tau),
+        dxc: Vector2::new(out.dxc[0].0[i], out.dxc[1].0[i]),
+        z1: v(&out.z1),
+        z2: v(&out.z2),
+        alpha: v(&out.alpha),
+    }
+}

@@ -1,0 +1,282 @@
+//! The lane kernel (`sim::lanes`) against the scalar driver (`Simulation::run`): for a mix of
+//! scenarios (law options, gains, vessels, references, disturbances, grids, lengths, a strict
+//! barrier exit, a non-finite run), every lane count, every lane position, every CPU path this
+//! machine has and every thread count gives the scalar driver's result bit for bit: outcome,
+//! metrics, events, recording, and for failing runs the same error.
+
+use usv_dyn::batch::{run_batch_with, LanePolicy};
+use usv_dyn::disturbance::Frame;
+use usv_dyn::reference::AnyReference;
+use usv_dyn::sim::lanes::{lane_compatible, run_lanes, run_lanes_exact, LaneResult};
+use usv_dyn::spec::{
+    BarrierKind, BlfSimulation, ControllerSpec, DisturbanceSpec, GaussMarkovSpec, PseudoInverseKind, ReferenceSpec,
+    ScenarioSpec, SpecRun,
+};
+use usv_dyn::trig::CpuPath;
+use usv_dyn::vessel::VesselParams;
+use usv_dyn::UsvError;
+
+fn blf(s: &mut ScenarioSpec) -> &mut usv_dyn::spec::BacksteppingSpec {
+    match &mut s.controller {
+        ControllerSpec::Blf(b) | ControllerSpec::Qlf(b) => b,
+        ControllerSpec::Pid(_) => unreachable!(),
+    }
+}
+
+/// Twelve scenarios of one lane structure (guarded BLF, skew-symmetric Coriolis), all different.
+fn mix() -> Vec<ScenarioSpec> {
+    let mut out = Vec::new();
+    for k in 0..12usize {
+        let mut s = ScenarioSpec::paper();
+        let f = k as f64;
+        s.duration = 1.0 + 0.25 * (k % 4) as f64; // different lengths: lanes refill
+        s.initial.eta[0] += 0.02 * f;
+        s.initial.nu[2] -= 0.002 * f;
+        s.record_every = 1 + (k as u64 % 3);
+        blf(&mut s).k2[0] += 0.05 * f;
+        match k % 6 {
+            0 => {}
+            1 => {
+                s.disturbance = DisturbanceSpec::GaussMarkov(GaussMarkovSpec {
+                    seed: k as u64,
+                    h_m: 5.0,
+                    sigma: [2.0, 2.0, 1.0],
+                    t_corr: 2.0,
+                    dt_knot: 0.05,
+                });
+            }
+            2 => {
+                s.disturbance = DisturbanceSpec::Constant {
+                    value: [1.0, -2.0, 0.5],
+                    frame: Frame::Earth,
+                };
+                s.dt = 5e-4;
+            }
+            3 => {
+                s.reference = ReferenceSpec::Circle {
+                    center: [0.0, 0.0],
+                    radius: 4.0,
+                    omega: 0.2,
+                    phase: 0.0,
+                };
+                s.initial.eta = [4.0, 0.0, 1.5];
+            }
+            4 => {
+                // Tight bounds: the guard clamps (time_guarded > 0) and saturation is active.
+                blf(&mut s).b1 = [4.6, 0.57, 0.05];
+                blf(&mut s).margin = 0.05;
+            }
+            _ => {
+                // A different vessel in the same group (the law's model stays the plant's).
+                s.vessel.params = VesselParams::cybership2_skjetne2004();
+                s.heading_error = usv_dyn::guidance::HeadingError::Unwrapped;
+            }
+        }
+        out.push(s);
+    }
+    out
+}
+
+fn sims(specs: &[ScenarioSpec]) -> Vec<BlfSimulation> {
+    specs
+        .iter()
+        .map(|s| {
+            let sim = s.blf_simulation().unwrap().expect("a BLF scenario");
+            assert!(lane_compatible(&sim).is_some(), "{} is lane-compatible", s.name);
+            sim
+        })
+        .collect()
+}
+
+/// Every number a run returns, recording included, as bits (errors as their text).
+fn fingerprint(r: &Result<SpecRun, UsvError>) -> Vec<u64> {
+    let r = match r {
+        Ok(r) => r,
+        Err(e) => return format!("{e:?}").bytes().map(u64::from).collect(),
+    };
+    let m = &r.metrics;
+    let mut v: Vec<f64> = vec![r.t_end, r.steps as f64, m.thrust_integral];
+    for x in [
+        &r.final_eta,
+        &r.final_nu,
+        &m.max_abs_z1,
+        &m.max_abs_z2,
+        &m.rms_z1_second_half,
+        &m.rms_z2_second_half,
+        &m.saturation_fraction,
+        &m.max_abs_tau_sat,
+    ] {
+        v.extend(x.iter());
+    }
+    v.extend(&r.final_xc);
+    for e in r.events.iter().flatten() {
+        v.extend([
+            e.time_outside,
+            e.time_guarded,
+            e.max_abs,
+            e.first_t.unwrap_or(-1.0),
+            e.last_t.unwrap_or(-1.0),
+        ]);
+    }
+    if let Some(rec) = &r.recording {
+        v.push(rec.len() as f64);
+        for col in [
+            &rec.t,
+            &rec.eta,
+            &rec.nu,
+            &rec.tau,
+            &rec.tau_sat,
+            &rec.z1,
+            &rec.z2,
+            &rec.alpha,
+            &rec.xc,
+            &rec.eta_d,
+            &rec.nu_d,
+        ] {
+            v.extend(col.iter());
+        }
+    }
+    v.into_iter().map(f64::to_bits).collect()
+}
+
+fn lanes_to_spec(rs: Vec<LaneResult<AnyReference>>) -> Vec<Result<SpecRun, UsvError>> {
+    rs.into_iter()
+        .map(|r| r.map(|(rec, o)| SpecRun::of_blf(rec, o)))
+        .collect()
+}
+
+fn scalar(specs: &[ScenarioSpec], record: bool) -> Vec<Vec<u64>> {
+    specs.iter().map(|s| fingerprint(&s.run(record, None))).collect()
+}
+
+#[test]
+fn every_lane_count_gives_the_scalar_driver_bits() {
+    let specs = mix();
+    let record: Vec<bool> = (0..specs.len()).map(|k| k % 2 == 0).collect();
+    let want: Vec<Vec<u64>> = specs
+        .iter()
+        .zip(&record)
+        .map(|(s, &r)| fingerprint(&s.run(r, None)))
+        .collect();
+    for a in 0..want.len() {
+        for b in a + 1..want.len() {
+            assert_ne!(want[a], want[b], "scenarios {a} and {b} coincide");
+        }
+    }
+    let check = |got: Vec<LaneResult<AnyReference>>, what: &str| {
+        let got = lanes_to_spec(got);
+        assert_eq!(got.len(), want.len(), "{what}");
+        for (k, r) in got.iter().enumerate() {
+            assert_eq!(fingerprint(r), want[k], "{what}: scenario {k}");
+        }
+    };
+    check(run_lanes_exact::<1, _, _>(sims(&specs), &record), "1 lane");
+    check(run_lanes_exact::<2, _, _>(sims(&specs), &record), "2 lanes");
+    check(run_lanes_exact::<3, _, _>(sims(&specs), &record), "3 lanes");
+    check(run_lanes_exact::<4, _, _>(sims(&specs), &record), "4 lanes");
+    check(run_lanes_exact::<8, _, _>(sims(&specs), &record), "8 lanes");
+    check(
+        run_lanes_exact::<16, _, _>(sims(&specs), &record),
+        "16 lanes (more lanes than runs)",
+    );
+    for path in CpuPath::available() {
+        check(
+            run_lanes(sims(&specs), &record, Some(path), None, None),
+            &format!("{path:?}"),
+        );
+    }
+}
+
+#[test]
+fn every_position_and_cpu_path_of_a_batch() {
+    let specs = mix();
+    let want = scalar(&specs, false);
+    for path in CpuPath::available() {
+        for offset in [0usize, 1, 5, 7] {
+            for size in [1usize, 3, 9, 17] {
+                let ids: Vec<usize> = (0..size).map(|i| (i + offset) % specs.len()).collect();
+                let batch: Vec<ScenarioSpec> = ids.iter().map(|&k| specs[k].clone()).collect();
+                for threads in [1usize, 2] {
+                    let out = run_batch_with(&batch, threads, false, None, None, LanePolicy::Path(path)).unwrap();
+                    for (pos, (&k, r)) in ids.iter().zip(&out).enumerate() {
+                        assert_eq!(
+                            fingerprint(r),
+                            want[k],
+                            "{path:?}: scenario {k} at position {pos} of {size}, {threads} thread(s)"
+                        );
+                    }
+                }
+            }
+        }
+    }
+}
+
+/// A strict barrier exit, a non-finite run and a singular solve end their own lanes with the
+/// scalar driver's error; their neighbours (before, between, after, refilled) are untouched.
+#[test]
+fn failing_runs_end_their_lane_with_the_scalar_error() {
+    let mut specs = mix();
+    let mut strict = specs[0].clone();
+    blf(&mut strict).barrier = BarrierKind::Strict; // z1[2] leaves its bound at t = 0.059 s
+    let mut blowup = specs[1].clone();
+    blowup.disturbance = DisturbanceSpec::Constant {
+        value: [1e300, 1e300, 1e300],
+        frame: Frame::Body,
+    };
+    let mut damped = specs[2].clone();
+    blf(&mut damped).pseudo_inverse = PseudoInverseKind::Damped;
+    // Failing runs at several places, the damped one (another structure) in between.
+    specs.insert(1, strict.clone());
+    specs.insert(4, blowup.clone());
+    specs.insert(6, damped);
+    specs.push(strict);
+    let want = scalar(&specs, true);
+    let errors = specs.iter().filter(|s| s.run(false, None).is_err()).count();
+    assert_eq!(errors, 3, "the strict (twice) and non-finite runs fail alone");
+    assert!(matches!(
+        specs[1].run(false, None),
+        Err(UsvError::ConstraintViolated { .. })
+    ));
+    assert!(matches!(specs[4].run(false, None), Err(UsvError::NonFinite { .. })));
+    for path in CpuPath::available() {
+        for threads in [1usize, 2] {
+            let out = run_batch_with(&specs, threads, true, None, None, LanePolicy::Path(path)).unwrap();
+            for (k, r) in out.iter().enumerate() {
+                assert_eq!(fingerprint(r), want[k], "{path:?}, {threads} thread(s): scenario {k}");
+            }
+        }
+    }
+}
+
+/// The lane kernel covers every law option except the previous-step acceleration, and no
+/// guidance with a state or current; the batch runs those alone, with the same results as ever.
+#[test]
+fn what_the_lanes_cover_and_what_runs_alone() {
+    let mut qlf = ScenarioSpec::paper();
+    qlf.controller = ControllerSpec::Qlf(*blf(&mut ScenarioSpec::paper()));
+    let mut damped = ScenarioSpec::paper();
+    blf(&mut damped).pseudo_inverse = PseudoInverseKind::Damped;
+    for s in [&qlf, &damped, &ScenarioSpec::paper()] {
+        assert!(lane_compatible(&s.blf_simulation().unwrap().unwrap()).is_some());
+    }
+    let mut previous = ScenarioSpec::paper();
+    blf(&mut previous).algebraic_loop = usv_dyn::controller::AlgebraicLoop::PreviousStep;
+    let mut held = ScenarioSpec::paper();
+    held.timing = usv_dyn::sim::ControlTiming::ZeroOrderHold;
+    for s in [&previous, &held] {
+        assert!(lane_compatible(&s.blf_simulation().unwrap().unwrap()).is_none());
+    }
+    let mut specs = vec![qlf, damped, previous, held, ScenarioSpec::paper()];
+    for s in &mut specs {
+        s.duration = 1.5;
+    }
+    let want = scalar(&specs, false);
+    for threads in [1usize, 2] {
+        let out = run_batch_with(&specs, threads, false, None, None, LanePolicy::Auto).unwrap();
+        let off = run_batch_with(&specs, threads, false, None, None, LanePolicy::Off).unwrap();
+        for k in 0..specs.len() {
+            assert_eq!(fingerprint(&out[k]), want[k], "scenario {k}");
+            assert_eq!(fingerprint(&off[k]), want[k], "scenario {k} (lanes off)");
+        }
+    }
+}
