@@ -35,7 +35,7 @@ pub trait Real:
     /// Lanes in one value.
     const LANES: usize;
     /// The mask with no lane set.
-    const NONE: Self::Mask;
+    fn none() -> Self::Mask;
 
     fn splat(v: f64) -> Self;
     /// Lane 0 (the value itself for `f64`).
@@ -75,7 +75,10 @@ pub trait Real:
 impl Real for f64 {
     type Mask = bool;
     const LANES: usize = 1;
-    const NONE: bool = false;
+    #[inline(always)]
+    fn none() -> bool {
+        false
+    }
 
     #[inline(always)]
     fn splat(v: f64) -> Self {
@@ -143,141 +146,133 @@ impl Real for f64 {
     }
 }
 
-/// `N` values side by side. Aligned so that a lane is one vector register (4: AVX2, 8: AVX-512).
-#[derive(Clone, Copy, PartialEq)]
-#[repr(C, align(64))]
-pub struct Lanes<const N: usize>(pub [f64; N]);
+/// How a lane's operations are carried out: by plain per-lane loops ([`Portable`], which
+/// LLVM may vectorise), or by explicit AVX2 / AVX-512 instructions (crate-private markers, used
+/// only inside functions compiled for, and entered after detecting, those instruction sets).
+/// Every choice computes the same IEEE operations, so the same bits.
+pub trait Isa: Copy + Debug + PartialEq + Default + 'static {
+    /// A lane of booleans in this instruction set's form.
+    type Mask<const N: usize>: Copy + Debug;
+    fn add<const N: usize>(a: [f64; N], b: [f64; N]) -> [f64; N];
+    fn sub<const N: usize>(a: [f64; N], b: [f64; N]) -> [f64; N];
+    fn mul<const N: usize>(a: [f64; N], b: [f64; N]) -> [f64; N];
+    fn div<const N: usize>(a: [f64; N], b: [f64; N]) -> [f64; N];
+    fn abs<const N: usize>(a: [f64; N]) -> [f64; N];
+    /// `-a`: the sign bit flipped.
+    fn neg<const N: usize>(a: [f64; N]) -> [f64; N];
+    fn copysign<const N: usize>(a: [f64; N], b: [f64; N]) -> [f64; N];
+    fn cmp<const N: usize>(op: Cmp, a: [f64; N], b: [f64; N]) -> Self::Mask<N>;
+    fn or<const N: usize>(a: Self::Mask<N>, b: Self::Mask<N>) -> Self::Mask<N>;
+    fn and<const N: usize>(a: Self::Mask<N>, b: Self::Mask<N>) -> Self::Mask<N>;
+    fn not<const N: usize>(a: Self::Mask<N>) -> Self::Mask<N>;
+    fn none<const N: usize>() -> Self::Mask<N>;
+    fn select<const N: usize>(m: Self::Mask<N>, a: [f64; N], b: [f64; N]) -> [f64; N];
+    fn any<const N: usize>(m: Self::Mask<N>) -> bool;
+    fn sin_cos<const N: usize>(x: [f64; N]) -> ([f64; N], [f64; N]);
+}
 
-impl<const N: usize> Debug for Lanes<N> {
-    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
-        self.0.fmt(f)
+/// A comparison, with IEEE semantics (false when either side is NaN; [`Cmp::Unord`]: true
+/// when either is NaN).
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Cmp {
+    Lt,
+    Gt,
+    Ge,
+    Eq,
+    Unord,
+}
+
+impl Cmp {
+    #[inline(always)]
+    fn eval(self, a: f64, b: f64) -> bool {
+        match self {
+            Cmp::Lt => a < b,
+            Cmp::Gt => a > b,
+            Cmp::Ge => a >= b,
+            Cmp::Eq => a == b,
+            Cmp::Unord => a.is_nan() || b.is_nan(),
+        }
     }
 }
 
-// Index loops over `0..N` are the shape LLVM's loop vectoriser turns into lane-wide code.
-#[allow(clippy::needless_range_loop)]
-impl<const N: usize> Lanes<N> {
-    #[inline(always)]
-    fn map(self, f: impl Fn(f64) -> f64) -> Self {
-        let mut out = [0.0; N];
-        for i in 0..N {
-            out[i] = f(self.0[i]);
-        }
-        Lanes(out)
+#[inline(always)]
+fn map<const N: usize>(a: [f64; N], f: impl Fn(f64) -> f64) -> [f64; N] {
+    let mut out = [0.0; N];
+    for i in 0..N {
+        out[i] = f(a[i]);
     }
-    #[inline(always)]
-    fn zip(self, o: Self, f: impl Fn(f64, f64) -> f64) -> Self {
-        let mut out = [0.0; N];
-        for i in 0..N {
-            out[i] = f(self.0[i], o.0[i]);
-        }
-        Lanes(out)
-    }
-    #[inline(always)]
-    fn cmp(self, o: Self, f: impl Fn(f64, f64) -> bool) -> [bool; N] {
-        let mut out = [false; N];
-        for i in 0..N {
-            out[i] = f(self.0[i], o.0[i]);
-        }
-        out
-    }
+    out
 }
 
-macro_rules! lane_op {
-    ($trait:ident, $method:ident, $op:tt) => {
-        impl<const N: usize> $trait for Lanes<N> {
-            type Output = Self;
-            #[inline(always)]
-            fn $method(self, o: Self) -> Self {
-                self.zip(o, |a, b| a $op b)
-            }
-        }
-        impl<const N: usize> $trait<f64> for Lanes<N> {
-            type Output = Self;
-            #[inline(always)]
-            fn $method(self, o: f64) -> Self {
-                self.map(|a| a $op o)
-            }
-        }
-    };
-}
-lane_op!(Add, add, +);
-lane_op!(Sub, sub, -);
-lane_op!(Mul, mul, *);
-lane_op!(Div, div, /);
-
-impl<const N: usize> Neg for Lanes<N> {
-    type Output = Self;
-    #[inline(always)]
-    fn neg(self) -> Self {
-        self.map(|a| -a)
+#[inline(always)]
+fn zip<const N: usize>(a: [f64; N], b: [f64; N], f: impl Fn(f64, f64) -> f64) -> [f64; N] {
+    let mut out = [0.0; N];
+    for i in 0..N {
+        out[i] = f(a[i], b[i]);
     }
+    out
 }
 
-#[allow(clippy::needless_range_loop)]
-impl<const N: usize> Real for Lanes<N> {
-    type Mask = [bool; N];
-    const LANES: usize = N;
-    const NONE: [bool; N] = [false; N];
+/// Per-lane loops (any `N`, any CPU).
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct Portable;
 
+impl Isa for Portable {
+    type Mask<const N: usize> = [bool; N];
     #[inline(always)]
-    fn splat(v: f64) -> Self {
-        Lanes([v; N])
+    fn add<const N: usize>(a: [f64; N], b: [f64; N]) -> [f64; N] {
+        zip(a, b, |x, y| x + y)
     }
     #[inline(always)]
-    fn first(self) -> f64 {
-        self.0[0]
+    fn sub<const N: usize>(a: [f64; N], b: [f64; N]) -> [f64; N] {
+        zip(a, b, |x, y| x - y)
     }
     #[inline(always)]
-    fn abs(self) -> Self {
-        self.map(f64::abs)
+    fn mul<const N: usize>(a: [f64; N], b: [f64; N]) -> [f64; N] {
+        zip(a, b, |x, y| x * y)
     }
     #[inline(always)]
-    fn copysign(self, sign: Self) -> Self {
-        self.zip(sign, f64::copysign)
+    fn div<const N: usize>(a: [f64; N], b: [f64; N]) -> [f64; N] {
+        zip(a, b, |x, y| x / y)
     }
     #[inline(always)]
-    fn lt(self, o: Self) -> [bool; N] {
-        self.cmp(o, |a, b| a < b)
+    fn abs<const N: usize>(a: [f64; N]) -> [f64; N] {
+        map(a, f64::abs)
     }
     #[inline(always)]
-    fn gt(self, o: Self) -> [bool; N] {
-        self.cmp(o, |a, b| a > b)
+    fn neg<const N: usize>(a: [f64; N]) -> [f64; N] {
+        map(a, |x| -x)
     }
     #[inline(always)]
-    fn ge(self, o: Self) -> [bool; N] {
-        self.cmp(o, |a, b| a >= b)
+    fn copysign<const N: usize>(a: [f64; N], b: [f64; N]) -> [f64; N] {
+        zip(a, b, f64::copysign)
     }
     #[inline(always)]
-    fn eq(self, o: Self) -> [bool; N] {
-        self.cmp(o, |a, b| a == b)
+    fn cmp<const N: usize>(op: Cmp, a: [f64; N], b: [f64; N]) -> [bool; N] {
+        std::array::from_fn(|i| op.eval(a[i], b[i]))
     }
     #[inline(always)]
-    fn is_nan(self) -> [bool; N] {
-        self.cmp(self, |a, _| a.is_nan())
-    }
-    #[inline(always)]
-    fn or(a: [bool; N], b: [bool; N]) -> [bool; N] {
+    fn or<const N: usize>(a: [bool; N], b: [bool; N]) -> [bool; N] {
         std::array::from_fn(|i| a[i] | b[i])
     }
     #[inline(always)]
-    fn and(a: [bool; N], b: [bool; N]) -> [bool; N] {
+    fn and<const N: usize>(a: [bool; N], b: [bool; N]) -> [bool; N] {
         std::array::from_fn(|i| a[i] & b[i])
     }
     #[inline(always)]
-    fn not(a: [bool; N]) -> [bool; N] {
+    fn not<const N: usize>(a: [bool; N]) -> [bool; N] {
         std::array::from_fn(|i| !a[i])
     }
     #[inline(always)]
-    fn select(m: [bool; N], a: Self, b: Self) -> Self {
-        let mut out = [0.0; N];
-        for i in 0..N {
-            out[i] = if m[i] { a.0[i] } else { b.0[i] };
-        }
-        Lanes(out)
+    fn none<const N: usize>() -> [bool; N] {
+        [false; N]
     }
     #[inline(always)]
-    fn any(m: [bool; N]) -> bool {
+    fn select<const N: usize>(m: [bool; N], a: [f64; N], b: [f64; N]) -> [f64; N] {
+        std::array::from_fn(|i| if m[i] { a[i] } else { b[i] })
+    }
+    #[inline(always)]
+    fn any<const N: usize>(m: [bool; N]) -> bool {
         let mut r = false;
         for v in m {
             r |= v;
@@ -285,9 +280,423 @@ impl<const N: usize> Real for Lanes<N> {
         r
     }
     #[inline(always)]
+    fn sin_cos<const N: usize>(x: [f64; N]) -> ([f64; N], [f64; N]) {
+        trig::sin_cos_lanes(&x)
+    }
+}
+
+/// `N` values side by side, operated on as `I` says. Aligned so that a lane is one vector
+/// register (4: AVX2, 8: AVX-512).
+#[derive(Clone, Copy, PartialEq)]
+#[repr(C, align(64))]
+pub struct Lanes<const N: usize, I: Isa = Portable>(pub [f64; N], pub I);
+
+impl<const N: usize, I: Isa> Debug for Lanes<N, I> {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        self.0.fmt(f)
+    }
+}
+
+impl<const N: usize, I: Isa> Lanes<N, I> {
+    /// The lanes `v`.
+    #[inline(always)]
+    pub fn new(v: [f64; N]) -> Self {
+        Lanes(v, I::default())
+    }
+}
+
+macro_rules! lane_op {
+    ($trait:ident, $method:ident) => {
+        impl<const N: usize, I: Isa> $trait for Lanes<N, I> {
+            type Output = Self;
+            #[inline(always)]
+            fn $method(self, o: Self) -> Self {
+                Lanes::new(I::$method(self.0, o.0))
+            }
+        }
+        impl<const N: usize, I: Isa> $trait<f64> for Lanes<N, I> {
+            type Output = Self;
+            #[inline(always)]
+            fn $method(self, o: f64) -> Self {
+                Lanes::new(I::$method(self.0, [o; N]))
+            }
+        }
+    };
+}
+lane_op!(Add, add);
+lane_op!(Sub, sub);
+lane_op!(Mul, mul);
+lane_op!(Div, div);
+
+impl<const N: usize, I: Isa> Neg for Lanes<N, I> {
+    type Output = Self;
+    #[inline(always)]
+    fn neg(self) -> Self {
+        Lanes::new(I::neg(self.0))
+    }
+}
+
+impl<const N: usize, I: Isa> Real for Lanes<N, I> {
+    type Mask = I::Mask<N>;
+    const LANES: usize = N;
+
+    #[inline(always)]
+    fn splat(v: f64) -> Self {
+        Lanes::new([v; N])
+    }
+    #[inline(always)]
+    fn first(self) -> f64 {
+        self.0[0]
+    }
+    #[inline(always)]
+    fn abs(self) -> Self {
+        Lanes::new(I::abs(self.0))
+    }
+    #[inline(always)]
+    fn copysign(self, sign: Self) -> Self {
+        Lanes::new(I::copysign(self.0, sign.0))
+    }
+    #[inline(always)]
+    fn lt(self, o: Self) -> Self::Mask {
+        I::cmp(Cmp::Lt, self.0, o.0)
+    }
+    #[inline(always)]
+    fn gt(self, o: Self) -> Self::Mask {
+        I::cmp(Cmp::Gt, self.0, o.0)
+    }
+    #[inline(always)]
+    fn ge(self, o: Self) -> Self::Mask {
+        I::cmp(Cmp::Ge, self.0, o.0)
+    }
+    #[inline(always)]
+    fn eq(self, o: Self) -> Self::Mask {
+        I::cmp(Cmp::Eq, self.0, o.0)
+    }
+    #[inline(always)]
+    fn is_nan(self) -> Self::Mask {
+        I::cmp(Cmp::Unord, self.0, self.0)
+    }
+    #[inline(always)]
+    fn or(a: Self::Mask, b: Self::Mask) -> Self::Mask {
+        I::or(a, b)
+    }
+    #[inline(always)]
+    fn and(a: Self::Mask, b: Self::Mask) -> Self::Mask {
+        I::and(a, b)
+    }
+    #[inline(always)]
+    fn not(a: Self::Mask) -> Self::Mask {
+        I::not(a)
+    }
+    #[inline(always)]
+    fn none() -> Self::Mask {
+        I::none()
+    }
+    #[inline(always)]
+    fn select(m: Self::Mask, a: Self, b: Self) -> Self {
+        Lanes::new(I::select(m, a.0, b.0))
+    }
+    #[inline(always)]
+    fn any(m: Self::Mask) -> bool {
+        I::any(m)
+    }
+    #[inline(always)]
     fn sin_cos(self) -> (Self, Self) {
-        let (s, c) = trig::sin_cos_lanes(&self.0);
-        (Lanes(s), Lanes(c))
+        let (s, c) = I::sin_cos(self.0);
+        (Lanes::new(s), Lanes::new(c))
+    }
+}
+
+#[cfg(target_arch = "x86_64")]
+pub(crate) mod x86 {
+    //! [`Isa`]s for AVX2 (4 lanes) and AVX-512 (8 lanes) by explicit instructions. Crate-private:
+    //! a value of these types exists only inside the kernels entered after detecting the
+    //! instruction set (`crate::sim::lanes`), so the intrinsics never run on a CPU without it.
+    //! Other lane counts fall back to [`Portable`]. No fused multiply-add anywhere.
+
+    use std::arch::x86_64::*;
+
+    use super::{Cmp, Isa, Portable};
+
+    #[derive(Debug, Clone, Copy, PartialEq, Default)]
+    pub(crate) struct Avx2;
+
+    #[derive(Debug, Clone, Copy, PartialEq, Default)]
+    pub(crate) struct Avx512;
+
+    const SIGN: f64 = -0.0;
+
+    #[inline(always)]
+    fn bits<const N: usize>(m: [bool; N]) -> [u64; N] {
+        m.map(|b| if b { u64::MAX } else { 0 })
+    }
+
+    #[inline(always)]
+    fn bools<const N: usize>(m: [u64; N]) -> [bool; N] {
+        m.map(|b| b != 0)
+    }
+
+    // SAFETY (every `unsafe` block of this impl): the block runs only when `N == 4`, so the
+    // unaligned loads and stores of 4 doubles stay inside the arrays; the instructions are AVX,
+    // which a value of `Avx2` guarantees (see the module documentation).
+    #[inline(always)]
+    unsafe fn ld<const N: usize>(a: &[f64; N]) -> __m256d {
+        _mm256_loadu_pd(a.as_ptr())
+    }
+    #[inline(always)]
+    unsafe fn st<const N: usize>(v: __m256d) -> [f64; N] {
+        let mut o = [0.0; N];
+        _mm256_storeu_pd(o.as_mut_ptr(), v);
+        o
+    }
+    #[inline(always)]
+    unsafe fn ldm<const N: usize>(m: &[u64; N]) -> __m256d {
+        _mm256_loadu_pd(m.as_ptr().cast())
+    }
+    #[inline(always)]
+    unsafe fn stm<const N: usize>(v: __m256d) -> [u64; N] {
+        let mut o = [0u64; N];
+        _mm256_storeu_pd(o.as_mut_ptr().cast(), v);
+        o
+    }
+
+    macro_rules! avx2_bin {
+        ($name:ident, $intr:ident) => {
+            #[inline(always)]
+            fn $name<const N: usize>(a: [f64; N], b: [f64; N]) -> [f64; N] {
+                if N == 4 {
+                    unsafe { st($intr(ld(&a), ld(&b))) }
+                } else {
+                    Portable::$name(a, b)
+                }
+            }
+        };
+    }
+
+    impl Isa for Avx2 {
+        type Mask<const N: usize> = [u64; N];
+        avx2_bin!(add, _mm256_add_pd);
+        avx2_bin!(sub, _mm256_sub_pd);
+        avx2_bin!(mul, _mm256_mul_pd);
+        avx2_bin!(div, _mm256_div_pd);
+        #[inline(always)]
+        fn abs<const N: usize>(a: [f64; N]) -> [f64; N] {
+            if N == 4 {
+                unsafe { st(_mm256_andnot_pd(_mm256_set1_pd(SIGN), ld(&a))) }
+            } else {
+                Portable::abs(a)
+            }
+        }
+        #[inline(always)]
+        fn neg<const N: usize>(a: [f64; N]) -> [f64; N] {
+            if N == 4 {
+                unsafe { st(_mm256_xor_pd(_mm256_set1_pd(SIGN), ld(&a))) }
+            } else {
+                Portable::neg(a)
+            }
+        }
+        #[inline(always)]
+        fn copysign<const N: usize>(a: [f64; N], b: [f64; N]) -> [f64; N] {
+            if N == 4 {
+                unsafe {
+                    let sign = _mm256_set1_pd(SIGN);
+                    st(_mm256_or_pd(
+                        _mm256_andnot_pd(sign, ld(&a)),
+                        _mm256_and_pd(sign, ld(&b)),
+                    ))
+                }
+            } else {
+                Portable::copysign(a, b)
+            }
+        }
+        #[inline(always)]
+        fn cmp<const N: usize>(op: Cmp, a: [f64; N], b: [f64; N]) -> [u64; N] {
+            if N == 4 {
+                unsafe {
+                    let (a, b) = (ld(&a), ld(&b));
+                    stm(match op {
+                        Cmp::Lt => _mm256_cmp_pd::<_CMP_LT_OQ>(a, b),
+                        Cmp::Gt => _mm256_cmp_pd::<_CMP_GT_OQ>(a, b),
+                        Cmp::Ge => _mm256_cmp_pd::<_CMP_GE_OQ>(a, b),
+                        Cmp::Eq => _mm256_cmp_pd::<_CMP_EQ_OQ>(a, b),
+                        Cmp::Unord => _mm256_cmp_pd::<_CMP_UNORD_Q>(a, b),
+                    })
+                }
+            } else {
+                bits(Portable::cmp(op, a, b))
+            }
+        }
+        #[inline(always)]
+        fn or<const N: usize>(a: [u64; N], b: [u64; N]) -> [u64; N] {
+            std::array::from_fn(|i| a[i] | b[i])
+        }
+        #[inline(always)]
+        fn and<const N: usize>(a: [u64; N], b: [u64; N]) -> [u64; N] {
+            std::array::from_fn(|i| a[i] & b[i])
+        }
+        #[inline(always)]
+        fn not<const N: usize>(a: [u64; N]) -> [u64; N] {
+            a.map(|v| !v)
+        }
+        #[inline(always)]
+        fn none<const N: usize>() -> [u64; N] {
+            [0; N]
+        }
+        #[inline(always)]
+        fn select<const N: usize>(m: [u64; N], a: [f64; N], b: [f64; N]) -> [f64; N] {
+            if N == 4 {
+                unsafe { st(_mm256_blendv_pd(ld(&b), ld(&a), ldm(&m))) }
+            } else {
+                Portable::select(bools(m), a, b)
+            }
+        }
+        #[inline(always)]
+        fn any<const N: usize>(m: [u64; N]) -> bool {
+            if N == 4 {
+                unsafe { _mm256_movemask_pd(ldm(&m)) != 0 }
+            } else {
+                m.iter().any(|&v| v != 0)
+            }
+        }
+        #[inline(always)]
+        fn sin_cos<const N: usize>(x: [f64; N]) -> ([f64; N], [f64; N]) {
+            let (mut s, mut c) = ([0.0; N], [0.0; N]);
+            // SAFETY: a value of `Avx2` means the CPU has AVX2 (module documentation).
+            unsafe { crate::trig::x86_sin_cos_avx2(&x, &mut s, &mut c) };
+            (s, c)
+        }
+    }
+
+    // SAFETY (every `unsafe` block of this impl): as for `Avx2`, with `N == 8` and AVX-512
+    // F/DQ guaranteed by a value of `Avx512`.
+    #[inline(always)]
+    unsafe fn ld8<const N: usize>(a: &[f64; N]) -> __m512d {
+        _mm512_loadu_pd(a.as_ptr())
+    }
+    #[inline(always)]
+    unsafe fn st8<const N: usize>(v: __m512d) -> [f64; N] {
+        let mut o = [0.0; N];
+        _mm512_storeu_pd(o.as_mut_ptr(), v);
+        o
+    }
+
+    #[inline(always)]
+    fn to_mask<const N: usize>(m: [bool; N]) -> u64 {
+        let mut r = 0u64;
+        for (i, &b) in m.iter().enumerate() {
+            r |= u64::from(b) << i;
+        }
+        r
+    }
+
+    #[inline(always)]
+    fn from_mask<const N: usize>(m: u64) -> [bool; N] {
+        std::array::from_fn(|i| (m >> i) & 1 != 0)
+    }
+
+    macro_rules! avx512_bin {
+        ($name:ident, $intr:ident) => {
+            #[inline(always)]
+            fn $name<const N: usize>(a: [f64; N], b: [f64; N]) -> [f64; N] {
+                if N == 8 {
+                    unsafe { st8($intr(ld8(&a), ld8(&b))) }
+                } else {
+                    Portable::$name(a, b)
+                }
+            }
+        };
+    }
+
+    impl Isa for Avx512 {
+        /// Bit `i` is lane `i`.
+        type Mask<const N: usize> = u64;
+        avx512_bin!(add, _mm512_add_pd);
+        avx512_bin!(sub, _mm512_sub_pd);
+        avx512_bin!(mul, _mm512_mul_pd);
+        avx512_bin!(div, _mm512_div_pd);
+        #[inline(always)]
+        fn abs<const N: usize>(a: [f64; N]) -> [f64; N] {
+            if N == 8 {
+                unsafe { st8(_mm512_andnot_pd(_mm512_set1_pd(SIGN), ld8(&a))) }
+            } else {
+                Portable::abs(a)
+            }
+        }
+        #[inline(always)]
+        fn neg<const N: usize>(a: [f64; N]) -> [f64; N] {
+            if N == 8 {
+                unsafe { st8(_mm512_xor_pd(_mm512_set1_pd(SIGN), ld8(&a))) }
+            } else {
+                Portable::neg(a)
+            }
+        }
+        #[inline(always)]
+        fn copysign<const N: usize>(a: [f64; N], b: [f64; N]) -> [f64; N] {
+            if N == 8 {
+                unsafe {
+                    let sign = _mm512_set1_pd(SIGN);
+                    st8(_mm512_or_pd(
+                        _mm512_andnot_pd(sign, ld8(&a)),
+                        _mm512_and_pd(sign, ld8(&b)),
+                    ))
+                }
+            } else {
+                Portable::copysign(a, b)
+            }
+        }
+        #[inline(always)]
+        fn cmp<const N: usize>(op: Cmp, a: [f64; N], b: [f64; N]) -> u64 {
+            if N == 8 {
+                unsafe {
+                    let (a, b) = (ld8(&a), ld8(&b));
+                    u64::from(match op {
+                        Cmp::Lt => _mm512_cmp_pd_mask::<_CMP_LT_OQ>(a, b),
+                        Cmp::Gt => _mm512_cmp_pd_mask::<_CMP_GT_OQ>(a, b),
+                        Cmp::Ge => _mm512_cmp_pd_mask::<_CMP_GE_OQ>(a, b),
+                        Cmp::Eq => _mm512_cmp_pd_mask::<_CMP_EQ_OQ>(a, b),
+                        Cmp::Unord => _mm512_cmp_pd_mask::<_CMP_UNORD_Q>(a, b),
+                    })
+                }
+            } else {
+                to_mask(Portable::cmp(op, a, b))
+            }
+        }
+        #[inline(always)]
+        fn or<const N: usize>(a: u64, b: u64) -> u64 {
+            a | b
+        }
+        #[inline(always)]
+        fn and<const N: usize>(a: u64, b: u64) -> u64 {
+            a & b
+        }
+        #[inline(always)]
+        fn not<const N: usize>(a: u64) -> u64 {
+            !a & (u64::MAX >> (64 - N))
+        }
+        #[inline(always)]
+        fn none<const N: usize>() -> u64 {
+            0
+        }
+        #[inline(always)]
+        fn select<const N: usize>(m: u64, a: [f64; N], b: [f64; N]) -> [f64; N] {
+            if N == 8 {
+                // Lanes whose bit is set take `a`.
+                unsafe { st8(_mm512_mask_blend_pd(m as u8, ld8(&b), ld8(&a))) }
+            } else {
+                Portable::select(from_mask(m), a, b)
+            }
+        }
+        #[inline(always)]
+        fn any<const N: usize>(m: u64) -> bool {
+            m != 0
+        }
+        #[inline(always)]
+        fn sin_cos<const N: usize>(x: [f64; N]) -> ([f64; N], [f64; N]) {
+            let (mut s, mut c) = ([0.0; N], [0.0; N]);
+            // SAFETY: a value of `Avx512` means the CPU has AVX-512 F/DQ/VL (module documentation).
+            unsafe { crate::trig::x86_sin_cos_avx512(&x, &mut s, &mut c) };
+            (s, c)
+        }
     }
 }
 
@@ -391,7 +800,7 @@ pub trait Lane<const N: usize> {
     fn splat_from(v: &Self::One) -> Self;
 }
 
-impl<const N: usize> Lane<N> for Lanes<N> {
+impl<const N: usize, I: Isa> Lane<N> for Lanes<N, I> {
     type One = f64;
     #[inline(always)]
     fn get(&self, i: usize) -> f64 {
@@ -403,11 +812,11 @@ impl<const N: usize> Lane<N> for Lanes<N> {
     }
     #[inline(always)]
     fn splat_from(v: &f64) -> Self {
-        Lanes([*v; N])
+        Lanes::new([*v; N])
     }
 }
 
-impl<const N: usize> Lane<N> for V3<Lanes<N>> {
+impl<const N: usize, I: Isa> Lane<N> for V3<Lanes<N, I>> {
     type One = V3<f64>;
     #[inline(always)]
     fn get(&self, i: usize) -> V3<f64> {
@@ -421,7 +830,7 @@ impl<const N: usize> Lane<N> for V3<Lanes<N>> {
     }
     #[inline(always)]
     fn splat_from(v: &V3<f64>) -> Self {
-        V3(v.0.map(Lanes::splat))
+        V3(v.0.map(|x| Lanes::new([x; N])))
     }
 }
 
@@ -430,7 +839,7 @@ impl<const N: usize> Lane<N> for V3<Lanes<N>> {
 #[doc(hidden)]
 macro_rules! lane_struct {
     ($name:ident { $($f:ident),* $(,)? }) => {
-        impl<const N: usize> $crate::real::Lane<N> for $name<$crate::real::Lanes<N>> {
+        impl<const N: usize, I: $crate::real::Isa> $crate::real::Lane<N> for $name<$crate::real::Lanes<N, I>> {
             type One = $name<f64>;
             #[inline(always)]
             fn get(&self, i: usize) -> $name<f64> {
@@ -454,8 +863,8 @@ mod tests {
 
     #[test]
     fn lanes_are_the_scalar_operations() {
-        let a = Lanes([1.5, -2.0, f64::NAN, 0.0]);
-        let b = Lanes([0.25, 3.0, 1.0, -0.0]);
+        let a = Lanes::<4>::new([1.5, -2.0, f64::NAN, 0.0]);
+        let b = Lanes::<4>::new([0.25, 3.0, 1.0, -0.0]);
         for i in 0..4 {
             let (x, y) = (a.0[i], b.0[i]);
             assert_eq!((a + b).0[i].to_bits(), (x + y).to_bits());
@@ -471,6 +880,93 @@ mod tests {
         }
         assert!(Lanes::<4>::any(a.is_nan()));
         assert!(!Lanes::<4>::any(b.is_nan()));
+    }
+
+    /// The explicit AVX2 / AVX-512 lanes give the portable lanes' bits for every operation,
+    /// special values included (run on the instruction sets this CPU has).
+    #[cfg(target_arch = "x86_64")]
+    #[test]
+    fn explicit_instruction_sets_match_the_portable_lanes() {
+        use crate::trig::CpuPath;
+        let special = [
+            0.0,
+            -0.0,
+            1.0,
+            -1.5,
+            1e-310,
+            -1e300,
+            f64::INFINITY,
+            f64::NEG_INFINITY,
+            f64::NAN,
+            3.25,
+        ];
+        let mut vals = Vec::new();
+        for &a in &special {
+            for &b in &special {
+                vals.push((a, b));
+            }
+        }
+        fn check<I: Isa, const N: usize>(vals: &[(f64, f64)]) {
+            for chunk in vals.chunks(N) {
+                let mut a = [0.5; N];
+                let mut b = [0.25; N];
+                for (k, &(x, y)) in chunk.iter().enumerate() {
+                    a[k] = x;
+                    b[k] = y;
+                }
+                let (la, lb) = (Lanes::<N, I>::new(a), Lanes::<N, I>::new(b));
+                let (pa, pb) = (Lanes::<N, Portable>::new(a), Lanes::<N, Portable>::new(b));
+                let same = |x: Lanes<N, I>, y: Lanes<N, Portable>, what: &str| {
+                    for k in 0..N {
+                        assert_eq!(x.0[k].to_bits(), y.0[k].to_bits(), "{what} lane {k}: {a:?} {b:?}");
+                    }
+                };
+                same(la + lb, pa + pb, "add");
+                same(la - lb, pa - pb, "sub");
+                same(la * lb, pa * pb, "mul");
+                same(la / lb, pa / pb, "div");
+                same(-la, -pa, "neg");
+                same(la.abs(), pa.abs(), "abs");
+                same(la.copysign(lb), pa.copysign(pb), "copysign");
+                same(
+                    la.clamp_sym(Lanes::splat(1.0)),
+                    pa.clamp_sym(Lanes::splat(1.0)),
+                    "clamp",
+                );
+                for (m, pm, what) in [
+                    (la.lt(lb), pa.lt(pb), "lt"),
+                    (la.gt(lb), pa.gt(pb), "gt"),
+                    (la.ge(lb), pa.ge(pb), "ge"),
+                    (la.eq(lb), pa.eq(pb), "eq"),
+                    (
+                        <Lanes<N, I> as Real>::is_nan(la),
+                        <Lanes<N, Portable> as Real>::is_nan(pa),
+                        "nan",
+                    ),
+                ] {
+                    same(Lanes::select(m, la, lb), Lanes::select(pm, pa, pb), what);
+                    same(
+                        Lanes::select(Lanes::<N, I>::not(m), la, lb),
+                        Lanes::select(Lanes::<N, Portable>::not(pm), pa, pb),
+                        what,
+                    );
+                    assert_eq!(Lanes::<N, I>::any(m), Lanes::<N, Portable>::any(pm), "{what}");
+                }
+                let (s, c) = la.sin_cos();
+                let (ps, pc) = pa.sin_cos();
+                same(s, ps, "sin");
+                same(c, pc, "cos");
+            }
+        }
+        let paths = CpuPath::available();
+        if paths.contains(&CpuPath::Avx2) {
+            check::<x86::Avx2, 4>(&vals);
+            check::<x86::Avx2, 3>(&vals); // the portable fallback of another width
+        }
+        if paths.contains(&CpuPath::Avx512) {
+            check::<x86::Avx512, 8>(&vals);
+            check::<x86::Avx512, 5>(&vals);
+        }
     }
 
     #[test]

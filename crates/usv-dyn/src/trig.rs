@@ -326,6 +326,26 @@ fn atan_chunks<const N: usize>(x: &[f64], y: &mut [f64]) {
     }
 }
 
+/// The AVX2 slice loop of [`sin_cos_slice_on`], for the lane kernel.
+///
+/// # Safety
+/// The CPU must have AVX2.
+#[cfg(target_arch = "x86_64")]
+#[inline(never)]
+pub(crate) unsafe fn x86_sin_cos_avx2(x: &[f64], s: &mut [f64], c: &mut [f64]) {
+    x86::sin_cos_avx2(x, s, c);
+}
+
+/// The AVX-512 slice loop of [`sin_cos_slice_on`], for the lane kernel.
+///
+/// # Safety
+/// The CPU must have AVX-512 F, DQ and VL.
+#[cfg(target_arch = "x86_64")]
+#[inline(never)]
+pub(crate) unsafe fn x86_sin_cos_avx512(x: &[f64], s: &mut [f64], c: &mut [f64]) {
+    x86::sin_cos_avx512(x, s, c);
+}
+
 #[cfg(target_arch = "x86_64")]
 mod x86 {
     //! The lane loops compiled for wider instruction sets. No `fma` feature is enabled, so the

@@ -109,7 +109,7 @@ impl StateFeedback for PyLaw<'_> {
                 message: "reset() failed".into(),
             });
         }
-        if step % SIGNAL_CHECK_EVERY == 0 {
+        if step.is_multiple_of(SIGNAL_CHECK_EVERY) {
             if let Err(e) = py.check_signals() {
                 return Err(self.fail(t, e, "interrupted"));
             }

@@ -492,11 +492,11 @@ fn barrier_arg<T: Real>(
                     return Err(barrier_error(t, z[i].first(), b[i].first(), sig(i)));
                 }
             }
-            Ok((z, [T::NONE; 3]))
+            Ok((z, [T::none(); 3]))
         }
         BarrierMode::Guarded { .. } => {
             let mut zc = z;
-            let mut clamped = [T::NONE; 3];
+            let mut clamped = [T::none(); 3];
             for i in 0..3 {
                 let over = z[i].abs().gt(lim[i]);
                 zc[i] = T::select(over, lim[i].copysign(z[i]), z[i]);

@@ -54,6 +54,9 @@ impl Disturbance for AnyDisturbance {
             _ => Ok(()),
         }
     }
+    fn is_zero(&self) -> bool {
+        matches!(self, AnyDisturbance::None(_))
+    }
     fn has_current(&self) -> bool {
         match self {
             AnyDisturbance::Sea(d) => d.has_current(),

@@ -41,6 +41,11 @@ pub trait Disturbance {
     fn has_current(&self) -> bool {
         false
     }
+    /// Whether [`Disturbance::force`] is zero at every time and state (then a simulator may
+    /// skip asking).
+    fn is_zero(&self) -> bool {
+        false
+    }
 }
 
 /// Which frame a force vector is given in. Earth-frame forces are rotated into the body frame

@@ -10,6 +10,9 @@ use crate::error::{check, Result};
 pub struct NoDisturbance;
 
 impl Disturbance for NoDisturbance {
+    fn is_zero(&self) -> bool {
+        true
+    }
     #[inline]
     fn force(&mut self, _t: f64, _eta: &Vector3<f64>, _nu: &Vector3<f64>) -> Vector3<f64> {
         Vector3::zeros()

@@ -199,7 +199,7 @@ impl<C: Controller, R: Guidance, D: Disturbance> Simulation<C, R, D> {
                 sys.plant.saturation.active(&out.tau),
                 if last { 0.0 } else { cfg.dt },
             );
-            if last || step % k == 0 {
+            if last || step.is_multiple_of(k) {
                 let nu_d = rotation(rf.pos[2]).transpose() * rf.vel;
                 observer.observe(&Sample {
                     t,
@@ -216,7 +216,7 @@ impl<C: Controller, R: Guidance, D: Disturbance> Simulation<C, R, D> {
             if last {
                 break;
             }
-            if step % CANCEL_CHECK_EVERY == 0 {
+            if step.is_multiple_of(CANCEL_CHECK_EVERY) {
                 if let Some(flag) = cancel {
                     if flag.load(Ordering::Relaxed) {
                         return Err(UsvError::Cancelled { t });

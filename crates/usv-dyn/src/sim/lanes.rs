@@ -4,7 +4,7 @@
 //! Every lane computes exactly what [`Simulation::run`] computes for its run, operation for
 //! operation: the law ([`blf_law`]), the plant ([`rates_still_water`]), the saturation
 //! ([`saturate`]) and `J(psi)` ([`Rot`]) are the same generic functions at `T = f64` and at
-//! `T = Lanes<N>`, the RK4 combination is written in the same order, and the reference and
+//! `T = Lanes<N, I>`, the RK4 combination is written in the same order, and the reference and
 //! the disturbance are evaluated lane by lane by the run's own (scalar) objects. So a run's
 //! result is bit for bit the same alone or in a batch, at any lane position, on any thread
 //! count and on any of the instruction sets (see `tests/same_answer.rs`).
@@ -37,7 +37,7 @@ use crate::error::{Result, UsvError};
 use crate::guidance::Guidance;
 use crate::integrator::OdeState;
 use crate::plant::rates_still_water;
-use crate::real::{Lane, Lanes, Real, V3};
+use crate::real::{Isa, Lane, Lanes, Portable, Real, V3};
 use crate::reference::RefSample;
 use crate::saturation::saturate;
 use crate::trig::CpuPath;
@@ -94,7 +94,7 @@ pub fn run_lanes<R, D>(
     done: Option<&AtomicUsize>,
 ) -> Vec<LaneResult<R>>
 where
-    R: Guidance + Clone,
+    R: Guidance + Clone + PartialEq,
     D: Disturbance + Clone,
 {
     let best = CpuPath::detect();
@@ -134,7 +134,7 @@ where
         #[cfg(target_arch = "x86_64")]
         // SAFETY: as above.
         CpuPath::Avx2 => unsafe { x86::run_avx2(key, &mut queue) },
-        _ => run_group::<2, R, D>(key, &mut queue),
+        _ => run_group::<2, Portable, R, D>(key, &mut queue),
     }
     results
         .into_iter()
@@ -148,16 +148,19 @@ mod x86 {
     use super::*;
 
     #[target_feature(enable = "avx2")]
-    pub(super) unsafe fn run_avx2<R: Guidance + Clone, D: Disturbance + Clone>(key: LaneKey, q: &mut Queue<'_, R, D>) {
-        run_group::<4, R, D>(key, q);
-    }
-
-    #[target_feature(enable = "avx512f,avx512dq,avx512vl")]
-    pub(super) unsafe fn run_avx512<R: Guidance + Clone, D: Disturbance + Clone>(
+    pub(super) unsafe fn run_avx2<R: Guidance + Clone + PartialEq, D: Disturbance + Clone>(
         key: LaneKey,
         q: &mut Queue<'_, R, D>,
     ) {
-        run_group::<8, R, D>(key, q);
+        run_group::<4, crate::real::x86::Avx2, R, D>(key, q);
+    }
+
+    #[target_feature(enable = "avx512f,avx512dq,avx512vl")]
+    pub(super) unsafe fn run_avx512<R: Guidance + Clone + PartialEq, D: Disturbance + Clone>(
+        key: LaneKey,
+        q: &mut Queue<'_, R, D>,
+    ) {
+        run_group::<8, crate::real::x86::Avx512, R, D>(key, q);
     }
 }
 
@@ -168,7 +171,7 @@ pub fn run_lanes_exact<const N: usize, R, D>(
     record: &[bool],
 ) -> Vec<LaneResult<R>>
 where
-    R: Guidance + Clone,
+    R: Guidance + Clone + PartialEq,
     D: Disturbance + Clone,
 {
     let n = sims.len();
@@ -188,7 +191,7 @@ where
         done: None,
         results: &mut results,
     };
-    run_group::<N, R, D>(key, &mut queue);
+    run_group::<N, Portable, R, D>(key, &mut queue);
     results.into_iter().map(|r| r.expect("every run ends")).collect()
 }
 
@@ -285,7 +288,7 @@ struct Consts<T> {
     tau_max: V3<T>,
 }
 
-impl<const N: usize> Lane<N> for Consts<Lanes<N>> {
+impl<const N: usize, I: Isa> Lane<N> for Consts<Lanes<N, I>> {
     type One = Consts<f64>;
     #[inline(always)]
     fn get(&self, i: usize) -> Consts<f64> {
@@ -328,6 +331,11 @@ struct Slot<R: Guidance, D> {
     share: bool,
     /// The last reference sample (before the heading branch is chosen) and its time.
     cache: (f64, RefSample),
+    /// The disturbance is zero (not asked for).
+    still: bool,
+    /// The first live lane before this one with an equal reference: at equal times its sample
+    /// is this lane's.
+    twin: Option<usize>,
     /// The step whose sample went to the metrics and the recording (each goes once, even when
     /// the step's first stage is computed again because another lane's run ended).
     seen: u64,
@@ -340,21 +348,24 @@ impl<R: Guidance, D: Disturbance> Slot<R, D> {
 }
 
 /// The lane group: `N` slots (a `None` slot shadows lane `src[i]`) and the packed data.
-struct Group<const N: usize, R: Guidance, D> {
+struct Group<const N: usize, I: Isa, R: Guidance, D> {
     key: LaneKey,
     options: BlfOptions,
     slots: Vec<Option<Slot<R, D>>>,
     /// The lane whose run a lane computes: itself, or the live lane it shadows.
     src: [usize; N],
-    x: State<Lanes<N>>,
-    c: Consts<Lanes<N>>,
+    x: State<Lanes<N, I>>,
+    c: Consts<Lanes<N, I>>,
     /// Every live lane's law model is its plant's vessel.
     share_all: bool,
 }
 
 /// Run everything in `q` with `N` lanes.
 #[inline(always)]
-fn run_group<const N: usize, R: Guidance + Clone, D: Disturbance + Clone>(key: LaneKey, q: &mut Queue<'_, R, D>) {
+fn run_group<const N: usize, I: Isa, R: Guidance + Clone + PartialEq, D: Disturbance + Clone>(
+    key: LaneKey,
+    q: &mut Queue<'_, R, D>,
+) {
     let (slot0, x0, c0) = loop {
         let Some((job, sim)) = q.pop() else { return };
         match start(job, sim, q.record[job]) {
@@ -363,7 +374,7 @@ fn run_group<const N: usize, R: Guidance + Clone, D: Disturbance + Clone>(key: L
         }
     };
     let options = *slot0.sim.system.controller.options();
-    let mut g = Group::<N, R, D> {
+    let mut g = Group::<N, I, R, D> {
         key,
         options,
         slots: (0..N).map(|_| None).collect(),
@@ -430,12 +441,17 @@ fn start<R: Guidance, D: Disturbance>(
         share,
         cache: (f64::NAN, RefSample::default()),
         seen: u64::MAX,
+        still: sim.system.plant.disturbance.is_zero(),
+        twin: None,
         acc,
         rec,
         sim,
     };
     Ok((slot, x, c))
 }
+
+/// The reference and the law's output at a stage.
+type LawAt<const N: usize, I> = (RefLanes<Lanes<N, I>>, LawOutput<Lanes<N, I>>);
 
 /// What the first stage of a step gives: `J(psi)`, the reference and the law's output.
 struct Stage1<T> {
@@ -444,7 +460,7 @@ struct Stage1<T> {
     out: LawOutput<T>,
 }
 
-impl<const N: usize, R: Guidance + Clone, D: Disturbance + Clone> Group<N, R, D> {
+impl<const N: usize, I: Isa, R: Guidance + Clone + PartialEq, D: Disturbance + Clone> Group<N, I, R, D> {
     /// Start the next run of the queue in lane `i` (none left: the lane stays empty).
     fn fill(&mut self, i: usize, q: &mut Queue<'_, R, D>) {
         while let Some((job, sim)) = q.pop() {
@@ -476,6 +492,15 @@ impl<const N: usize, R: Guidance + Clone, D: Disturbance + Clone> Group<N, R, D>
             }
         }
         self.share_all = self.slots.iter().flatten().all(|s| s.share);
+        for i in 0..N {
+            let twin = (0..i).find(|&j| match (&self.slots[j], &self.slots[i]) {
+                (Some(a), Some(b)) => a.sim.system.reference == b.sim.system.reference,
+                _ => false,
+            });
+            if let Some(s) = self.slots[i].as_mut() {
+                s.twin = twin;
+            }
+        }
     }
 
     /// End lane `i`'s run with `result` and refill the lane from the queue.
@@ -508,20 +533,30 @@ impl<const N: usize, R: Guidance + Clone, D: Disturbance + Clone> Group<N, R, D>
     /// The reference of every lane at its time `t[i]`, in the branch its heading asks for
     /// ([`crate::sim::ClosedLoop::reference_at`], lane by lane, with the same one-entry cache).
     #[inline(always)]
-    fn reference(&mut self, t: &Lanes<N>, x: &State<Lanes<N>>) -> RefLanes<Lanes<N>> {
-        let mut rf = RefLanes::<Lanes<N>>::splat_from(&RefLanes::of(&RefSample::default()));
+    fn reference(&mut self, t: &Lanes<N, I>, x: &State<Lanes<N, I>>) -> RefLanes<Lanes<N, I>> {
+        let mut rf = RefLanes::<Lanes<N, I>>::splat_from(&RefLanes::of(&RefSample::default()));
+        // A time-only reference ignores the state (`lane_compatible`).
+        let zero = Vector3::zeros();
         for i in 0..N {
             if self.src[i] != i {
                 continue;
             }
-            let s = self.slots[i].as_mut().expect("a live lane");
             let ti = t.0[i];
+            let twin = self.slots[i].as_ref().expect("a live lane").twin;
+            let shared = twin
+                .and_then(|j| self.slots[j].as_ref())
+                .filter(|s| s.cache.0.to_bits() == ti.to_bits())
+                .map(|s| s.cache);
+            let s = self.slots[i].as_mut().expect("a live lane");
             if s.cache.0.to_bits() != ti.to_bits() {
-                let one = x.get(i);
-                let (eta, nu) = (one.eta.to_vector(), one.nu.to_vector());
-                let mut dxg = <R::State as OdeState>::zero();
-                let xg = <R::State as OdeState>::zero();
-                s.cache = (ti, s.sim.system.reference.guide(ti, &eta, &nu, &xg, &mut dxg));
+                s.cache = match shared {
+                    Some(c) => c,
+                    None => {
+                        let mut dxg = <R::State as OdeState>::zero();
+                        let xg = <R::State as OdeState>::zero();
+                        (ti, s.sim.system.reference.guide(ti, &zero, &zero, &xg, &mut dxg))
+                    }
+                };
             }
             let mut sample = s.cache.1;
             s.sim.config.heading_error.apply(x.eta[2].0[i], &mut sample);
@@ -538,13 +573,16 @@ impl<const N: usize, R: Guidance + Clone, D: Disturbance + Clone> Group<N, R, D>
 
     /// The disturbance force of every lane at `(t[i], x[i])` (`PlantModel::force`).
     #[inline(always)]
-    fn force(&mut self, t: &Lanes<N>, x: &State<Lanes<N>>) -> V3<Lanes<N>> {
-        let mut h = V3::<Lanes<N>>::zeros();
+    fn force(&mut self, t: &Lanes<N, I>, x: &State<Lanes<N, I>>) -> V3<Lanes<N, I>> {
+        let mut h = V3::<Lanes<N, I>>::zeros();
         for i in 0..N {
             if self.src[i] != i {
                 continue;
             }
             let s = self.slots[i].as_mut().expect("a live lane");
+            if s.still {
+                continue; // H = 0, as `NoDisturbance::force` gives
+            }
             let one = x.get(i);
             let f = s
                 .sim
@@ -565,12 +603,7 @@ impl<const N: usize, R: Guidance + Clone, D: Disturbance + Clone> Group<N, R, D>
 
     /// The law at a stage: `rot = J(psi)` given.
     #[inline(always)]
-    fn law(
-        &mut self,
-        t: &Lanes<N>,
-        x: &State<Lanes<N>>,
-        rot: &Rot<Lanes<N>>,
-    ) -> Result<(RefLanes<Lanes<N>>, LawOutput<Lanes<N>>)> {
+    fn law(&mut self, t: &Lanes<N, I>, x: &State<Lanes<N, I>>, rot: &Rot<Lanes<N, I>>) -> Result<LawAt<N, I>> {
         let rf = self.reference(t, x);
         let out = blf_law(
             &self.c.law,
@@ -592,14 +625,14 @@ impl<const N: usize, R: Guidance + Clone, D: Disturbance + Clone> Group<N, R, D>
     #[inline(always)]
     fn deriv(
         &mut self,
-        t: &Lanes<N>,
-        x: &State<Lanes<N>>,
-        rot: &Rot<Lanes<N>>,
-        out: &LawOutput<Lanes<N>>,
-    ) -> Result<State<Lanes<N>>> {
+        t: &Lanes<N, I>,
+        x: &State<Lanes<N, I>>,
+        rot: &Rot<Lanes<N, I>>,
+        out: &LawOutput<Lanes<N, I>>,
+    ) -> Result<State<Lanes<N, I>>> {
         let mut probe =
             out.tau[0].nan_unless_finite() + out.tau[1].nan_unless_finite() + out.tau[2].nan_unless_finite();
-        if Lanes::any(probe.is_nan()) {
+        if <Lanes<N, I> as Real>::any(probe.is_nan()) {
             return Err(non_finite_tau(t.0[0]));
         }
         let tau_sat = saturate(out.tau, self.c.tau_max);
@@ -612,7 +645,7 @@ impl<const N: usize, R: Guidance + Clone, D: Disturbance + Clone> Group<N, R, D>
         for v in [h[1], h[2], nu_dot[0], nu_dot[1], nu_dot[2]] {
             probe = probe + v.nan_unless_finite();
         }
-        if Lanes::any(probe.is_nan()) {
+        if <Lanes<N, I> as Real>::any(probe.is_nan()) {
             let (h0, n0) = (h.get(0), nu_dot.get(0));
             let rates = Vector6::new(0.0, 0.0, 0.0, n0[0], n0[1], n0[2]);
             return Err(non_finite_stage(t.0[0], &h0.to_vector(), &rates));
@@ -628,7 +661,7 @@ impl<const N: usize, R: Guidance + Clone, D: Disturbance + Clone> Group<N, R, D>
     /// The first stage of a step: the law at the step's start, checked as the driver checks the
     /// recorded output.
     #[inline(always)]
-    fn stage1(&mut self, t: &Lanes<N>) -> Result<Stage1<Lanes<N>>> {
+    fn stage1(&mut self, t: &Lanes<N, I>) -> Result<Stage1<Lanes<N, I>>> {
         let x = self.x;
         let rot = Rot::new(x.eta[2]);
         let (rf, out) = self.law(t, &x, &rot)?;
@@ -636,7 +669,7 @@ impl<const N: usize, R: Guidance + Clone, D: Disturbance + Clone> Group<N, R, D>
         for v in [out.tau, out.z1, out.z2, out.alpha] {
             probe = probe + v[0].nan_unless_finite() + v[1].nan_unless_finite() + v[2].nan_unless_finite();
         }
-        if Lanes::any(probe.is_nan()) {
+        if <Lanes<N, I> as Real>::any(probe.is_nan()) {
             // Lane 0's error when it is the culprit (always, for a lane alone).
             let o = output_of(&out, 0);
             check_output(t.0[0], &o)?;
@@ -649,11 +682,11 @@ impl<const N: usize, R: Guidance + Clone, D: Disturbance + Clone> Group<N, R, D>
     #[inline(always)]
     fn stages(
         &mut self,
-        t: &Lanes<N>,
-        t_next: &Lanes<N>,
-        dt: &Lanes<N>,
-        s1: &Stage1<Lanes<N>>,
-    ) -> Result<State<Lanes<N>>> {
+        t: &Lanes<N, I>,
+        t_next: &Lanes<N, I>,
+        dt: &Lanes<N, I>,
+        s1: &Stage1<Lanes<N, I>>,
+    ) -> Result<State<Lanes<N, I>>> {
         let x = self.x;
         let k1 = self.deriv(t, &x, &s1.rot, &s1.out)?;
         let h2 = *dt * 0.5;
@@ -668,7 +701,7 @@ impl<const N: usize, R: Guidance + Clone, D: Disturbance + Clone> Group<N, R, D>
         let h6 = *dt / 6.0;
         let h3 = h6 * 2.0;
         let xn = x.axpy(h6, &k1).axpy(h3, &k2).axpy(h3, &k3).axpy(h6, &k4);
-        if Lanes::any(xn.probe().is_nan()) {
+        if <Lanes<N, I> as Real>::any(xn.probe().is_nan()) {
             let one = xn.get(0);
             let cl = ClosedLoopState {
                 plant: Vector6::new(one.eta[0], one.eta[1], one.eta[2], one.nu[0], one.nu[1], one.nu[2]),
@@ -684,11 +717,11 @@ impl<const N: usize, R: Guidance + Clone, D: Disturbance + Clone> Group<N, R, D>
     #[inline(always)]
     fn stage(
         &mut self,
-        t: &Lanes<N>,
-        x: &State<Lanes<N>>,
-        psi0: Lanes<N>,
-        base: &Rot<Lanes<N>>,
-    ) -> Result<State<Lanes<N>>> {
+        t: &Lanes<N, I>,
+        x: &State<Lanes<N, I>>,
+        psi0: Lanes<N, I>,
+        base: &Rot<Lanes<N, I>>,
+    ) -> Result<State<Lanes<N, I>>> {
         let rot = Rot::near(x.eta[2], psi0, base);
         let (_, out) = self.law(t, x, &rot)?;
         self.deriv(t, x, &rot, &out)
@@ -708,10 +741,11 @@ impl<const N: usize, R: Guidance + Clone, D: Disturbance + Clone> Group<N, R, D>
         r
     }
 
-    /// One step of every lane.
+    /// One step of every lane (inlined into the instruction-set-specific entry points).
+    #[inline(always)]
     fn step(&mut self, q: &mut Queue<'_, R, D>) {
         let (t, t_next, dt) = self.times();
-        let (t, t_next, dt) = (Lanes(t), Lanes(t_next), Lanes(dt));
+        let (t, t_next, dt) = (Lanes::new(t), Lanes::new(t_next), Lanes::new(dt));
         let s1 = match self.stage1(&t) {
             Ok(s1) => s1,
             Err(group_error) => {
@@ -719,7 +753,7 @@ impl<const N: usize, R: Guidance + Clone, D: Disturbance + Clone> Group<N, R, D>
                 let mut failed = Vec::new();
                 for i in 0..N {
                     if self.src[i] == i {
-                        let ti = Lanes::splat(t.0[i]);
+                        let ti = Lanes::<N, I>::splat(t.0[i]);
                         if let Err(e) = self.alone(i, |g| g.stage1(&ti).map(drop)) {
                             failed.push((i, e));
                         }
@@ -761,7 +795,7 @@ impl<const N: usize, R: Guidance + Clone, D: Disturbance + Clone> Group<N, R, D>
                 if last { 0.0 } else { dt.0[i] },
             );
             if let Some(rec) = s.rec.as_mut() {
-                if last || s.k % s.sim.config.record_every == 0 {
+                if last || s.k.is_multiple_of(s.sim.config.record_every) {
                     let rf = s1.rf.get(i);
                     let reference = RefSample {
                         pos: rf.pos.to_vector(),
@@ -801,7 +835,7 @@ impl<const N: usize, R: Guidance + Clone, D: Disturbance + Clone> Group<N, R, D>
                 ended = true;
                 continue;
             }
-            if s.k % CANCEL_CHECK_EVERY == 0 && q.cancel.is_some_and(|c| c.load(Ordering::Relaxed)) {
+            if s.k.is_multiple_of(CANCEL_CHECK_EVERY) && q.cancel.is_some_and(|c| c.load(Ordering::Relaxed)) {
                 self.end(i, Err(UsvError::Cancelled { t: ti }), q);
                 ended = true;
             }
@@ -826,7 +860,11 @@ impl<const N: usize, R: Guidance + Clone, D: Disturbance + Clone> Group<N, R, D>
                     if self.src[i] != i {
                         continue;
                     }
-                    let (ti, ni, di) = (Lanes::splat(t.0[i]), Lanes::splat(t_next.0[i]), Lanes::splat(dt.0[i]));
+                    let (ti, ni, di) = (
+                        Lanes::<N, I>::splat(t.0[i]),
+                        Lanes::<N, I>::splat(t_next.0[i]),
+                        Lanes::<N, I>::splat(dt.0[i]),
+                    );
                     let r = self.alone(i, |g| {
                         let s1 = g.stage1(&ti)?;
                         g.stages(&ti, &ni, &di, &s1)
@@ -855,8 +893,8 @@ fn out_xc(x: &State<f64>) -> Vector2<f64> {
 }
 
 /// Lane `i` of a law output, as the scalar path's [`ControlOutput`].
-fn output_of<const N: usize>(out: &LawOutput<Lanes<N>>, i: usize) -> ControlOutput<Vector2<f64>> {
-    let v = |a: &V3<Lanes<N>>| Vector3::new(a[0].0[i], a[1].0[i], a[2].0[i]);
+fn output_of<const N: usize, I: Isa>(out: &LawOutput<Lanes<N, I>>, i: usize) -> ControlOutput<Vector2<f64>> {
+    let v = |a: &V3<Lanes<N, I>>| Vector3::new(a[0].0[i], a[1].0[i], a[2].0[i]);
     ControlOutput {
         tau: v(&out.tau),
         dxc: Vector2::new(out.dxc[0].0[i], out.dxc[1].0[i]),
