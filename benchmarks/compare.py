@@ -802,6 +802,17 @@ def benchmarks(
         "simulate": lambda: usvdyn.simulate(sc),
         "simulate_many": lambda: usvdyn.simulate_many(batch, threads=1, record="metrics", progress=False),
     }
+    # The SIMD lanes across runs: a batch of 16 different runs (initial x 1 mm apart) per path.
+    n_lanes = 16
+    lane_batch = [
+        dataclasses.replace(sc, initial=dataclasses.replace(sc.initial, eta=(sc.initial.eta[0] + 1e-3 * k, *sc.initial.eta[1:])))
+        for k in range(n_lanes)
+    ]
+    lane_paths = ["off", *usvdyn.cpu_paths()]
+    for p in lane_paths:
+        fast[f"lanes {p}"] = lambda p=p: usvdyn.simulate_many(
+            lane_batch, threads=1, record="metrics", progress=False, lanes=p
+        )
     if have_numba:
         fast["numba"] = lambda: run_numba(model)
     for fn in fast.values():  # warm-up
@@ -816,6 +827,15 @@ def benchmarks(
             n * n_batch,
         )
     )
+    for p in lane_paths:
+        rows.append(
+            summarize(
+                f"engine lanes={p}",
+                f"simulate_many({n_lanes} runs, threads=1, record='metrics', lanes={p!r})",
+                times[f"lanes {p}"],
+                n * n_lanes,
+            )
+        )
     if have_numba:
         rows.append(summarize("numba @njit", "RK4 + law, scalar code, recorded", times["numba"], n))
         rows[-1]["compile_s"] = numba_compile_s

@@ -3,19 +3,20 @@
     pip install matplotlib numba           # optional: without them the figure / numba line is skipped
     python benchmarks/figure.py [--anchors DIR] [--out benchmarks/speed.png] [--json PATH]
 
-For batch sizes 1, 2, 4, ..., 32 of the paper scenario (40 s, metrics only), times
-``usvdyn.simulate_many(batch, threads=T, record="metrics")`` for T = 1 and 2 and divides the wall
-time by (runs x steps). The expert numba port and the C ports of ``../shared/anchors/speed`` run one
-trajectory at a time (their time per step does not depend on a batch size): they are drawn as
-horizontal lines. Each point is the best of ``--repeats`` round-robin repeats.
-
-The engine has one CPU path today (scalar code built for the baseline x86-64); the SIMD lane
-kernel (AVX2 / AVX-512 lines) is not built yet, so the figure has no such lines.
+For batch sizes 1, 2, 4, ..., 64 of the paper scenario (40 s, metrics only), times
+``usvdyn.simulate_many(batch, threads=T, record="metrics", lanes=P)`` for T = 1 and 2 and every
+lane path P this CPU has (``"off"``: each run alone in the scalar driver; ``"baseline"``: 2 lanes
+of SSE2; ``"avx2"``: 4 lanes; ``"avx512"``: 8 lanes) and divides the wall time by
+(runs x steps). The runs of a batch differ in their initial x (by 1 mm steps), so no two lanes
+compute the same trajectory. The expert numba port and the C ports of ``../shared/anchors/speed``
+run one trajectory at a time (their time per step does not depend on a batch size): they are
+drawn as horizontal lines. Each point is the best of ``--repeats`` round-robin repeats.
 """
 
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import json
 import os
 import sys
@@ -40,15 +41,22 @@ def main() -> int:
 
     sc = usvdyn.Scenario.paper(duration=args.duration)
     steps = round(args.duration / sc.dt)
-    sizes = [1, 2, 4, 8, 16, 32]
+    sizes = [1, 2, 4, 8, 16, 32, 64]
+    paths = ["off", *usvdyn.cpu_paths()]
     fns: dict[str, Any] = {}
-    for threads in (1, 2):
-        for n in sizes:
-            batch = [sc] * n
-            fns[f"engine t{threads} n{n}"] = (
-                lambda b=batch, th=threads: usvdyn.simulate_many(b, threads=th, record="metrics", progress=False),
-                n,
-            )
+    for path in paths:
+        for threads in (1, 2):
+            for n in sizes:
+                batch = [
+                    dataclasses.replace(sc, initial=dataclasses.replace(sc.initial, eta=(sc.initial.eta[0] + 1e-3 * k, *sc.initial.eta[1:])))
+                    for k in range(n)
+                ]
+                fns[f"{path} t{threads} n{n}"] = (
+                    lambda b=batch, th=threads, p=path: usvdyn.simulate_many(
+                        b, threads=th, record="metrics", progress=False, lanes=p
+                    ),
+                    n,
+                )
     anchors_found = os.path.isfile(os.path.join(args.anchors, "paper_loop_numba.py"))
     c_exes: dict[str, str] = {}
     tmp = tempfile.TemporaryDirectory(prefix="usv-anchors-")
@@ -78,7 +86,9 @@ def main() -> int:
         print(f"{k:<28} {v:8.0f} ns per trajectory-step")
     if args.json:
         with open(args.json, "w", encoding="utf-8") as fh:
-            json.dump({"duration_s": args.duration, "sizes": sizes, "ns_per_trajectory_step": ns}, fh, indent=2)
+            json.dump(
+                {"duration_s": args.duration, "sizes": sizes, "paths": paths, "ns_per_trajectory_step": ns}, fh, indent=2
+            )
     try:
         import matplotlib
 
@@ -87,11 +97,19 @@ def main() -> int:
     except ImportError:
         print("matplotlib is not installed: no figure (pip install matplotlib)")
         return 0
-    fig, ax = plt.subplots(figsize=(8, 4.4))
-    for threads, style in ((1, "o-"), (2, "s-")):
-        ax.plot(
-            sizes, [ns[f"engine t{threads} n{n}"] for n in sizes], style, label=f"engine, scalar, {threads} thread(s)"
-        )
+    fig, ax = plt.subplots(figsize=(8.5, 4.8))
+    names = {"off": "scalar driver", "baseline": "lanes: baseline (2)", "avx2": "lanes: AVX2 (4)", "avx512": "lanes: AVX-512 (8)"}
+    colors = {"off": "tab:blue", "baseline": "tab:green", "avx2": "tab:orange", "avx512": "tab:purple"}
+    for path in paths:
+        for threads, style in ((1, "o-"), (2, "s--")):
+            ax.plot(
+                sizes,
+                [ns[f"{path} t{threads} n{n}"] for n in sizes],
+                style,
+                color=colors[path],
+                label=f"{names[path]}, {threads} thread(s)",
+                ms=4,
+            )
     for k, style in (("expert numba", "--"), *((c, ":") for c in c_exes)):
         if k in ns:
             ax.axhline(ns[k], linestyle=style, color="grey" if k != "expert numba" else "tab:red", lw=1)
@@ -102,7 +120,7 @@ def main() -> int:
     ax.set_ylabel("ns per trajectory-step (wall / (runs x steps))")
     ax.set_title(f"Paper scenario, {args.duration:g} s, metrics only; best of {args.repeats}")
     ax.set_ylim(bottom=0)
-    ax.legend(fontsize=8, loc="lower left")
+    ax.legend(fontsize=7, loc="upper right", ncol=2)
     fig.tight_layout()
     fig.savefig(args.out, dpi=110)
     print(f"figure written to {args.out}")

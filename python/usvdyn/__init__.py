@@ -11,7 +11,7 @@ from __future__ import annotations
 
 from . import _core
 from ._core import RefSample
-from ._sim import RunFailure, simulate, simulate_many, sweep
+from ._sim import RunFailure, cpu_paths, simulate, simulate_many, sweep
 from .comparison import compare
 from .errors import (
     ConstraintViolation,
@@ -94,6 +94,7 @@ __all__ = [
     "Wind",
     "__version__",
     "compare",
+    "cpu_paths",
     "simulate",
     "simulate_many",
     "sweep",

@@ -19,6 +19,7 @@ __all__ = [
     "_bench_rust_batch",
     "_panic_for_test",
     "check_batch",
+    "cpu_paths",
     "dissipativity",
     "paper_spec",
     "simulate",
@@ -38,7 +39,9 @@ def simulate_many(
     threads: int = 0,
     record: bool = True,
     progress: Callable[[int, int], object] | None = None,
+    lanes: str = "auto",
 ) -> list[Any]: ...
+def cpu_paths() -> list[str]: ...
 def check_batch(specs: list[Any], threads: int = 0, record: bool = True) -> None: ...
 def validate(spec: Any) -> None: ...
 def vessel_preset(name: str) -> dict[str, float]: ...

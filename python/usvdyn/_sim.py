@@ -16,7 +16,13 @@ from .errors import UsvError
 from .run import Run
 from .scenario import Scenario
 
-__all__ = ["RunFailure", "run_chunk", "simulate", "simulate_many", "sweep"]
+__all__ = ["Lanes", "RunFailure", "cpu_paths", "run_chunk", "simulate", "simulate_many", "sweep"]
+
+
+def cpu_paths() -> list[str]:
+    """The SIMD lane paths of :func:`simulate_many` this CPU can run, narrowest first:
+    ``"baseline"`` (x86-64 SSE2, 2 lanes), then ``"avx2"`` (4) and ``"avx512"`` (8)."""
+    return list(_core.cpu_paths())
 
 Progress = Callable[[int, int], None]
 #: A user-supplied control law: ``tau = f(t, eta, nu, ref)`` (``ref``: :class:`usvdyn.RefSample`).
@@ -86,10 +92,14 @@ class _Bar:
         self.bar.close()
 
 
-def run_chunk(specs: list[dict[str, Any]], record: bool) -> list[Any]:
+Lanes = Literal["auto", "off", "baseline", "avx2", "avx512"]
+_LANES = ("auto", "off", "baseline", "avx2", "avx512")
+
+
+def run_chunk(specs: list[dict[str, Any]], record: bool, lanes: Lanes = "auto") -> list[Any]:
     """Run a chunk of core scenario dicts in this process (one thread): the task that
     :func:`simulate_many` sends to an executor. Returns raw results or exception instances."""
-    return list(_core.simulate_many(specs, 1, record, None))
+    return list(_core.simulate_many(specs, 1, record, None, lanes))
 
 
 def _progress_callback(progress: bool | Progress | None, total: int) -> Progress | None:
@@ -108,6 +118,7 @@ def _run_on_executor(
     record: bool,
     chunk_size: int | None,
     callback: Progress | None,
+    lanes: Lanes = "auto",
 ) -> list[Any]:
     n = len(specs)
     size = chunk_size if chunk_size is not None else max(1, min(64, n // 16 or 1))
@@ -117,7 +128,7 @@ def _run_on_executor(
     done = 0
     try:
         for start, chunk in chunks:
-            fut = executor.submit(run_chunk, chunk, record)
+            fut = executor.submit(run_chunk, chunk, record, lanes)
             if not isinstance(fut, concurrent.futures.Future):
                 raise bad("executor", executor, f"its submit() returned {short(fut)}, not a concurrent.futures.Future")
             futures[fut] = (start, len(chunk))
@@ -148,6 +159,7 @@ def simulate_many(
     progress: bool | Progress | None = None,
     executor: concurrent.futures.Executor | None = None,
     chunk_size: int | None = None,
+    lanes: Lanes = "auto",
 ) -> list[Run | RunFailure]:
     """Run many scenarios on Rust threads (rayon) with the GIL released.
 
@@ -164,6 +176,13 @@ def simulate_many(
     thread of a worker, and the results are merged in input order; they are identical to the
     in-process run. ``threads`` is ignored then.
 
+    ``lanes``: BLF/QLF scenarios with a time-only reference, no ocean current and the law
+    evaluated at every stage with the implicit nominal solve are integrated several at a time,
+    one per SIMD lane (``"auto"``: the widest this CPU has, 8 with AVX-512, 4 with AVX2, else 2;
+    or ``"baseline"``, ``"avx2"``, ``"avx512"``, which fall back to the widest available;
+    ``"off"``: each run alone). Every choice gives the same results bit for bit, on one
+    machine; only the speed differs. :func:`usvdyn.cpu_paths` lists what this CPU has.
+
     Limits, checked on both paths before any run starts or is sent: ``threads`` <= 256
     (``usvdyn._core.MAX_THREADS``; never more threads than scenarios are started), and with
     ``record="full"`` the recordings of the whole batch <= 4 GiB (:class:`~usvdyn.ResourceLimitError`).
@@ -179,6 +198,8 @@ def simulate_many(
         raise bad("record", record, "must be 'full' or 'metrics'")
     if chunk_size is not None:
         as_int("chunk_size", chunk_size, minimum=1)
+    if not isinstance(lanes, str) or lanes not in _LANES:
+        raise bad("lanes", lanes, "must be one of " + ", ".join(repr(v) for v in _LANES))
     if executor is not None and not isinstance(executor, concurrent.futures.Executor):
         raise bad("executor", executor, "must be a concurrent.futures.Executor (or None for in-process threads)")
     callback = _progress_callback(progress, len(items))
@@ -186,10 +207,10 @@ def simulate_many(
     t0 = time.perf_counter()
     try:
         if executor is None:
-            raw = _core.simulate_many(specs, n_threads, record == "full", callback)  # checks the limits first
+            raw = _core.simulate_many(specs, n_threads, record == "full", callback, lanes)  # checks the limits first
         else:
             _core.check_batch(specs, n_threads, record == "full")
-            raw = _run_on_executor(executor, specs, record == "full", chunk_size, callback)
+            raw = _run_on_executor(executor, specs, record == "full", chunk_size, callback, lanes)
     finally:
         if isinstance(callback, _Bar):
             callback.close()

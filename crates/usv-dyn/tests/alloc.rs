@@ -219,3 +219,36 @@ fn guided_run_allocates_nothing() {
     assert_eq!(rec.cross_track.capacity(), config.samples().unwrap() as usize);
     assert_eq!(sim.system.reference.finished(), Some(sim.system.reference.reached()[5]));
 }
+
+/// The lane kernel allocates per run (its slot, the recording it asked for), never per step: a
+/// batch of 8-lane groups makes the same number of allocations for 1 000 and for 4 000 steps.
+#[test]
+fn lane_kernel_steps_allocate_nothing() {
+    use usv_dyn::sim::lanes::run_lanes;
+    use usv_dyn::spec::ScenarioSpec;
+    use usv_dyn::trig::CpuPath;
+    let sims = |duration: f64| {
+        (0..11)
+            .map(|k| {
+                let mut s = ScenarioSpec::paper();
+                s.duration = duration;
+                s.initial.eta[0] += 1e-3 * k as f64;
+                s.blf_simulation().unwrap().unwrap()
+            })
+            .collect::<Vec<_>>()
+    };
+    for path in CpuPath::available() {
+        for record in [false, true] {
+            let rec = vec![record; 11];
+            let (short_runs, long_runs) = (sims(1.0), sims(4.0));
+            let (a, out_a) = allocations_during(|| run_lanes(short_runs, &rec, Some(path), None, None));
+            let (b, out_b) = allocations_during(|| run_lanes(long_runs, &rec, Some(path), None, None));
+            assert!(out_a.iter().chain(&out_b).all(|r| r.is_ok()));
+            assert_eq!(out_b[0].as_ref().unwrap().1.steps, 4000);
+            assert_eq!(
+                a, b,
+                "{path:?}, record = {record}: allocations grow with the step count"
+            );
+        }
+    }
+}

@@ -230,14 +230,16 @@ fn simulate<'py>(py: Python<'py>, spec: &Bound<'py, PyAny>, record: bool) -> PyR
 /// order, of result dicts or exception instances (a failed run does not stop the others).
 /// `progress(done, total)` is called from the calling thread about every 50 ms.
 #[pyfunction]
-#[pyo3(signature = (specs, threads = 0, record = true, progress = None))]
+#[pyo3(signature = (specs, threads = 0, record = true, progress = None, lanes = "auto"))]
 fn simulate_many<'py>(
     py: Python<'py>,
     specs: &Bound<'py, PyList>,
     threads: usize,
     record: bool,
     progress: Option<Bound<'py, PyAny>>,
+    lanes: &str,
 ) -> PyResult<Bound<'py, PyList>> {
+    let policy = lane_policy(lanes)?;
     let mut parsed = Vec::with_capacity(specs.len());
     for (i, s) in specs.iter().enumerate() {
         parsed.push(parse_spec(py, &s, &format!("scenarios[{i}]"))?);
@@ -247,7 +249,7 @@ fn simulate_many<'py>(
     let progress = progress.map(|p| p.unbind());
     let results = run_interruptible(
         py,
-        |cancel| usv_dyn::batch::run_batch(&parsed, threads, record, Some(cancel), Some(&done)),
+        |cancel| usv_dyn::batch::run_batch_with(&parsed, threads, record, Some(cancel), Some(&done), policy),
         |py| match &progress {
             Some(cb) => cb.call1(py, (done.load(Ordering::Relaxed), total)).map(drop),
             None => Ok(()),
@@ -263,6 +265,37 @@ fn simulate_many<'py>(
         }
     }
     Ok(out)
+}
+
+/// The lane policy named `lanes` ("auto", "off", "baseline", "avx2", "avx512").
+fn lane_policy(lanes: &str) -> PyResult<usv_dyn::batch::LanePolicy> {
+    use usv_dyn::batch::LanePolicy;
+    use usv_dyn::trig::CpuPath;
+    Ok(match lanes {
+        "auto" => LanePolicy::Auto,
+        "off" => LanePolicy::Off,
+        "baseline" => LanePolicy::Path(CpuPath::Baseline),
+        "avx2" => LanePolicy::Path(CpuPath::Avx2),
+        "avx512" => LanePolicy::Path(CpuPath::Avx512),
+        other => {
+            return Err(pyo3::exceptions::PyValueError::new_err(format!(
+                "lanes: {other:?} is not one of 'auto', 'off', 'baseline', 'avx2', 'avx512'"
+            )))
+        }
+    })
+}
+
+/// The lane paths this CPU can run, narrowest first ("baseline", then "avx2", "avx512").
+#[pyfunction]
+fn cpu_paths() -> Vec<&'static str> {
+    usv_dyn::trig::CpuPath::available()
+        .into_iter()
+        .map(|p| match p {
+            usv_dyn::trig::CpuPath::Baseline => "baseline",
+            usv_dyn::trig::CpuPath::Avx2 => "avx2",
+            usv_dyn::trig::CpuPath::Avx512 => "avx512",
+        })
+        .collect()
 }
 
 /// The limits of a batch (thread count, total recording memory), checked before any run is
@@ -375,8 +408,8 @@ fn _panic_for_test(py: Python<'_>) -> PyResult<()> {
 mod _core {
     #[pymodule_export]
     use super::{
-        _bench_rust_batch, _panic_for_test, check_batch, dissipativity, paper_spec, simulate, simulate_many, validate,
-        vessel_preset,
+        _bench_rust_batch, _panic_for_test, check_batch, cpu_paths, dissipativity, paper_spec, simulate, simulate_many,
+        validate, vessel_preset,
     };
 
     #[pymodule_export]
