@@ -6,7 +6,8 @@
 For batch sizes 1, 2, 4, ..., 64 of the paper scenario (40 s, metrics only), times
 ``usvdyn.simulate_many(batch, threads=T, record="metrics", lanes=P)`` for T = 1 and 2 and every
 lane path P this CPU has (``"off"``: each run alone in the scalar driver; ``"baseline"``: 2 lanes
-of SSE2; ``"avx2"``: 4 lanes; ``"avx512"``: 8 lanes) and divides the wall time by
+of SSE2; ``"avx2"``: 4 lanes; ``"avx512"``: 8 lanes; ``"auto"``: the default, which runs a lone
+run alone and up to 4 runs in 4 lanes) and divides the wall time by
 (runs x steps). The runs of a batch differ in their initial x (by 1 mm steps), so no two lanes
 compute the same trajectory. The expert numba port and the C ports of ``../shared/anchors/speed``
 run one trajectory at a time (their time per step does not depend on a batch size): they are
@@ -42,7 +43,7 @@ def main() -> int:
     sc = usvdyn.Scenario.paper(duration=args.duration)
     steps = round(args.duration / sc.dt)
     sizes = [1, 2, 4, 8, 16, 32, 64]
-    paths = ["off", *usvdyn.cpu_paths()]
+    paths = ["off", *usvdyn.cpu_paths(), "auto"]
     fns: dict[str, Any] = {}
     for path in paths:
         for threads in (1, 2):
@@ -98,8 +99,14 @@ def main() -> int:
         print("matplotlib is not installed: no figure (pip install matplotlib)")
         return 0
     fig, ax = plt.subplots(figsize=(8.5, 4.8))
-    names = {"off": "scalar driver", "baseline": "lanes: baseline (2)", "avx2": "lanes: AVX2 (4)", "avx512": "lanes: AVX-512 (8)"}
-    colors = {"off": "tab:blue", "baseline": "tab:green", "avx2": "tab:orange", "avx512": "tab:purple"}
+    names = {
+        "off": "scalar driver",
+        "baseline": "lanes: baseline (2)",
+        "avx2": "lanes: AVX2 (4)",
+        "avx512": "lanes: AVX-512 (8)",
+        "auto": "default (lanes='auto')",
+    }
+    colors = {"off": "tab:blue", "baseline": "tab:green", "avx2": "tab:orange", "avx512": "tab:purple", "auto": "black"}
     for path in paths:
         for threads, style in ((1, "o-"), (2, "s--")):
             ax.plot(
@@ -113,13 +120,13 @@ def main() -> int:
     for k, style in (("expert numba", "--"), *((c, ":") for c in c_exes)):
         if k in ns:
             ax.axhline(ns[k], linestyle=style, color="grey" if k != "expert numba" else "tab:red", lw=1)
-            ax.text(sizes[-1] * 1.15, ns[k], f"{k} ({ns[k]:.0f})", va="center", fontsize=7)
+            ax.text(sizes[-1] * 1.15, ns[k] * (1.04 if k == "expert numba" else 0.97), f"{k} ({ns[k]:.0f})", va="center", fontsize=7)
     ax.set_xscale("log", base=2)
     ax.set_xlim(0.8, sizes[-1] * 8)
     ax.set_xlabel("batch size (runs of the paper scenario)")
     ax.set_ylabel("ns per trajectory-step (wall / (runs x steps))")
     ax.set_title(f"Paper scenario, {args.duration:g} s, metrics only; best of {args.repeats}")
-    ax.set_ylim(bottom=0)
+    ax.set_yscale("log")
     ax.legend(fontsize=7, loc="upper right", ncol=2)
     fig.tight_layout()
     fig.savefig(args.out, dpi=110)

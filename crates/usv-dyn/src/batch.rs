@@ -111,6 +111,21 @@ pub fn run_batch_with(
     Ok(out.into_iter().flatten().collect())
 }
 
+/// The path [`LanePolicy::Auto`] takes for `k` compatible runs on a CPU whose widest path is
+/// `best`; `None`: run them one at a time. A lane group costs about the same per step whether
+/// its lanes are all busy or not (idle lanes shadow a busy one), so a single run goes alone, and
+/// up to 4 runs take 4 lanes rather than 8. Measured on the paper run (BENCHMARKS.md): one run
+/// alone 306 ns per step, a 4-lane AVX2 step ~570 ns, an 8-lane AVX-512 step ~890 ns; the
+/// baseline path's 2 lanes are no faster than one run alone, so a CPU without AVX2 runs alone.
+pub fn auto_path(k: usize, best: CpuPath) -> Option<CpuPath> {
+    match best {
+        _ if k <= 1 => None,
+        CpuPath::Baseline => None,
+        CpuPath::Avx512 if k <= 4 => Some(CpuPath::Avx2),
+        p => Some(p),
+    }
+}
+
 /// One worker's share: compatible runs in lane groups (one per structure), the others alone.
 fn run_chunk(
     specs: &[ScenarioSpec],
@@ -154,8 +169,20 @@ fn run_chunk(
         }
     }
     for (_, ids, sims) in groups {
+        let chosen = match path {
+            Some(p) => Some(p),
+            None => auto_path(sims.len(), CpuPath::detect()),
+        };
+        let Some(chosen) = chosen else {
+            // Narrower than a lane group pays for: each alone (the same bits).
+            for i in ids {
+                results[i] = Some(specs[i].run(record, cancel));
+                count();
+            }
+            continue;
+        };
         let rec = vec![record; sims.len()];
-        for (i, r) in ids.into_iter().zip(run_lanes(sims, &rec, path, cancel, done)) {
+        for (i, r) in ids.into_iter().zip(run_lanes(sims, &rec, Some(chosen), cancel, done)) {
             results[i] = Some(r.map(|(rec, o)| SpecRun::of_blf(rec, o)));
         }
     }
