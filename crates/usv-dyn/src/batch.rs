@@ -30,6 +30,8 @@ where
     let wanted = if threads == 0 { cores } else { threads };
     let pool = rayon::ThreadPoolBuilder::new()
         .num_threads(wanted.min(items.len()).max(1))
+        // The lane kernel's frames are large in unoptimised builds.
+        .stack_size(16 << 20)
         .build()
         .map_err(|e| UsvError::invalid("threads", threads, format!("cannot start thread pool: {e}")))?;
     Ok(pool.install(|| {

@@ -285,10 +285,10 @@ impl Isa for Portable {
     }
 }
 
-/// `N` values side by side, operated on as `I` says. Aligned so that a lane is one vector
-/// register (4: AVX2, 8: AVX-512).
+/// `N` values side by side, operated on as `I` says (loads and stores are unaligned, so the
+/// type needs no alignment beyond `f64`'s and takes no padding on the stack).
 #[derive(Clone, Copy, PartialEq)]
-#[repr(C, align(64))]
+#[repr(C)]
 pub struct Lanes<const N: usize, I: Isa = Portable>(pub [f64; N], pub I);
 
 impl<const N: usize, I: Isa> Debug for Lanes<N, I> {

@@ -20,6 +20,9 @@
 //! lane (a copy whose results are dropped). When any lane fails inside a step, the step is redone
 //! lane by lane, each run alone in the kernel, which gives the failing run the error
 //! [`Simulation::run`] reports (same time, signal and value) and the others their normal step.
+//!
+//! The step is inlined into the instruction-set entry points (`#[inline(always)]`) in optimised
+//! builds only: a debug build keeps separate, smaller stack frames.
 
 use std::sync::atomic::{AtomicBool, AtomicUsize, Ordering};
 
@@ -242,7 +245,7 @@ crate::lane_struct!(State { eta, nu, kh, mh });
 
 impl<T: Real> State<T> {
     /// `self + a x`, in the order of [`crate::integrator::OdeState::axpy`].
-    #[inline(always)]
+    #[cfg_attr(not(debug_assertions), inline(always))]
     fn axpy(&self, a: T, x: &Self) -> Self {
         State {
             eta: V3::new(
@@ -261,7 +264,7 @@ impl<T: Real> State<T> {
     }
 
     /// The sum of `nan_unless_finite` over every component: 0 iff all are finite.
-    #[inline(always)]
+    #[cfg_attr(not(debug_assertions), inline(always))]
     fn probe(&self) -> T {
         let mut p = self.eta[0].nan_unless_finite();
         for v in [
@@ -290,7 +293,7 @@ struct Consts<T> {
 
 impl<const N: usize, I: Isa> Lane<N> for Consts<Lanes<N, I>> {
     type One = Consts<f64>;
-    #[inline(always)]
+    #[cfg_attr(not(debug_assertions), inline(always))]
     fn get(&self, i: usize) -> Consts<f64> {
         Consts {
             plant: self.plant.get(i),
@@ -299,14 +302,14 @@ impl<const N: usize, I: Isa> Lane<N> for Consts<Lanes<N, I>> {
             tau_max: self.tau_max.get(i),
         }
     }
-    #[inline(always)]
+    #[cfg_attr(not(debug_assertions), inline(always))]
     fn set(&mut self, i: usize, v: &Consts<f64>) {
         self.plant.set(i, &v.plant);
         self.model.set(i, &v.model);
         self.law.set(i, &v.law);
         self.tau_max.set(i, &v.tau_max);
     }
-    #[inline(always)]
+    #[cfg_attr(not(debug_assertions), inline(always))]
     fn splat_from(v: &Consts<f64>) -> Self {
         Consts {
             plant: Lane::<N>::splat_from(&v.plant),
@@ -361,7 +364,7 @@ struct Group<const N: usize, I: Isa, R: Guidance, D> {
 }
 
 /// Run everything in `q` with `N` lanes.
-#[inline(always)]
+#[cfg_attr(not(debug_assertions), inline(always))]
 fn run_group<const N: usize, I: Isa, R: Guidance + Clone + PartialEq, D: Disturbance + Clone>(
     key: LaneKey,
     q: &mut Queue<'_, R, D>,
@@ -532,7 +535,7 @@ impl<const N: usize, I: Isa, R: Guidance + Clone + PartialEq, D: Disturbance + C
 
     /// The reference of every lane at its time `t[i]`, in the branch its heading asks for
     /// ([`crate::sim::ClosedLoop::reference_at`], lane by lane, with the same one-entry cache).
-    #[inline(always)]
+    #[cfg_attr(not(debug_assertions), inline(always))]
     fn reference(&mut self, t: &Lanes<N, I>, x: &State<Lanes<N, I>>) -> RefLanes<Lanes<N, I>> {
         let mut rf = RefLanes::<Lanes<N, I>>::splat_from(&RefLanes::of(&RefSample::default()));
         // A time-only reference ignores the state (`lane_compatible`).
@@ -572,7 +575,7 @@ impl<const N: usize, I: Isa, R: Guidance + Clone + PartialEq, D: Disturbance + C
     }
 
     /// The disturbance force of every lane at `(t[i], x[i])` (`PlantModel::force`).
-    #[inline(always)]
+    #[cfg_attr(not(debug_assertions), inline(always))]
     fn force(&mut self, t: &Lanes<N, I>, x: &State<Lanes<N, I>>) -> V3<Lanes<N, I>> {
         let mut h = V3::<Lanes<N, I>>::zeros();
         for i in 0..N {
@@ -602,7 +605,7 @@ impl<const N: usize, I: Isa, R: Guidance + Clone + PartialEq, D: Disturbance + C
     }
 
     /// The law at a stage: `rot = J(psi)` given.
-    #[inline(always)]
+    #[cfg_attr(not(debug_assertions), inline(always))]
     fn law(&mut self, t: &Lanes<N, I>, x: &State<Lanes<N, I>>, rot: &Rot<Lanes<N, I>>) -> Result<LawAt<N, I>> {
         let rf = self.reference(t, x);
         let out = blf_law(
@@ -622,7 +625,7 @@ impl<const N: usize, I: Isa, R: Guidance + Clone + PartialEq, D: Disturbance + C
     }
 
     /// The state derivative for a law output ([`crate::sim::ClosedLoop::deriv_with`]).
-    #[inline(always)]
+    #[cfg_attr(not(debug_assertions), inline(always))]
     fn deriv(
         &mut self,
         t: &Lanes<N, I>,
@@ -660,7 +663,7 @@ impl<const N: usize, I: Isa, R: Guidance + Clone + PartialEq, D: Disturbance + C
 
     /// The first stage of a step: the law at the step's start, checked as the driver checks the
     /// recorded output.
-    #[inline(always)]
+    #[cfg_attr(not(debug_assertions), inline(always))]
     fn stage1(&mut self, t: &Lanes<N, I>) -> Result<Stage1<Lanes<N, I>>> {
         let x = self.x;
         let rot = Rot::new(x.eta[2]);
@@ -679,7 +682,7 @@ impl<const N: usize, I: Isa, R: Guidance + Clone + PartialEq, D: Disturbance + C
     }
 
     /// The rest of the step from `s1` ([`crate::integrator::Rk4::step_with_k1`]): the new state.
-    #[inline(always)]
+    #[cfg_attr(not(debug_assertions), inline(always))]
     fn stages(
         &mut self,
         t: &Lanes<N, I>,
@@ -714,7 +717,7 @@ impl<const N: usize, I: Isa, R: Guidance + Clone + PartialEq, D: Disturbance + C
     }
 
     /// An RK4 stage after the first: `J` by angle addition from the step's first stage.
-    #[inline(always)]
+    #[cfg_attr(not(debug_assertions), inline(always))]
     fn stage(
         &mut self,
         t: &Lanes<N, I>,
@@ -742,7 +745,7 @@ impl<const N: usize, I: Isa, R: Guidance + Clone + PartialEq, D: Disturbance + C
     }
 
     /// One step of every lane (inlined into the instruction-set-specific entry points).
-    #[inline(always)]
+    #[cfg_attr(not(debug_assertions), inline(always))]
     fn step(&mut self, q: &mut Queue<'_, R, D>) {
         let (t, t_next, dt) = self.times();
         let (t, t_next, dt) = (Lanes::new(t), Lanes::new(t_next), Lanes::new(dt));
