@@ -805,7 +805,9 @@ def benchmarks(
     # The SIMD lanes across runs: a batch of 16 different runs (initial x 1 mm apart) per path.
     n_lanes = 16
     lane_batch = [
-        dataclasses.replace(sc, initial=dataclasses.replace(sc.initial, eta=(sc.initial.eta[0] + 1e-3 * k, *sc.initial.eta[1:])))
+        dataclasses.replace(
+            sc, initial=dataclasses.replace(sc.initial, eta=(sc.initial.eta[0] + 1e-3 * k, *sc.initial.eta[1:]))
+        )
         for k in range(n_lanes)
     ]
     lane_paths = ["off", *usvdyn.cpu_paths()]

@@ -49,7 +49,12 @@ def main() -> int:
         for threads in (1, 2):
             for n in sizes:
                 batch = [
-                    dataclasses.replace(sc, initial=dataclasses.replace(sc.initial, eta=(sc.initial.eta[0] + 1e-3 * k, *sc.initial.eta[1:])))
+                    dataclasses.replace(
+                        sc,
+                        initial=dataclasses.replace(
+                            sc.initial, eta=(sc.initial.eta[0] + 1e-3 * k, *sc.initial.eta[1:])
+                        ),
+                    )
                     for k in range(n)
                 ]
                 fns[f"{path} t{threads} n{n}"] = (
@@ -88,7 +93,9 @@ def main() -> int:
     if args.json:
         with open(args.json, "w", encoding="utf-8") as fh:
             json.dump(
-                {"duration_s": args.duration, "sizes": sizes, "paths": paths, "ns_per_trajectory_step": ns}, fh, indent=2
+                {"duration_s": args.duration, "sizes": sizes, "paths": paths, "ns_per_trajectory_step": ns},
+                fh,
+                indent=2,
             )
     try:
         import matplotlib
@@ -120,7 +127,13 @@ def main() -> int:
     for k, style in (("expert numba", "--"), *((c, ":") for c in c_exes)):
         if k in ns:
             ax.axhline(ns[k], linestyle=style, color="grey" if k != "expert numba" else "tab:red", lw=1)
-            ax.text(sizes[-1] * 1.15, ns[k] * (1.04 if k == "expert numba" else 0.97), f"{k} ({ns[k]:.0f})", va="center", fontsize=7)
+            ax.text(
+                sizes[-1] * 1.15,
+                ns[k] * (1.04 if k == "expert numba" else 0.97),
+                f"{k} ({ns[k]:.0f})",
+                va="center",
+                fontsize=7,
+            )
     ax.set_xscale("log", base=2)
     ax.set_xlim(0.8, sizes[-1] * 8)
     ax.set_xlabel("batch size (runs of the paper scenario)")

@@ -24,6 +24,7 @@ def cpu_paths() -> list[str]:
     ``"baseline"`` (x86-64 SSE2, 2 lanes), then ``"avx2"`` (4) and ``"avx512"`` (8)."""
     return list(_core.cpu_paths())
 
+
 Progress = Callable[[int, int], None]
 #: A user-supplied control law: ``tau = f(t, eta, nu, ref)`` (``ref``: :class:`usvdyn.RefSample`).
 Controller = Callable[[float, Any, Any, Any], Any]
