@@ -80,6 +80,7 @@ pub mod guidance;
 pub mod integrator;
 pub mod plant;
 pub mod plant_batch;
+pub(crate) mod plant_lanes;
 pub mod random;
 pub mod real;
 pub mod reference;

@@ -228,6 +228,34 @@ impl<D: Disturbance> Plant<D> {
     pub fn step(&mut self, tau: &Vector3<f64>, dt: f64) -> Result<()> {
         check::finite3("tau", tau)?;
         check::positive("dt", dt)?;
+        let grid = self.next_time(dt)?;
+        let tau_sat = self.model.saturation.apply(tau);
+        let mut x = self.x;
+        // k1 with H at the step's start, kept as "the disturbance of the last step".
+        let h = self.model.force(self.t, &x);
+        let rot = Rot::new(x[2]);
+        let k1 = self.model.rates_with_force(self.t, &x, &rot.matrix(), &tau_sat, &h);
+        // Stage buffers on the stack: a plant stays small (a batch of many fits in cache).
+        let mut rk4 = Rk4::new();
+        rk4.set_k1(k1);
+        let mut held = Held {
+            model: &mut self.model,
+            tau_sat,
+            base: (x[2], rot),
+        };
+        rk4.step_with_k1(&mut held, self.t, dt, grid.2, &mut x)?;
+        if let Some(i) = x.iter().position(|v| !v.is_finite()) {
+            return Err(UsvError::NonFinite {
+                t: grid.2,
+                what: STATE_NAMES[i].into(),
+            });
+        }
+        self.commit(x, grid, dt, tau_sat, h);
+        Ok(())
+    }
+
+    /// The time grid after a step of `dt`: `(t_grid, n_grid, t_next)` (see [`Plant::step`]).
+    pub(crate) fn next_time(&self, dt: f64) -> Result<(f64, u64, f64)> {
         let (t_grid, n_grid) = if dt.to_bits() == self.dt_grid.to_bits() {
             (self.t_grid, self.n_grid + 1)
         } else {
@@ -244,34 +272,29 @@ impl<D: Disturbance> Plant<D> {
                 ),
             ));
         }
-        let tau_sat = self.model.saturation.apply(tau);
-        let mut x = self.x;
-        // k1 with H at the step's start, kept as "the disturbance of the last step".
-        let h = self.model.force(self.t, &x);
-        let rot = Rot::new(x[2]);
-        let k1 = self.model.rates_with_force(self.t, &x, &rot.matrix(), &tau_sat, &h);
-        // Stage buffers on the stack: a plant stays small (a batch of many fits in cache).
-        let mut rk4 = Rk4::new();
-        rk4.set_k1(k1);
-        let mut held = Held {
-            model: &mut self.model,
-            tau_sat,
-            base: (x[2], rot),
-        };
-        rk4.step_with_k1(&mut held, self.t, dt, t_next, &mut x)?;
-        if let Some(i) = x.iter().position(|v| !v.is_finite()) {
-            return Err(UsvError::NonFinite {
-                t: t_next,
-                what: STATE_NAMES[i].into(),
-            });
-        }
+        Ok((t_grid, n_grid, t_next))
+    }
+
+    /// Take a computed step: the new state `x` at the grid point `grid` ([`Plant::next_time`]).
+    pub(crate) fn commit(
+        &mut self,
+        x: Vector6<f64>,
+        grid: (f64, u64, f64),
+        dt: f64,
+        tau_sat: Vector3<f64>,
+        h: Vector3<f64>,
+    ) {
         self.x = x;
-        self.t = t_next;
-        (self.t_grid, self.n_grid, self.dt_grid) = (t_grid, n_grid, dt);
+        self.t = grid.2;
+        (self.t_grid, self.n_grid, self.dt_grid) = (grid.0, grid.1, dt);
         self.tau_sat = tau_sat;
         self.h = h;
         self.steps += 1;
-        Ok(())
+    }
+
+    /// The model, for the lane step of a batch ([`crate::plant_lanes`]).
+    pub(crate) fn model_mut(&mut self) -> &mut PlantModel<D> {
+        &mut self.model
     }
 
     /// `[x, y, psi, u, v, r]`.

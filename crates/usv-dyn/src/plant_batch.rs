@@ -1,6 +1,8 @@
 //! Many independent plants stepped together: what a vectorised RL environment, a Python MPC
 //! rolling out candidates or a Monte Carlo of open-loop manoeuvres needs. Each vessel is a
 //! [`Plant`] (the one implementation of eqs. (4)-(5)); a step of the batch is all or nothing.
+//! On AVX2 / AVX-512 CPUs groups of 4 / 8 vessels are stepped side by side in SIMD lanes
+//! (`plant_lanes`), with the bits each has stepped alone.
 
 use nalgebra::Vector3;
 
@@ -138,12 +140,9 @@ fn step_chunk<D: Disturbance>(
     taus: &[Vector3<f64>],
     dt: f64,
 ) -> Option<(usize, UsvError)> {
-    let mut first = None;
-    for (i, ((p, s), tau)) in plants.iter_mut().zip(saved).zip(taus).enumerate() {
+    for (p, s) in plants.iter().zip(saved.iter_mut()) {
         *s = p.snapshot();
-        if let Err(e) = p.step(tau, dt) {
-            first.get_or_insert((start + i, e));
-        }
     }
-    first
+    // Groups of vessels in SIMD lanes where the CPU has them (the same bits as one by one).
+    crate::plant_lanes::step_all(plants, taus, dt, |_, p, tau| p.step(tau, dt).err()).map(|(i, e)| (start + i, e))
 }

@@ -353,3 +353,107 @@ fn a_threaded_batch_step_equals_the_sequential_one_and_is_all_or_nothing() {
     }
     assert!(PlantBatch::<NoDisturbance>::new(Vec::new()).is_err());
 }
+
+/// A batch steps groups of vessels in SIMD lanes where the CPU has them; every vessel ends
+/// bit for bit where it ends stepped alone: mixed disturbances (a current sends its group one
+/// by one), mixed vessels and limits, a size that leaves a remainder, changing `dt`, and a
+/// failing vessel named with the error it has alone.
+#[test]
+fn a_batch_in_lanes_steps_every_vessel_as_it_steps_alone() {
+    use usv_dyn::sea::Current;
+    let n = 19;
+    let make = |i: usize| {
+        let d = match i % 5 {
+            0 => AnyDisturbance::None(NoDisturbance),
+            1 => AnyDisturbance::GaussMarkov(
+                GaussMarkovDisturbance::new(i as u64, 4.0, Vector3::new(3.0, 3.0, 1.0), 1.0, 0.05).unwrap(),
+            ),
+            2 => AnyDisturbance::Sinusoidal(
+                SinusoidalDisturbance::new(
+                    Vector3::new(5.0, -3.0, 1.0),
+                    Vector3::new(0.5, 0.7, 0.2),
+                    Vector3::zeros(),
+                    Frame::Earth,
+                )
+                .unwrap(),
+            ),
+            3 if i == 13 => AnyDisturbance::Sea(Box::new(SeaDisturbance {
+                current: Some(Current::new([0.2, -0.1], 0.1, 30.0).unwrap()),
+                ..SeaDisturbance::default()
+            })),
+            _ => AnyDisturbance::Constant(ConstantDisturbance::new(Vector3::new(1.0, 2.0, -0.5), Frame::Body).unwrap()),
+        };
+        let vessel = if i.is_multiple_of(3) {
+            skjetne()
+        } else {
+            let mut p = VesselParams::cybership2_skjetne2004();
+            p.m *= 1.0 + 0.05 * i as f64;
+            Vessel::new(p).unwrap()
+        };
+        let sat = if i == 9 {
+            Saturation::unlimited()
+        } else if i.is_multiple_of(2) {
+            Saturation::paper()
+        } else {
+            Saturation::new(Vector3::new(100.0, 120.0, 50.0)).unwrap()
+        };
+        let model = PlantModel::new(vessel, sat, d);
+        Plant::new(
+            model,
+            Vector3::new(0.1 * i as f64, -0.2, 0.3 - 0.05 * i as f64),
+            Vector3::new(0.1, 0.0, 0.02),
+            0.5,
+        )
+        .unwrap()
+    };
+    let mut batch = PlantBatch::new((0..n).map(make).collect()).unwrap();
+    let mut alone: Vec<Plant<AnyDisturbance>> = (0..n).map(make).collect();
+    let taus = |k: usize| -> Vec<Vector3<f64>> { (0..n).map(|i| schedule(0.01 * k as f64 + i as f64)).collect() };
+    for k in 0..300 {
+        let dt = if k < 200 { 0.01 } else { 0.005 };
+        let tau = taus(k);
+        batch.step(&tau, dt).unwrap();
+        for (p, t) in alone.iter_mut().zip(&tau) {
+            p.step(t, dt).unwrap();
+        }
+    }
+    for (i, (a, b)) in batch.plants().iter().zip(&alone).enumerate() {
+        let bits = |p: &Plant<AnyDisturbance>| {
+            let mut v: Vec<u64> = p.state().iter().map(|x| x.to_bits()).collect();
+            v.extend(
+                p.tau_sat()
+                    .iter()
+                    .chain(p.disturbance_force().iter())
+                    .map(|x| x.to_bits()),
+            );
+            v.push(p.t().to_bits());
+            v.push(p.steps());
+            v
+        };
+        assert_eq!(bits(a), bits(b), "vessel {i}");
+    }
+    // Vessel 9 (inside a lane group on AVX2 and AVX-512) overflows: its error, nobody moves.
+    let before: Vec<Vector6<f64>> = batch.plants().iter().map(|p| *p.state()).collect();
+    let mut tau = taus(0);
+    tau[9] = Vector3::new(1e307, 0.0, 0.0);
+    let want = alone[9].step(&tau[9], 1.0).unwrap_err();
+    match batch.step(&tau, 1.0) {
+        Err(UsvError::NonFinite { what, t }) => {
+            assert_eq!(
+                what,
+                format!(
+                    "vessel 9: {}",
+                    match &want {
+                        UsvError::NonFinite { what, .. } => what.clone(),
+                        other => panic!("{other:?}"),
+                    }
+                )
+            );
+            assert!(matches!(want, UsvError::NonFinite { t: t2, .. } if t2 == t));
+        }
+        other => panic!("{other:?}"),
+    }
+    for (p, x) in batch.plants().iter().zip(&before) {
+        assert_eq!(p.state(), x);
+    }
+}
