@@ -179,9 +179,9 @@ def simulate_many(
 
     ``lanes``: BLF/QLF scenarios with a time-only reference, no ocean current and the law
     evaluated at every stage with the implicit nominal solve are integrated several at a time,
-    one per SIMD lane (``"auto"``: the widest this CPU has, 8 with AVX-512, 4 with AVX2, else 2;
-    or ``"baseline"``, ``"avx2"``, ``"avx512"``, which fall back to the widest available;
-    ``"off"``: each run alone). Every choice gives the same results bit for bit, on one
+    one per SIMD lane (``"auto"``: as wide as the runs fill, up to 8 lanes with AVX-512, 4 with
+    AVX2, 2 with SSE2, and a lone run alone; ``"baseline"``, ``"avx2"``, ``"avx512"``: that path,
+    or the widest available; ``"off"``: each run alone). Every choice gives the same results bit for bit, on one
     machine; only the speed differs. :func:`usvdyn.cpu_paths` lists what this CPU has.
 
     Limits, checked on both paths before any run starts or is sent: ``threads`` <= 256

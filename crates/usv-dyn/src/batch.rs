@@ -71,7 +71,8 @@ pub fn run_batch(
 /// choice gives the same bits; only the speed differs.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
 pub enum LanePolicy {
-    /// The widest path of this CPU: 8 lanes with AVX-512, 4 with AVX2, else 2. Default.
+    /// Lanes as wide as the runs fill ([`auto_path`]): 8 with AVX-512, 4 with AVX2, 2 with
+    /// SSE2 (every x86-64 CPU); a lone run alone. Default.
     #[default]
     Auto,
     /// This path, or the widest this CPU has if it lacks it.
@@ -115,16 +116,33 @@ pub fn run_batch_with(
 
 /// The path [`LanePolicy::Auto`] takes for `k` compatible runs on a CPU whose widest path is
 /// `best`; `None`: run them one at a time. A lane group costs about the same per step whether
-/// its lanes are all busy or not (idle lanes shadow a busy one), so a single run goes alone, and
-/// up to 4 runs take 4 lanes rather than 8. Measured on the paper run (BENCHMARKS.md): one run
-/// alone 306 ns per step, a 4-lane AVX2 step ~570 ns, an 8-lane AVX-512 step ~890 ns; the
-/// baseline path's 2 lanes are no faster than one run alone, so a CPU without AVX2 runs alone.
+/// its lanes are all busy or not (idle lanes shadow a busy one), so the width follows the number
+/// of runs. Measured on the paper run (BENCHMARKS.md): one run alone ~310 ns per step, a 2-lane
+/// SSE2 step ~400 ns, a 4-lane AVX2 step ~570 ns, an 8-lane AVX-512 step ~880 ns. Hence: one run
+/// alone, two in 2 lanes, three or four in 4, more in the widest.
 pub fn auto_path(k: usize, best: CpuPath) -> Option<CpuPath> {
-    match best {
-        _ if k <= 1 => None,
-        CpuPath::Baseline => None,
-        CpuPath::Avx512 if k <= 4 => Some(CpuPath::Avx2),
-        p => Some(p),
+    match (k, best) {
+        (0 | 1, _) => None,
+        (2, _) | (_, CpuPath::Baseline) => Some(CpuPath::Baseline),
+        (3 | 4, _) => Some(CpuPath::Avx2),
+        (_, p) => Some(p),
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn auto_path_follows_the_number_of_runs() {
+        use CpuPath::*;
+        assert_eq!(auto_path(1, Avx512), None);
+        assert_eq!(auto_path(2, Avx512), Some(Baseline));
+        assert_eq!(auto_path(3, Avx512), Some(Avx2));
+        assert_eq!(auto_path(4, Avx2), Some(Avx2));
+        assert_eq!(auto_path(5, Avx512), Some(Avx512));
+        assert_eq!(auto_path(5, Avx2), Some(Avx2));
+        assert_eq!(auto_path(9, Baseline), Some(Baseline));
     }
 }
 

@@ -409,7 +409,7 @@ impl<const N: usize, I: Isa> Real for Lanes<N, I> {
 
 #[cfg(target_arch = "x86_64")]
 pub(crate) mod x86 {
-    //! [`Isa`]s for AVX2 (4 lanes) and AVX-512 (8 lanes) by explicit instructions. Crate-private:
+    //! [`Isa`]s for SSE2 (2 lanes), AVX2 (4 lanes) and AVX-512 (8 lanes) by explicit instructions. Crate-private:
     //! a value of these types exists only inside the kernels entered after detecting the
     //! instruction set (`crate::sim::lanes`), so the intrinsics never run on a CPU without it.
     //! Other lane counts fall back to [`Portable`]. No fused multiply-add anywhere.
@@ -564,6 +564,138 @@ pub(crate) mod x86 {
             // SAFETY: a value of `Avx2` means the CPU has AVX2 (module documentation).
             unsafe { crate::trig::x86_sin_cos_avx2(&x, &mut s, &mut c) };
             (s, c)
+        }
+    }
+
+    /// 2 lanes of SSE2, which every x86-64 CPU has.
+    #[derive(Debug, Clone, Copy, PartialEq, Default)]
+    pub(crate) struct Sse2;
+
+    // SAFETY (every `unsafe` block of this impl): the block runs only when `N == 2`, so the
+    // unaligned loads and stores of 2 doubles stay inside the arrays; SSE2 is part of x86-64.
+    #[inline(always)]
+    unsafe fn ld2<const N: usize>(a: &[f64; N]) -> __m128d {
+        _mm_loadu_pd(a.as_ptr())
+    }
+    #[inline(always)]
+    unsafe fn st2<const N: usize>(v: __m128d) -> [f64; N] {
+        let mut o = [0.0; N];
+        _mm_storeu_pd(o.as_mut_ptr(), v);
+        o
+    }
+    #[inline(always)]
+    unsafe fn ldm2<const N: usize>(m: &[u64; N]) -> __m128d {
+        _mm_loadu_pd(m.as_ptr().cast())
+    }
+    #[inline(always)]
+    unsafe fn stm2<const N: usize>(v: __m128d) -> [u64; N] {
+        let mut o = [0u64; N];
+        _mm_storeu_pd(o.as_mut_ptr().cast(), v);
+        o
+    }
+
+    macro_rules! sse2_bin {
+        ($name:ident, $intr:ident) => {
+            #[inline(always)]
+            fn $name<const N: usize>(a: [f64; N], b: [f64; N]) -> [f64; N] {
+                if N == 2 {
+                    unsafe { st2($intr(ld2(&a), ld2(&b))) }
+                } else {
+                    Portable::$name(a, b)
+                }
+            }
+        };
+    }
+
+    impl Isa for Sse2 {
+        type Mask<const N: usize> = [u64; N];
+        sse2_bin!(add, _mm_add_pd);
+        sse2_bin!(sub, _mm_sub_pd);
+        sse2_bin!(mul, _mm_mul_pd);
+        sse2_bin!(div, _mm_div_pd);
+        #[inline(always)]
+        fn abs<const N: usize>(a: [f64; N]) -> [f64; N] {
+            if N == 2 {
+                unsafe { st2(_mm_andnot_pd(_mm_set1_pd(SIGN), ld2(&a))) }
+            } else {
+                Portable::abs(a)
+            }
+        }
+        #[inline(always)]
+        fn neg<const N: usize>(a: [f64; N]) -> [f64; N] {
+            if N == 2 {
+                unsafe { st2(_mm_xor_pd(_mm_set1_pd(SIGN), ld2(&a))) }
+            } else {
+                Portable::neg(a)
+            }
+        }
+        #[inline(always)]
+        fn copysign<const N: usize>(a: [f64; N], b: [f64; N]) -> [f64; N] {
+            if N == 2 {
+                unsafe {
+                    let sign = _mm_set1_pd(SIGN);
+                    st2(_mm_or_pd(_mm_andnot_pd(sign, ld2(&a)), _mm_and_pd(sign, ld2(&b))))
+                }
+            } else {
+                Portable::copysign(a, b)
+            }
+        }
+        #[inline(always)]
+        fn cmp<const N: usize>(op: Cmp, a: [f64; N], b: [f64; N]) -> [u64; N] {
+            if N == 2 {
+                unsafe {
+                    let (a, b) = (ld2(&a), ld2(&b));
+                    // Each false when either side is NaN, as the scalar comparison.
+                    stm2(match op {
+                        Cmp::Lt => _mm_cmplt_pd(a, b),
+                        Cmp::Gt => _mm_cmpgt_pd(a, b),
+                        Cmp::Ge => _mm_cmpge_pd(a, b),
+                        Cmp::Eq => _mm_cmpeq_pd(a, b),
+                        Cmp::Unord => _mm_cmpunord_pd(a, b),
+                    })
+                }
+            } else {
+                bits(Portable::cmp(op, a, b))
+            }
+        }
+        #[inline(always)]
+        fn or<const N: usize>(a: [u64; N], b: [u64; N]) -> [u64; N] {
+            std::array::from_fn(|i| a[i] | b[i])
+        }
+        #[inline(always)]
+        fn and<const N: usize>(a: [u64; N], b: [u64; N]) -> [u64; N] {
+            std::array::from_fn(|i| a[i] & b[i])
+        }
+        #[inline(always)]
+        fn not<const N: usize>(a: [u64; N]) -> [u64; N] {
+            a.map(|v| !v)
+        }
+        #[inline(always)]
+        fn none<const N: usize>() -> [u64; N] {
+            [0; N]
+        }
+        #[inline(always)]
+        fn select<const N: usize>(m: [u64; N], a: [f64; N], b: [f64; N]) -> [f64; N] {
+            if N == 2 {
+                unsafe {
+                    let m = ldm2(&m);
+                    st2(_mm_or_pd(_mm_and_pd(m, ld2(&a)), _mm_andnot_pd(m, ld2(&b))))
+                }
+            } else {
+                Portable::select(bools(m), a, b)
+            }
+        }
+        #[inline(always)]
+        fn any<const N: usize>(m: [u64; N]) -> bool {
+            if N == 2 {
+                unsafe { _mm_movemask_pd(ldm2(&m)) != 0 }
+            } else {
+                m.iter().any(|&v| v != 0)
+            }
+        }
+        #[inline(always)]
+        fn sin_cos<const N: usize>(x: [f64; N]) -> ([f64; N], [f64; N]) {
+            Portable::sin_cos(x)
         }
     }
 
@@ -959,6 +1091,8 @@ mod tests {
             }
         }
         let paths = CpuPath::available();
+        check::<x86::Sse2, 2>(&vals);
+        check::<x86::Sse2, 3>(&vals);
         if paths.contains(&CpuPath::Avx2) {
             check::<x86::Avx2, 4>(&vals);
             check::<x86::Avx2, 3>(&vals); // the portable fallback of another width

@@ -1,5 +1,5 @@
 //! The lane kernel: `N` runs of the BLF closed loop integrated side by side, one run per SIMD
-//! lane (`N` = 8 on AVX-512, 4 on AVX2, 2 on baseline x86-64), chosen at run time.
+//! lane (`N` = 8 on AVX-512, 4 on AVX2, 2 with the SSE2 of every x86-64 CPU), chosen at run time.
 //!
 //! Every lane computes exactly what [`Simulation::run`] computes for its run, operation for
 //! operation: the law ([`blf_law`]), the plant ([`rates_still_water`]), the saturation
@@ -77,7 +77,7 @@ pub fn lane_compatible<R: Guidance, D: Disturbance>(sim: &Simulation<BlfControll
 /// One run's result: its recording (if asked for) and outcome.
 pub type LaneResult<R> = Result<(Option<Recording>, RunOutcome<BlfController, R>)>;
 
-/// The lane width of a CPU path: 8 (AVX-512), 4 (AVX2), 2 (baseline SSE2).
+/// The lane width of a CPU path: 8 (AVX-512), 4 (AVX2), 2 (baseline: SSE2 on x86-64).
 pub fn lane_width(path: CpuPath) -> usize {
     match path {
         CpuPath::Avx512 => 8,
@@ -137,6 +137,9 @@ where
         #[cfg(target_arch = "x86_64")]
         // SAFETY: as above.
         CpuPath::Avx2 => unsafe { x86::run_avx2(key, &mut queue) },
+        #[cfg(target_arch = "x86_64")]
+        _ => run_group::<2, crate::real::x86::Sse2, R, D>(key, &mut queue),
+        #[cfg(not(target_arch = "x86_64"))]
         _ => run_group::<2, Portable, R, D>(key, &mut queue),
     }
     results
