@@ -77,15 +77,6 @@ pub fn lane_compatible<R: Guidance, D: Disturbance>(sim: &Simulation<BlfControll
 /// One run's result: its recording (if asked for) and outcome.
 pub type LaneResult<R> = Result<(Option<Recording>, RunOutcome<BlfController, R>)>;
 
-/// The lane width of a CPU path: 8 (AVX-512), 4 (AVX2), 2 (baseline: SSE2 on x86-64).
-pub fn lane_width(path: CpuPath) -> usize {
-    match path {
-        CpuPath::Avx512 => 8,
-        CpuPath::Avx2 => 4,
-        CpuPath::Baseline => 2,
-    }
-}
-
 /// Run `sims` (all of one [`LaneKey`]; checked) on the widest lane path of this CPU, or on
 /// `path` if given (a path the CPU lacks runs as the widest it has). `record[i]`: record run
 /// `i`. Results come back in input order; `done` is incremented as each run ends.
