@@ -436,267 +436,221 @@ pub(crate) mod x86 {
         m.map(|b| b != 0)
     }
 
-    // SAFETY (every `unsafe` block of this impl): the block runs only when `N == 4`, so the
-    // unaligned loads and stores of 4 doubles stay inside the arrays; the instructions are AVX,
-    // which a value of `Avx2` guarantees (see the module documentation).
-    #[inline(always)]
-    unsafe fn ld<const N: usize>(a: &[f64; N]) -> __m256d {
-        _mm256_loadu_pd(a.as_ptr())
-    }
-    #[inline(always)]
-    unsafe fn st<const N: usize>(v: __m256d) -> [f64; N] {
-        let mut o = [0.0; N];
-        _mm256_storeu_pd(o.as_mut_ptr(), v);
-        o
-    }
-    #[inline(always)]
-    unsafe fn ldm<const N: usize>(m: &[u64; N]) -> __m256d {
-        _mm256_loadu_pd(m.as_ptr().cast())
-    }
-    #[inline(always)]
-    unsafe fn stm<const N: usize>(v: __m256d) -> [u64; N] {
-        let mut o = [0u64; N];
-        _mm256_storeu_pd(o.as_mut_ptr().cast(), v);
-        o
-    }
-
-    macro_rules! avx2_bin {
-        ($name:ident, $intr:ident) => {
-            #[inline(always)]
-            fn $name<const N: usize>(a: [f64; N], b: [f64; N]) -> [f64; N] {
-                if N == 4 {
-                    unsafe { st($intr(ld(&a), ld(&b))) }
-                } else {
-                    Portable::$name(a, b)
-                }
-            }
-        };
-    }
-
-    impl Isa for Avx2 {
-        type Mask<const N: usize> = [u64; N];
-        avx2_bin!(add, _mm256_add_pd);
-        avx2_bin!(sub, _mm256_sub_pd);
-        avx2_bin!(mul, _mm256_mul_pd);
-        avx2_bin!(div, _mm256_div_pd);
-        #[inline(always)]
-        fn abs<const N: usize>(a: [f64; N]) -> [f64; N] {
-            if N == 4 {
-                unsafe { st(_mm256_andnot_pd(_mm256_set1_pd(SIGN), ld(&a))) }
-            } else {
-                Portable::abs(a)
-            }
-        }
-        #[inline(always)]
-        fn neg<const N: usize>(a: [f64; N]) -> [f64; N] {
-            if N == 4 {
-                unsafe { st(_mm256_xor_pd(_mm256_set1_pd(SIGN), ld(&a))) }
-            } else {
-                Portable::neg(a)
-            }
-        }
-        #[inline(always)]
-        fn copysign<const N: usize>(a: [f64; N], b: [f64; N]) -> [f64; N] {
-            if N == 4 {
-                unsafe {
-                    let sign = _mm256_set1_pd(SIGN);
-                    st(_mm256_or_pd(
-                        _mm256_andnot_pd(sign, ld(&a)),
-                        _mm256_and_pd(sign, ld(&b)),
-                    ))
-                }
-            } else {
-                Portable::copysign(a, b)
-            }
-        }
-        #[inline(always)]
-        fn cmp<const N: usize>(op: Cmp, a: [f64; N], b: [f64; N]) -> [u64; N] {
-            if N == 4 {
-                unsafe {
-                    let (a, b) = (ld(&a), ld(&b));
-                    stm(match op {
-                        Cmp::Lt => _mm256_cmp_pd::<_CMP_LT_OQ>(a, b),
-                        Cmp::Gt => _mm256_cmp_pd::<_CMP_GT_OQ>(a, b),
-                        Cmp::Ge => _mm256_cmp_pd::<_CMP_GE_OQ>(a, b),
-                        Cmp::Eq => _mm256_cmp_pd::<_CMP_EQ_OQ>(a, b),
-                        Cmp::Unord => _mm256_cmp_pd::<_CMP_UNORD_Q>(a, b),
-                    })
-                }
-            } else {
-                bits(Portable::cmp(op, a, b))
-            }
-        }
-        #[inline(always)]
-        fn or<const N: usize>(a: [u64; N], b: [u64; N]) -> [u64; N] {
-            std::array::from_fn(|i| a[i] | b[i])
-        }
-        #[inline(always)]
-        fn and<const N: usize>(a: [u64; N], b: [u64; N]) -> [u64; N] {
-            std::array::from_fn(|i| a[i] & b[i])
-        }
-        #[inline(always)]
-        fn not<const N: usize>(a: [u64; N]) -> [u64; N] {
-            a.map(|v| !v)
-        }
-        #[inline(always)]
-        fn none<const N: usize>() -> [u64; N] {
-            [0; N]
-        }
-        #[inline(always)]
-        fn select<const N: usize>(m: [u64; N], a: [f64; N], b: [f64; N]) -> [f64; N] {
-            if N == 4 {
-                unsafe { st(_mm256_blendv_pd(ld(&b), ld(&a), ldm(&m))) }
-            } else {
-                Portable::select(bools(m), a, b)
-            }
-        }
-        #[inline(always)]
-        fn any<const N: usize>(m: [u64; N]) -> bool {
-            if N == 4 {
-                unsafe { _mm256_movemask_pd(ldm(&m)) != 0 }
-            } else {
-                m.iter().any(|&v| v != 0)
-            }
-        }
-        #[inline(always)]
-        fn sin_cos<const N: usize>(x: [f64; N]) -> ([f64; N], [f64; N]) {
-            let (mut s, mut c) = ([0.0; N], [0.0; N]);
-            // SAFETY: a value of `Avx2` means the CPU has AVX2 (module documentation).
-            unsafe { crate::trig::x86_sin_cos_avx2(&x, &mut s, &mut c) };
-            (s, c)
-        }
-    }
-
     /// 2 lanes of SSE2, which every x86-64 CPU has.
     #[derive(Debug, Clone, Copy, PartialEq, Default)]
     pub(crate) struct Sse2;
 
-    // SAFETY (every `unsafe` block of this impl): the block runs only when `N == 2`, so the
-    // unaligned loads and stores of 2 doubles stay inside the arrays; SSE2 is part of x86-64.
+    /// SSE2 has no `blendv`: `m ? a : b` from the bits (masks are all ones or all zeros).
     #[inline(always)]
-    unsafe fn ld2<const N: usize>(a: &[f64; N]) -> __m128d {
-        _mm_loadu_pd(a.as_ptr())
-    }
-    #[inline(always)]
-    unsafe fn st2<const N: usize>(v: __m128d) -> [f64; N] {
-        let mut o = [0.0; N];
-        _mm_storeu_pd(o.as_mut_ptr(), v);
-        o
-    }
-    #[inline(always)]
-    unsafe fn ldm2<const N: usize>(m: &[u64; N]) -> __m128d {
-        _mm_loadu_pd(m.as_ptr().cast())
-    }
-    #[inline(always)]
-    unsafe fn stm2<const N: usize>(v: __m128d) -> [u64; N] {
-        let mut o = [0u64; N];
-        _mm_storeu_pd(o.as_mut_ptr().cast(), v);
-        o
+    unsafe fn sse2_blend(b: __m128d, a: __m128d, m: __m128d) -> __m128d {
+        _mm_or_pd(_mm_and_pd(m, a), _mm_andnot_pd(m, b))
     }
 
-    macro_rules! sse2_bin {
-        ($name:ident, $intr:ident) => {
-            #[inline(always)]
-            fn $name<const N: usize>(a: [f64; N], b: [f64; N]) -> [f64; N] {
-                if N == 2 {
-                    unsafe { st2($intr(ld2(&a), ld2(&b))) }
-                } else {
-                    Portable::$name(a, b)
+    /// `sin_cos` for the SSE2 lanes: the baseline loop of [`crate::trig`] (same bits as every path).
+    #[inline(always)]
+    unsafe fn sse2_sin_cos(x: &[f64], s: &mut [f64], c: &mut [f64]) {
+        crate::trig::sin_cos_slice_on(crate::trig::CpuPath::Baseline, x, s, c);
+    }
+
+    /// An [`Isa`] on `$n`-wide vectors `$v` whose masks are vectors of all-ones / all-zeros
+    /// lanes (SSE2, AVX2); other lane counts fall back to [`Portable`].
+    ///
+    /// SAFETY (every `unsafe` block it generates): a block runs only when `N == $n`, so the
+    /// unaligned loads and stores of `$n` doubles stay inside the arrays; the instructions are
+    /// the instruction set's, which a value of the type guarantees (module documentation).
+    macro_rules! blend_isa {
+        (
+            $isa:ident, $n:literal, $v:ty,
+            load $ld:path, store $st:path, set1 $set1:path,
+            add $add:path, sub $sub:path, mul $mul:path, div $div:path,
+            and $and:path, andnot $andnot:path, or $or:path, xor $xor:path,
+            lt $lt:path, gt $gt:path, ge $ge:path, eq $eq:path, unord $unord:path,
+            blend $blend:path, movemask $movemask:path, sin_cos $sin_cos:path $(,)?
+        ) => {
+            impl $isa {
+                #[inline(always)]
+                unsafe fn ld<const N: usize>(a: &[f64; N]) -> $v {
+                    $ld(a.as_ptr())
+                }
+                #[inline(always)]
+                unsafe fn st<const N: usize>(v: $v) -> [f64; N] {
+                    let mut o = [0.0; N];
+                    $st(o.as_mut_ptr(), v);
+                    o
+                }
+                #[inline(always)]
+                unsafe fn ldm<const N: usize>(m: &[u64; N]) -> $v {
+                    $ld(m.as_ptr().cast())
+                }
+                #[inline(always)]
+                unsafe fn stm<const N: usize>(v: $v) -> [u64; N] {
+                    let mut o = [0u64; N];
+                    $st(o.as_mut_ptr().cast(), v);
+                    o
+                }
+            }
+
+            impl Isa for $isa {
+                type Mask<const N: usize> = [u64; N];
+                #[inline(always)]
+                fn add<const N: usize>(a: [f64; N], b: [f64; N]) -> [f64; N] {
+                    if N == $n {
+                        unsafe { Self::st($add(Self::ld(&a), Self::ld(&b))) }
+                    } else {
+                        Portable::add(a, b)
+                    }
+                }
+                #[inline(always)]
+                fn sub<const N: usize>(a: [f64; N], b: [f64; N]) -> [f64; N] {
+                    if N == $n {
+                        unsafe { Self::st($sub(Self::ld(&a), Self::ld(&b))) }
+                    } else {
+                        Portable::sub(a, b)
+                    }
+                }
+                #[inline(always)]
+                fn mul<const N: usize>(a: [f64; N], b: [f64; N]) -> [f64; N] {
+                    if N == $n {
+                        unsafe { Self::st($mul(Self::ld(&a), Self::ld(&b))) }
+                    } else {
+                        Portable::mul(a, b)
+                    }
+                }
+                #[inline(always)]
+                fn div<const N: usize>(a: [f64; N], b: [f64; N]) -> [f64; N] {
+                    if N == $n {
+                        unsafe { Self::st($div(Self::ld(&a), Self::ld(&b))) }
+                    } else {
+                        Portable::div(a, b)
+                    }
+                }
+                #[inline(always)]
+                fn abs<const N: usize>(a: [f64; N]) -> [f64; N] {
+                    if N == $n {
+                        unsafe { Self::st($andnot($set1(SIGN), Self::ld(&a))) }
+                    } else {
+                        Portable::abs(a)
+                    }
+                }
+                #[inline(always)]
+                fn neg<const N: usize>(a: [f64; N]) -> [f64; N] {
+                    if N == $n {
+                        unsafe { Self::st($xor($set1(SIGN), Self::ld(&a))) }
+                    } else {
+                        Portable::neg(a)
+                    }
+                }
+                #[inline(always)]
+                fn copysign<const N: usize>(a: [f64; N], b: [f64; N]) -> [f64; N] {
+                    if N == $n {
+                        unsafe {
+                            let sign = $set1(SIGN);
+                            Self::st($or($andnot(sign, Self::ld(&a)), $and(sign, Self::ld(&b))))
+                        }
+                    } else {
+                        Portable::copysign(a, b)
+                    }
+                }
+                #[inline(always)]
+                fn cmp<const N: usize>(op: Cmp, a: [f64; N], b: [f64; N]) -> [u64; N] {
+                    if N == $n {
+                        unsafe {
+                            let (a, b) = (Self::ld(&a), Self::ld(&b));
+                            // Each false when either side is NaN (`unord`: true), as the scalar
+                            // comparison.
+                            Self::stm(match op {
+                                Cmp::Lt => $lt(a, b),
+                                Cmp::Gt => $gt(a, b),
+                                Cmp::Ge => $ge(a, b),
+                                Cmp::Eq => $eq(a, b),
+                                Cmp::Unord => $unord(a, b),
+                            })
+                        }
+                    } else {
+                        bits(Portable::cmp(op, a, b))
+                    }
+                }
+                #[inline(always)]
+                fn or<const N: usize>(a: [u64; N], b: [u64; N]) -> [u64; N] {
+                    std::array::from_fn(|i| a[i] | b[i])
+                }
+                #[inline(always)]
+                fn and<const N: usize>(a: [u64; N], b: [u64; N]) -> [u64; N] {
+                    std::array::from_fn(|i| a[i] & b[i])
+                }
+                #[inline(always)]
+                fn not<const N: usize>(a: [u64; N]) -> [u64; N] {
+                    a.map(|v| !v)
+                }
+                #[inline(always)]
+                fn none<const N: usize>() -> [u64; N] {
+                    [0; N]
+                }
+                #[inline(always)]
+                fn select<const N: usize>(m: [u64; N], a: [f64; N], b: [f64; N]) -> [f64; N] {
+                    if N == $n {
+                        unsafe { Self::st($blend(Self::ld(&b), Self::ld(&a), Self::ldm(&m))) }
+                    } else {
+                        Portable::select(bools(m), a, b)
+                    }
+                }
+                #[inline(always)]
+                fn any<const N: usize>(m: [u64; N]) -> bool {
+                    if N == $n {
+                        unsafe { $movemask(Self::ldm(&m)) != 0 }
+                    } else {
+                        m.iter().any(|&v| v != 0)
+                    }
+                }
+                #[inline(always)]
+                fn sin_cos<const N: usize>(x: [f64; N]) -> ([f64; N], [f64; N]) {
+                    let (mut s, mut c) = ([0.0; N], [0.0; N]);
+                    // SAFETY: a value of this type means the CPU has its instruction set.
+                    unsafe { $sin_cos(&x, &mut s, &mut c) };
+                    (s, c)
                 }
             }
         };
     }
 
-    impl Isa for Sse2 {
-        type Mask<const N: usize> = [u64; N];
-        sse2_bin!(add, _mm_add_pd);
-        sse2_bin!(sub, _mm_sub_pd);
-        sse2_bin!(mul, _mm_mul_pd);
-        sse2_bin!(div, _mm_div_pd);
-        #[inline(always)]
-        fn abs<const N: usize>(a: [f64; N]) -> [f64; N] {
-            if N == 2 {
-                unsafe { st2(_mm_andnot_pd(_mm_set1_pd(SIGN), ld2(&a))) }
-            } else {
-                Portable::abs(a)
-            }
-        }
-        #[inline(always)]
-        fn neg<const N: usize>(a: [f64; N]) -> [f64; N] {
-            if N == 2 {
-                unsafe { st2(_mm_xor_pd(_mm_set1_pd(SIGN), ld2(&a))) }
-            } else {
-                Portable::neg(a)
-            }
-        }
-        #[inline(always)]
-        fn copysign<const N: usize>(a: [f64; N], b: [f64; N]) -> [f64; N] {
-            if N == 2 {
-                unsafe {
-                    let sign = _mm_set1_pd(SIGN);
-                    st2(_mm_or_pd(_mm_andnot_pd(sign, ld2(&a)), _mm_and_pd(sign, ld2(&b))))
-                }
-            } else {
-                Portable::copysign(a, b)
-            }
-        }
-        #[inline(always)]
-        fn cmp<const N: usize>(op: Cmp, a: [f64; N], b: [f64; N]) -> [u64; N] {
-            if N == 2 {
-                unsafe {
-                    let (a, b) = (ld2(&a), ld2(&b));
-                    // Each false when either side is NaN, as the scalar comparison.
-                    stm2(match op {
-                        Cmp::Lt => _mm_cmplt_pd(a, b),
-                        Cmp::Gt => _mm_cmpgt_pd(a, b),
-                        Cmp::Ge => _mm_cmpge_pd(a, b),
-                        Cmp::Eq => _mm_cmpeq_pd(a, b),
-                        Cmp::Unord => _mm_cmpunord_pd(a, b),
-                    })
-                }
-            } else {
-                bits(Portable::cmp(op, a, b))
-            }
-        }
-        #[inline(always)]
-        fn or<const N: usize>(a: [u64; N], b: [u64; N]) -> [u64; N] {
-            std::array::from_fn(|i| a[i] | b[i])
-        }
-        #[inline(always)]
-        fn and<const N: usize>(a: [u64; N], b: [u64; N]) -> [u64; N] {
-            std::array::from_fn(|i| a[i] & b[i])
-        }
-        #[inline(always)]
-        fn not<const N: usize>(a: [u64; N]) -> [u64; N] {
-            a.map(|v| !v)
-        }
-        #[inline(always)]
-        fn none<const N: usize>() -> [u64; N] {
-            [0; N]
-        }
-        #[inline(always)]
-        fn select<const N: usize>(m: [u64; N], a: [f64; N], b: [f64; N]) -> [f64; N] {
-            if N == 2 {
-                unsafe {
-                    let m = ldm2(&m);
-                    st2(_mm_or_pd(_mm_and_pd(m, ld2(&a)), _mm_andnot_pd(m, ld2(&b))))
-                }
-            } else {
-                Portable::select(bools(m), a, b)
-            }
-        }
-        #[inline(always)]
-        fn any<const N: usize>(m: [u64; N]) -> bool {
-            if N == 2 {
-                unsafe { _mm_movemask_pd(ldm2(&m)) != 0 }
-            } else {
-                m.iter().any(|&v| v != 0)
-            }
-        }
-        #[inline(always)]
-        fn sin_cos<const N: usize>(x: [f64; N]) -> ([f64; N], [f64; N]) {
-            Portable::sin_cos(x)
-        }
+    blend_isa!(
+        Sse2, 2, __m128d,
+        load _mm_loadu_pd, store _mm_storeu_pd, set1 _mm_set1_pd,
+        add _mm_add_pd, sub _mm_sub_pd, mul _mm_mul_pd, div _mm_div_pd,
+        and _mm_and_pd, andnot _mm_andnot_pd, or _mm_or_pd, xor _mm_xor_pd,
+        lt _mm_cmplt_pd, gt _mm_cmpgt_pd, ge _mm_cmpge_pd, eq _mm_cmpeq_pd, unord _mm_cmpunord_pd,
+        blend sse2_blend, movemask _mm_movemask_pd, sin_cos sse2_sin_cos,
+    );
+
+    blend_isa!(
+        Avx2, 4, __m256d,
+        load _mm256_loadu_pd, store _mm256_storeu_pd, set1 _mm256_set1_pd,
+        add _mm256_add_pd, sub _mm256_sub_pd, mul _mm256_mul_pd, div _mm256_div_pd,
+        and _mm256_and_pd, andnot _mm256_andnot_pd, or _mm256_or_pd, xor _mm256_xor_pd,
+        lt avx_lt, gt avx_gt, ge avx_ge, eq avx_eq, unord avx_unord,
+        blend _mm256_blendv_pd, movemask _mm256_movemask_pd, sin_cos crate::trig::x86_sin_cos_avx2,
+    );
+
+    // AVX comparisons by predicate (ordered, quiet: false on NaN; `unord`: true on NaN).
+    #[inline(always)]
+    unsafe fn avx_lt(a: __m256d, b: __m256d) -> __m256d {
+        _mm256_cmp_pd::<_CMP_LT_OQ>(a, b)
+    }
+    #[inline(always)]
+    unsafe fn avx_gt(a: __m256d, b: __m256d) -> __m256d {
+        _mm256_cmp_pd::<_CMP_GT_OQ>(a, b)
+    }
+    #[inline(always)]
+    unsafe fn avx_ge(a: __m256d, b: __m256d) -> __m256d {
+        _mm256_cmp_pd::<_CMP_GE_OQ>(a, b)
+    }
+    #[inline(always)]
+    unsafe fn avx_eq(a: __m256d, b: __m256d) -> __m256d {
+        _mm256_cmp_pd::<_CMP_EQ_OQ>(a, b)
+    }
+    #[inline(always)]
+    unsafe fn avx_unord(a: __m256d, b: __m256d) -> __m256d {
+        _mm256_cmp_pd::<_CMP_UNORD_Q>(a, b)
     }
 
     // SAFETY (every `unsafe` block of this impl): as for `Avx2`, with `N == 8` and AVX-512
