@@ -4,6 +4,8 @@
 //! machine has and every thread count gives the scalar driver's result bit for bit: outcome,
 //! metrics, events, recording, and for failing runs the same error.
 
+mod common;
+
 use usv_dyn::batch::{run_batch_with, LanePolicy};
 use usv_dyn::disturbance::Frame;
 use usv_dyn::reference::AnyReference;
@@ -90,53 +92,10 @@ fn sims(specs: &[ScenarioSpec]) -> Vec<BlfSimulation> {
 
 /// Every number a run returns, recording included, as bits (errors as their text).
 fn fingerprint(r: &Result<SpecRun, UsvError>) -> Vec<u64> {
-    let r = match r {
-        Ok(r) => r,
-        Err(e) => return format!("{e:?}").bytes().map(u64::from).collect(),
-    };
-    let m = &r.metrics;
-    let mut v: Vec<f64> = vec![r.t_end, r.steps as f64, m.thrust_integral];
-    for x in [
-        &r.final_eta,
-        &r.final_nu,
-        &m.max_abs_z1,
-        &m.max_abs_z2,
-        &m.rms_z1_second_half,
-        &m.rms_z2_second_half,
-        &m.saturation_fraction,
-        &m.max_abs_tau_sat,
-    ] {
-        v.extend(x.iter());
+    match r {
+        Ok(r) => common::fingerprint(r),
+        Err(e) => format!("{e:?}").bytes().map(u64::from).collect(),
     }
-    v.extend(&r.final_xc);
-    for e in r.events.iter().flatten() {
-        v.extend([
-            e.time_outside,
-            e.time_guarded,
-            e.max_abs,
-            e.first_t.unwrap_or(-1.0),
-            e.last_t.unwrap_or(-1.0),
-        ]);
-    }
-    if let Some(rec) = &r.recording {
-        v.push(rec.len() as f64);
-        for col in [
-            &rec.t,
-            &rec.eta,
-            &rec.nu,
-            &rec.tau,
-            &rec.tau_sat,
-            &rec.z1,
-            &rec.z2,
-            &rec.alpha,
-            &rec.xc,
-            &rec.eta_d,
-            &rec.nu_d,
-        ] {
-            v.extend(col.iter());
-        }
-    }
-    v.into_iter().map(f64::to_bits).collect()
 }
 
 fn lanes_to_spec(rs: Vec<LaneResult<AnyReference>>) -> Vec<Result<SpecRun, UsvError>> {

@@ -3,8 +3,11 @@
 //! strict-barrier run that stops early fails alone exactly as in a batch, without touching its
 //! neighbours.
 
+mod common;
+
+use common::fingerprint;
 use usv_dyn::batch::run_batch;
-use usv_dyn::spec::{ControllerSpec, ScenarioSpec, SpecRun};
+use usv_dyn::spec::{ControllerSpec, ScenarioSpec};
 use usv_dyn::UsvError;
 
 /// Paper scenarios made different from each other (initial state, a gain), 2 s each.
@@ -18,35 +21,6 @@ fn scenario(k: usize) -> ScenarioSpec {
         b.k2[0] += 0.05 * f;
     }
     s
-}
-
-/// Every number a metrics-only run returns, as bits.
-fn fingerprint(r: &SpecRun) -> Vec<u64> {
-    let m = &r.metrics;
-    let mut v: Vec<f64> = vec![r.t_end, r.steps as f64, m.thrust_integral];
-    for x in [
-        &r.final_eta,
-        &r.final_nu,
-        &m.max_abs_z1,
-        &m.max_abs_z2,
-        &m.rms_z1_second_half,
-        &m.rms_z2_second_half,
-        &m.saturation_fraction,
-        &m.max_abs_tau_sat,
-    ] {
-        v.extend(x.iter());
-    }
-    v.extend(&r.final_xc);
-    for e in r.events.iter().flatten() {
-        v.extend([
-            e.time_outside,
-            e.time_guarded,
-            e.max_abs,
-            e.first_t.unwrap_or(-1.0),
-            e.last_t.unwrap_or(-1.0),
-        ]);
-    }
-    v.into_iter().map(f64::to_bits).collect()
 }
 
 #[test]

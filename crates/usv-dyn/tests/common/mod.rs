@@ -42,3 +42,51 @@ impl Controller for ConstantController {
         })
     }
 }
+
+/// Every number a run returns, as bits: time and steps, final state, every metric and event,
+/// and the whole recording when there is one (for bit-for-bit comparisons of runs).
+pub fn fingerprint(r: &usv_dyn::spec::SpecRun) -> Vec<u64> {
+    let m = &r.metrics;
+    let mut v: Vec<f64> = vec![r.t_end, r.steps as f64, m.thrust_integral];
+    for x in [
+        &r.final_eta,
+        &r.final_nu,
+        &m.max_abs_z1,
+        &m.max_abs_z2,
+        &m.rms_z1_second_half,
+        &m.rms_z2_second_half,
+        &m.saturation_fraction,
+        &m.max_abs_tau_sat,
+    ] {
+        v.extend(x.iter());
+    }
+    v.extend(&r.final_xc);
+    for e in r.events.iter().flatten() {
+        v.extend([
+            e.time_outside,
+            e.time_guarded,
+            e.max_abs,
+            e.first_t.unwrap_or(-1.0),
+            e.last_t.unwrap_or(-1.0),
+        ]);
+    }
+    if let Some(rec) = &r.recording {
+        v.push(rec.len() as f64);
+        for col in [
+            &rec.t,
+            &rec.eta,
+            &rec.nu,
+            &rec.tau,
+            &rec.tau_sat,
+            &rec.z1,
+            &rec.z2,
+            &rec.alpha,
+            &rec.xc,
+            &rec.eta_d,
+            &rec.nu_d,
+        ] {
+            v.extend(col.iter());
+        }
+    }
+    v.into_iter().map(f64::to_bits).collect()
+}
