@@ -57,6 +57,9 @@ impl<D: Disturbance> PlantModel<D> {
     /// The disturbance force `H(t, eta, nu)` at the state `x`.
     #[inline(always)]
     pub fn force(&mut self, t: f64, x: &Vector6<f64>) -> Vector3<f64> {
+        if self.disturbance.is_zero() {
+            return Vector3::zeros(); // what it would answer, without the call
+        }
         let eta = x.fixed_rows::<3>(0).into_owned();
         let nu = x.fixed_rows::<3>(3).into_owned();
         self.disturbance.force(t, &eta, &nu)

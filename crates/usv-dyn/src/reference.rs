@@ -71,6 +71,7 @@ impl PaperReference {
 }
 
 impl Reference for PaperReference {
+    #[inline(always)]
     fn sample(&self, t: f64) -> RefSample {
         let (ax, ay, w) = (self.ax, self.ay, self.w);
         // One sin_cos; the 2wt and 4wt terms by the double-angle formulas (exact to rounding).
@@ -127,6 +128,7 @@ impl Circle {
 }
 
 impl Reference for Circle {
+    #[inline(always)]
     fn sample(&self, t: f64) -> RefSample {
         let th = self.omega * t + self.phase;
         let (s, c) = trig::sin_cos(th);
@@ -162,6 +164,7 @@ impl StraightLine {
 }
 
 impl Reference for StraightLine {
+    #[inline(always)]
     fn sample(&self, t: f64) -> RefSample {
         let (s, c) = trig::sin_cos(self.heading);
         let u = self.speed;
@@ -182,7 +185,7 @@ pub enum AnyReference {
 }
 
 impl Reference for AnyReference {
-    #[inline]
+    #[inline(always)]
     fn sample(&self, t: f64) -> RefSample {
         match self {
             AnyReference::Paper(r) => r.sample(t),

@@ -239,3 +239,41 @@ fn what_the_lanes_cover_and_what_runs_alone() {
         }
     }
 }
+
+/// The scalar driver's loop is compiled twice, for the x86-64 baseline and for AVX2 (chosen at
+/// run time): both copies give the same bits, recording and errors included.
+#[test]
+fn the_scalar_driver_gives_the_same_bits_on_every_cpu_path() {
+    let mut specs = mix();
+    let mut strict = specs[0].clone();
+    blf(&mut strict).barrier = BarrierKind::Strict;
+    let mut blowup = specs[1].clone();
+    blowup.disturbance = DisturbanceSpec::Constant {
+        value: [1e300, 1e300, 1e300],
+        frame: Frame::Body,
+    };
+    specs.push(strict);
+    specs.push(blowup);
+    let mut errors = 0;
+    for (k, s) in specs.iter().enumerate() {
+        let sim = s.blf_simulation().unwrap().expect("a BLF scenario");
+        let run_on = |path: CpuPath| {
+            let mut sim = sim.clone();
+            let mut rec = usv_dyn::sim::Recording::for_run(&sim.config, 2, false).unwrap();
+            let out = sim.run_on(path, &mut rec, None);
+            fingerprint(&out.map(|o| SpecRun::of_blf(Some(rec), o)))
+        };
+        let want = run_on(CpuPath::Baseline);
+        errors += usize::from(
+            sim.clone()
+                .run_on(CpuPath::Baseline, &mut usv_dyn::sim::NoRecording, None)
+                .is_err(),
+        );
+        for path in CpuPath::available() {
+            assert_eq!(run_on(path), want, "{path:?}: scenario {k}");
+        }
+        // `run` takes the widest path.
+        assert_eq!(fingerprint(&s.run(true, None)), want, "run: scenario {k}");
+    }
+    assert_eq!(errors, 2, "the strict and the non-finite runs fail");
+}

@@ -54,6 +54,7 @@ impl Disturbance for AnyDisturbance {
             _ => Ok(()),
         }
     }
+    #[inline]
     fn is_zero(&self) -> bool {
         matches!(self, AnyDisturbance::None(_))
     }

@@ -120,7 +120,7 @@ impl<R: Reference> Guidance for R {
         SVector::zeros()
     }
 
-    #[inline]
+    #[inline(always)]
     fn guide(
         &self,
         t: f64,

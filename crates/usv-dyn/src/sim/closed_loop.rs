@@ -121,7 +121,7 @@ impl<C: Controller, R: Guidance, D: Disturbance> ClosedLoop<C, R, D> {
     /// [`SimConfig::heading_error`](super::SimConfig::heading_error) asks for, and the guidance
     /// state's rate into `dxg`. A time-only reference is sampled by time, from the one-entry cache
     /// when `t` repeats exactly.
-    #[inline]
+    #[inline(always)]
     pub(crate) fn reference_at(
         &mut self,
         t: f64,

@@ -15,6 +15,7 @@ use crate::error::{check, Result, Signal, UsvError};
 use crate::guidance::Guidance;
 use crate::integrator::{ControllerState, OdeState, Rk4};
 use crate::plant::STATE_NAMES;
+use crate::trig::CpuPath;
 use crate::vessel::{rotation, Rot};
 
 /// How many steps run between two checks of the cancel flag.
@@ -131,7 +132,54 @@ impl<C: Controller, R: Guidance, D: Disturbance> Simulation<C, R, D> {
 
     /// Run from the initial state. Samples go to `observer`; the run stops with
     /// [`UsvError::Cancelled`] soon after `cancel` becomes true.
+    ///
+    /// On an x86-64 CPU with AVX2 the loop runs in a copy of itself compiled for AVX2 (chosen
+    /// at run time, so the default build stays portable): the same IEEE operations in the same
+    /// order (the compiler fuses no multiply-add, and FMA is not enabled), so the same bits, in
+    /// fewer instructions. See BENCHMARKS.md, "One run".
     pub fn run<O: Observer<C::State>>(
+        &mut self,
+        observer: &mut O,
+        cancel: Option<&AtomicBool>,
+    ) -> Result<RunOutcome<C, R>> {
+        self.run_on(CpuPath::detect(), observer, cancel)
+    }
+
+    /// As [`Simulation::run`], with the loop compiled for `path` ([`CpuPath::Avx512`] runs the
+    /// AVX2 copy; a path this CPU lacks runs as [`CpuPath::Baseline`]). Every path gives the
+    /// same result bit for bit; this is for tests and benchmarks.
+    pub fn run_on<O: Observer<C::State>>(
+        &mut self,
+        path: CpuPath,
+        observer: &mut O,
+        cancel: Option<&AtomicBool>,
+    ) -> Result<RunOutcome<C, R>> {
+        #[cfg(target_arch = "x86_64")]
+        if path != CpuPath::Baseline && std::arch::is_x86_feature_detected!("avx2") {
+            // SAFETY: the CPU has AVX2 (detected just above).
+            return unsafe { self.run_avx2(observer, cancel) };
+        }
+        let _ = path;
+        self.run_loop(observer, cancel)
+    }
+
+    /// [`Simulation::run`] compiled for AVX2: everything the loop inlines is compiled for it too.
+    ///
+    /// # Safety
+    /// The CPU must support AVX2.
+    #[cfg(target_arch = "x86_64")]
+    #[target_feature(enable = "avx2")]
+    unsafe fn run_avx2<O: Observer<C::State>>(
+        &mut self,
+        observer: &mut O,
+        cancel: Option<&AtomicBool>,
+    ) -> Result<RunOutcome<C, R>> {
+        self.run_loop(observer, cancel)
+    }
+
+    /// The loop of [`Simulation::run`].
+    #[inline(always)]
+    fn run_loop<O: Observer<C::State>>(
         &mut self,
         observer: &mut O,
         cancel: Option<&AtomicBool>,

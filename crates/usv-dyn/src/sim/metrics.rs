@@ -125,7 +125,7 @@ impl Accumulator {
     }
 
     /// `weight` is the step length this sample stands for (0 for the final sample).
-    #[inline]
+    #[inline(always)]
     pub(crate) fn add<S>(
         &mut self,
         t: f64,
