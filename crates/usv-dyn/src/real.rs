@@ -57,6 +57,8 @@ pub trait Real:
     fn any(m: Self::Mask) -> bool;
     /// `(sin x, cos x)` by [`trig::sin_cos`].
     fn sin_cos(self) -> (Self, Self);
+    /// `atan x` by [`trig::atan`].
+    fn atan(self) -> Self;
     /// `f64::clamp(self, -lim, lim)` for `lim > 0`: NaN stays NaN.
     #[inline(always)]
     fn clamp_sym(self, lim: Self) -> Self {
@@ -143,6 +145,10 @@ impl Real for f64 {
     #[inline(always)]
     fn sin_cos(self) -> (Self, Self) {
         trig::sin_cos(self)
+    }
+    #[inline(always)]
+    fn atan(self) -> Self {
+        trig::atan(self)
     }
 }
 
@@ -404,6 +410,10 @@ impl<const N: usize, I: Isa> Real for Lanes<N, I> {
     fn sin_cos(self) -> (Self, Self) {
         let (s, c) = I::sin_cos(self.0);
         (Lanes::new(s), Lanes::new(c))
+    }
+    #[inline(always)]
+    fn atan(self) -> Self {
+        Lanes::new(trig::atan_lanes(&self.0))
     }
 }
 

@@ -6,6 +6,7 @@
 use nalgebra::Vector3;
 
 use crate::error::{check, Result, UsvError};
+use crate::real::{Lane, Lanes, Real, V3};
 use crate::trig;
 
 /// `x_d, x_d', x_d''` at one instant.
@@ -16,11 +17,57 @@ pub struct RefSample {
     pub acc: Vector3<f64>,
 }
 
+/// The reference `x_d, x_d', x_d''` at one instant over any [`Real`] (one run's, or a lane of
+/// instants or of runs).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct RefLanes<T> {
+    pub pos: V3<T>,
+    pub vel: V3<T>,
+    pub acc: V3<T>,
+}
+
+crate::lane_struct!(RefLanes { pos, vel, acc });
+
+impl RefLanes<f64> {
+    #[inline(always)]
+    pub fn of(rf: &RefSample) -> Self {
+        RefLanes {
+            pos: V3::of(&rf.pos),
+            vel: V3::of(&rf.vel),
+            acc: V3::of(&rf.acc),
+        }
+    }
+
+    #[inline(always)]
+    pub fn to_sample(&self) -> RefSample {
+        RefSample {
+            pos: self.pos.to_vector(),
+            vel: self.vel.to_vector(),
+            acc: self.acc.to_vector(),
+        }
+    }
+}
+
+/// Two `f64` lanes: SSE2 instructions on x86-64 (every such CPU has them), portable code
+/// elsewhere.
+#[cfg(target_arch = "x86_64")]
+type Pair = Lanes<2, crate::real::x86::Sse2>;
+#[cfg(not(target_arch = "x86_64"))]
+type Pair = Lanes<2>;
+
 /// A desired trajectory in the earth frame.
 pub trait Reference {
     /// `x_d(t), x_d'(t), x_d''(t)`. Must be a pure function of `t` (the simulator caches it),
     /// finite for every finite `t`.
     fn sample(&self, t: f64) -> RefSample;
+
+    /// The samples at two instants, bit for bit `[sample(t[0]), sample(t[1])]`. The
+    /// simulator asks for the two new instants of an RK4 step (`t + h/2`, `t + h`) at once;
+    /// a reference written over [`Real`] computes them side by side in two SIMD lanes.
+    #[inline(always)]
+    fn sample_pair(&self, t: [f64; 2]) -> [RefSample; 2] {
+        [self.sample(t[0]), self.sample(t[1])]
+    }
 }
 
 /// The paper's reference, eq. (21):
@@ -70,31 +117,46 @@ impl PaperReference {
     }
 }
 
+impl PaperReference {
+    /// Eq. (21) at `t` over any [`Real`]: the one implementation behind
+    /// [`Reference::sample`] (`T = f64`) and [`Reference::sample_pair`] (two lanes).
+    #[inline(always)]
+    fn sample_real<T: Real>(&self, t: T) -> RefLanes<T> {
+        let (ax, ay, w) = (self.ax, self.ay, self.w);
+        // One sin_cos; the 2wt and 4wt terms by the double-angle formulas (exact to rounding).
+        let (s1, c1) = (t * w).sin_cos();
+        let (s2, c2) = (s1 * 2.0 * c1, (c1 - s1) * (c1 + s1));
+        let (s4, c4) = (s2 * 2.0 * c2, (c2 - s2) * (c2 + s2));
+        // Position and its derivatives, eq. (21).
+        let (x, xd, xdd) = (s1 * ax, c1 * (ax * w), s1 * (-ax * w * w));
+        let (y, yd, ydd) = (c4 * ay, s4 * (-4.0 * ay * w), c4 * (-16.0 * ay * w * w));
+        // psi_d = atan(f), f = y_d'/x_d' = -c sin(wt) cos(2wt), c = 16 a_y / a_x.
+        let c = 16.0 * ay / ax;
+        let f = s1 * -c * c2;
+        let fd = (c1 * c2 - s1 * 2.0 * s2) * (-c * w);
+        let fdd = (s1 * 5.0 * c2 + c1 * 4.0 * s2) * (c * w * w);
+        let g = f * f + 1.0;
+        let psi = f.atan();
+        let psid = fd / g;
+        let psidd = fdd / g - f * 2.0 * fd * fd / (g * g);
+        RefLanes {
+            pos: V3::new(x, y, psi),
+            vel: V3::new(xd, yd, psid),
+            acc: V3::new(xdd, ydd, psidd),
+        }
+    }
+}
+
 impl Reference for PaperReference {
     #[inline(always)]
     fn sample(&self, t: f64) -> RefSample {
-        let (ax, ay, w) = (self.ax, self.ay, self.w);
-        // One sin_cos; the 2wt and 4wt terms by the double-angle formulas (exact to rounding).
-        let (s1, c1) = trig::sin_cos(w * t);
-        let (s2, c2) = (2.0 * s1 * c1, (c1 - s1) * (c1 + s1));
-        let (s4, c4) = (2.0 * s2 * c2, (c2 - s2) * (c2 + s2));
-        // Position and its derivatives, eq. (21).
-        let (x, xd, xdd) = (ax * s1, ax * w * c1, -ax * w * w * s1);
-        let (y, yd, ydd) = (ay * c4, -4.0 * ay * w * s4, -16.0 * ay * w * w * c4);
-        // psi_d = atan(f), f = y_d'/x_d' = -c sin(wt) cos(2wt), c = 16 a_y / a_x.
-        let c = 16.0 * ay / ax;
-        let f = -c * s1 * c2;
-        let fd = -c * w * (c1 * c2 - 2.0 * s1 * s2);
-        let fdd = c * w * w * (5.0 * s1 * c2 + 4.0 * c1 * s2);
-        let g = 1.0 + f * f;
-        let psi = trig::atan(f);
-        let psid = fd / g;
-        let psidd = fdd / g - 2.0 * f * fd * fd / (g * g);
-        RefSample {
-            pos: Vector3::new(x, y, psi),
-            vel: Vector3::new(xd, yd, psid),
-            acc: Vector3::new(xdd, ydd, psidd),
-        }
+        self.sample_real(t).to_sample()
+    }
+
+    #[inline(always)]
+    fn sample_pair(&self, t: [f64; 2]) -> [RefSample; 2] {
+        let l = self.sample_real(Pair::new(t));
+        [l.get(0).to_sample(), l.get(1).to_sample()]
     }
 }
 
@@ -191,6 +253,45 @@ impl Reference for AnyReference {
             AnyReference::Paper(r) => r.sample(t),
             AnyReference::Circle(r) => r.sample(t),
             AnyReference::Line(r) => r.sample(t),
+        }
+    }
+    #[inline(always)]
+    fn sample_pair(&self, t: [f64; 2]) -> [RefSample; 2] {
+        match self {
+            AnyReference::Paper(r) => r.sample_pair(t),
+            AnyReference::Circle(r) => r.sample_pair(t),
+            AnyReference::Line(r) => r.sample_pair(t),
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn bits(s: &RefSample) -> Vec<u64> {
+        s.pos.iter().chain(&s.vel).chain(&s.acc).map(|v| v.to_bits()).collect()
+    }
+
+    /// The two lanes of `sample_pair` are bit for bit two calls of `sample`, for every built-in
+    /// reference, at times from the step grid, across the paper's `0/0` point `t = pi` and far
+    /// out (where `sin_cos` leaves its polynomial range).
+    #[test]
+    fn sample_pair_is_two_samples() {
+        let refs = [
+            AnyReference::Paper(PaperReference::paper()),
+            AnyReference::Paper(PaperReference::new(3.0, -0.7, 1.3).unwrap()),
+            AnyReference::Circle(Circle::new([1.0, -2.0], 4.0, -0.2, 0.3).unwrap()),
+            AnyReference::Line(StraightLine::new([0.0, 1.0], 0.4, 1.5).unwrap()),
+        ];
+        let mut times: Vec<f64> = (0..2000).map(|k| k as f64 * 1e-3 * 7.3).collect();
+        times.extend([std::f64::consts::PI, -std::f64::consts::PI, 1e9, 3e15, -0.0]);
+        for r in &refs {
+            for w in times.windows(2) {
+                let pair = r.sample_pair([w[0], w[1]]);
+                assert_eq!(bits(&pair[0]), bits(&r.sample(w[0])), "{r:?} at {}", w[0]);
+                assert_eq!(bits(&pair[1]), bits(&r.sample(w[1])), "{r:?} at {}", w[1]);
+            }
         }
     }
 }

@@ -24,7 +24,7 @@ use nalgebra::{Matrix3, Vector2, Vector3};
 use super::{ControlOutput, Controller, WithForces};
 use crate::error::{check, Result, Signal, UsvError};
 use crate::real::{Real, V3};
-use crate::reference::RefSample;
+use crate::reference::{RefLanes, RefSample};
 use crate::vessel::{rotation, CoriolisForm, Rot, Vessel, VesselCoeffs};
 
 /// How the acceleration `a = nu'` inside the second sum of (15) is obtained. A causal
@@ -250,27 +250,6 @@ pub struct LawOutput<T> {
     pub z2: V3<T>,
     pub alpha: V3<T>,
     pub n_forces: V3<T>,
-}
-
-/// The reference `x_d, x_d', x_d''` at one instant over any [`Real`].
-#[derive(Debug, Clone, Copy, PartialEq)]
-pub struct RefLanes<T> {
-    pub pos: V3<T>,
-    pub vel: V3<T>,
-    pub acc: V3<T>,
-}
-
-crate::lane_struct!(RefLanes { pos, vel, acc });
-
-impl RefLanes<f64> {
-    #[inline(always)]
-    pub fn of(rf: &RefSample) -> Self {
-        RefLanes {
-            pos: V3::of(&rf.pos),
-            vel: V3::of(&rf.vel),
-            acc: V3::of(&rf.acc),
-        }
-    }
 }
 
 /// Smallest guard margin: below it `(1 - margin) b` is within rounding of `b` and the barrier

@@ -13,9 +13,11 @@ pub mod blf;
 pub mod feedback;
 pub mod pid;
 
+/// Re-exported from [`crate::reference`], where it now lives.
+pub use crate::reference::RefLanes;
 pub use blf::{
     blf_law, AlgebraicLoop, BarrierMode, BlfConstants, BlfController, BlfGains, BlfOptions, EpsDeltaSign, LawOutput,
-    PseudoInverse, RefLanes,
+    PseudoInverse,
 };
 pub use feedback::{Sampled, StateFeedback};
 pub use pid::{AntiWindup, PidController, PidGains};

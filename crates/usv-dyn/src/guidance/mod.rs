@@ -93,6 +93,12 @@ pub trait Guidance {
         dxg: &mut Self::State,
     ) -> RefSample;
 
+    /// A time-only guidance ([`Guidance::TIME_ONLY`]) may answer for two instants at once, bit
+    /// for bit as two calls of [`Guidance::guide`]; `None`: ask one at a time (the default).
+    fn sample_pair(&self, _t: [f64; 2]) -> Option<[RefSample; 2]> {
+        None
+    }
+
     /// Forget discrete memory (called before a run).
     fn reset(&mut self) {}
 
@@ -130,6 +136,11 @@ impl<R: Reference> Guidance for R {
         _dxg: &mut Self::State,
     ) -> RefSample {
         self.sample(t)
+    }
+
+    #[inline(always)]
+    fn sample_pair(&self, t: [f64; 2]) -> Option<[RefSample; 2]> {
+        Some(Reference::sample_pair(self, t))
     }
 }
 

@@ -75,10 +75,11 @@ pub struct ClosedLoop<C: Controller, R: Guidance, D> {
     pub(crate) timing: ControlTiming,
     pub(crate) heading_error: HeadingError,
     pub(crate) held: Option<ControlOutput<C::State>>,
-    /// The last reference sample and its time: RK4 asks twice at `t + h/2`, and the next step
-    /// starts at the previous `t + h`, so this halves the reference evaluations (time-only
-    /// references; a guidance depends on the state and is evaluated at every stage).
-    pub(crate) ref_cache: (f64, RefSample),
+    /// The last reference samples and their times: RK4 asks twice at `t + h/2`, and the next
+    /// step starts at the previous `t + h`, so this halves the reference evaluations; the
+    /// driver fills both entries at once ([`ClosedLoop::prefetch_reference`]). Time-only
+    /// references; a guidance depends on the state and is evaluated at every stage.
+    pub(crate) ref_cache: [(f64, RefSample); 2],
     /// `psi` at the current step's first stage and `J` there: the other stages get `J` by angle
     /// addition from it ([`Rot::near`]). `NaN` outside a run (then every stage computes `J`
     /// afresh).
@@ -105,7 +106,7 @@ impl<C: Controller, R: Guidance, D: Disturbance> ClosedLoop<C, R, D> {
             timing: ControlTiming::Continuous,
             heading_error: HeadingError::Wrapped,
             held: None,
-            ref_cache: (f64::NAN, RefSample::default()),
+            ref_cache: [(f64::NAN, RefSample::default()); 2],
             rot_base: (f64::NAN, Rot { c: 1.0, s: 0.0 }),
         }
     }
@@ -113,7 +114,7 @@ impl<C: Controller, R: Guidance, D: Disturbance> ClosedLoop<C, R, D> {
     /// Re-derive what depends on the (public, mutable) parts: called at the start of a run.
     pub(crate) fn prepare(&mut self) {
         self.share_forces = self.controller.model() == Some(&self.plant.vessel);
-        self.ref_cache.0 = f64::NAN;
+        self.ref_cache = [(f64::NAN, RefSample::default()); 2];
         self.rot_base.0 = f64::NAN;
     }
 
@@ -129,15 +130,33 @@ impl<C: Controller, R: Guidance, D: Disturbance> ClosedLoop<C, R, D> {
         dxg: &mut R::State,
     ) -> RefSample {
         let mut rf = if R::TIME_ONLY {
-            if self.ref_cache.0.to_bits() != t.to_bits() {
-                self.ref_cache = (t, self.reference.guide(t, &x.eta(), &x.nu(), &x.xg, dxg));
+            let [a, b] = &self.ref_cache;
+            if a.0.to_bits() == t.to_bits() {
+                a.1
+            } else if b.0.to_bits() == t.to_bits() {
+                b.1
+            } else {
+                let rf = self.reference.guide(t, &x.eta(), &x.nu(), &x.xg, dxg);
+                self.ref_cache[0] = (t, rf);
+                rf
             }
-            self.ref_cache.1
         } else {
             self.reference.guide(t, &x.eta(), &x.nu(), &x.xg, dxg)
         };
         self.heading_error.apply(x.plant[2], &mut rf);
         rf
+    }
+
+    /// Sample a time-only reference at the two new instants of the next RK4 step, `t_mid =
+    /// t + h/2` and `t_end = t + h`, in one call ([`Guidance::sample_pair`]: side by side in two
+    /// SIMD lanes, the same bits as two calls).
+    #[inline(always)]
+    pub(crate) fn prefetch_reference(&mut self, t_mid: f64, t_end: f64) {
+        if R::TIME_ONLY {
+            if let Some([a, b]) = self.reference.sample_pair([t_mid, t_end]) {
+                self.ref_cache = [(t_mid, a), (t_end, b)];
+            }
+        }
     }
 
     /// The plant and adaptive-state derivative for a given control output; `j = J(psi)`;

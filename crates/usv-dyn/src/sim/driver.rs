@@ -278,6 +278,9 @@ impl<C: Controller, R: Guidance, D: Disturbance> Simulation<C, R, D> {
             sys.deriv_with(t, &x, &j, &out, n_law.as_ref(), &mut k1)?;
             rk4.set_k1(k1);
             let t_next = cfg.t0 + ((step + 1) as f64) * cfg.dt;
+            if sys.timing == ControlTiming::Continuous {
+                sys.prefetch_reference(t + 0.5 * cfg.dt, t_next); // the times RK4 asks for
+            }
             rk4.step_with_k1(sys, t, cfg.dt, t_next, &mut x)?;
             step += 1;
             // As in `check_output`: one test, the culprit named only on failure.
