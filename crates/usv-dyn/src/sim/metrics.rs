@@ -136,10 +136,13 @@ impl Accumulator {
         weight: f64,
     ) {
         self.n += 1;
+        // |z1|, |z2|: the law's output is finite here (the driver checked it), so the largest
+        // values need no NaN handling: `bigger` is one compare.
+        let a: [f64; 6] = std::array::from_fn(|k| if k < 3 { out.z1[k] } else { out.z2[k - 3] }.abs());
         for i in 0..3 {
-            self.max_z1[i] = self.max_z1[i].max(out.z1[i].abs());
-            self.max_z2[i] = self.max_z2[i].max(out.z2[i].abs());
-            self.max_tau[i] = self.max_tau[i].max(tau_sat[i].abs());
+            self.max_z1[i] = bigger(self.max_z1[i], a[i]);
+            self.max_z2[i] = bigger(self.max_z2[i], a[3 + i]);
+            self.max_tau[i] = bigger(self.max_tau[i], tau_sat[i].abs());
             self.sat_count[i] += u64::from(sat_active[i]);
         }
         if second_half {
@@ -153,16 +156,14 @@ impl Accumulator {
             self.thrust += scaled_norm(tau_sat) * weight;
         }
         if let Some(events) = self.events.as_mut() {
+            // The largest |z| of each event is max_z1 / max_z2, filled in by `finish`.
             for (k, e) in events.iter_mut().enumerate() {
-                let z = if k < 3 { out.z1[k] } else { out.z2[k - 3] };
-                let a = z.abs();
-                e.max_abs = e.max_abs.max(a);
-                if a >= e.bound {
+                if a[k] >= e.bound {
                     e.first_t.get_or_insert(t);
                     e.last_t = Some(t);
                     e.time_outside += weight;
                 }
-                if a > self.guard[k] {
+                if a[k] > self.guard[k] {
                     e.time_guarded += weight;
                 }
             }
@@ -187,8 +188,23 @@ impl Accumulator {
                     rms_along_track: a.rms(n),
                 }),
             },
-            self.events,
+            self.events.map(|mut events| {
+                for (k, e) in events.iter_mut().enumerate() {
+                    e.max_abs = if k < 3 { self.max_z1[k] } else { self.max_z2[k - 3] };
+                }
+                events
+            }),
         )
+    }
+}
+
+/// `max(m, a)` for a finite `a` (no NaN to propagate): one compare and select.
+#[inline(always)]
+fn bigger(m: f64, a: f64) -> f64 {
+    if a > m {
+        a
+    } else {
+        m
     }
 }
 
