@@ -123,6 +123,8 @@ impl PaperReference {
     #[inline(always)]
     fn sample_real<T: Real>(&self, t: T) -> RefLanes<T> {
         let (ax, ay, w) = (self.ax, self.ay, self.w);
+        // Products are written lane value first (`s1 * 2.0`, not `2.0 * s1`): a `Real` multiplies
+        // by an `f64` on the right. The grouping is the formula's, so each value rounds as before.
         // One sin_cos; the 2wt and 4wt terms by the double-angle formulas (exact to rounding).
         let (s1, c1) = (t * w).sin_cos();
         let (s2, c2) = (s1 * 2.0 * c1, (c1 - s1) * (c1 + s1));
