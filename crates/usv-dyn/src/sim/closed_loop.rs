@@ -64,6 +64,11 @@ impl<S: OdeState, G: OdeState> OdeState for ClosedLoopState<S, G> {
     }
 }
 
+/// An empty reference cache (no time equals NaN).
+fn no_samples() -> [(f64, RefSample); 2] {
+    [(f64::NAN, RefSample::default()); 2]
+}
+
 /// The closed loop as an ODE system. `R` is a time-only [`crate::reference::Reference`] or any
 /// [`Guidance`].
 #[derive(Debug, Clone)]
@@ -106,7 +111,7 @@ impl<C: Controller, R: Guidance, D: Disturbance> ClosedLoop<C, R, D> {
             timing: ControlTiming::Continuous,
             heading_error: HeadingError::Wrapped,
             held: None,
-            ref_cache: [(f64::NAN, RefSample::default()); 2],
+            ref_cache: no_samples(),
             rot_base: (f64::NAN, Rot { c: 1.0, s: 0.0 }),
         }
     }
@@ -114,14 +119,14 @@ impl<C: Controller, R: Guidance, D: Disturbance> ClosedLoop<C, R, D> {
     /// Re-derive what depends on the (public, mutable) parts: called at the start of a run.
     pub(crate) fn prepare(&mut self) {
         self.share_forces = self.controller.model() == Some(&self.plant.vessel);
-        self.ref_cache = [(f64::NAN, RefSample::default()); 2];
+        self.ref_cache = no_samples();
         self.rot_base.0 = f64::NAN;
     }
 
     /// `x_d, x_d', x_d''` at `(t, x)`, the heading moved to the branch
     /// [`SimConfig::heading_error`](super::SimConfig::heading_error) asks for, and the guidance
-    /// state's rate into `dxg`. A time-only reference is sampled by time, from the one-entry cache
-    /// when `t` repeats exactly.
+    /// state's rate into `dxg`. A time-only reference is sampled by time, from the two-entry
+    /// cache when `t` is one of its times exactly.
     #[inline(always)]
     pub(crate) fn reference_at(
         &mut self,
