@@ -161,6 +161,88 @@ mod x86 {
     }
 }
 
+/// The heavy parts of a lane step, RK4's first stage and its three others (the law, the plant
+/// and the saturation at `N` lanes), each compiled once per lane count and instruction set: out
+/// of line, with that set's target features. The group's step and the lane-by-lane redo after a
+/// failure call the same machine code (a second inlined copy doubled the kernel's build time
+/// and bought nothing: the redo runs only when a run fails).
+///
+/// # Safety
+/// An implementation uses its instruction set: call it only on a CPU that has it.
+trait Kernel<const N: usize>: Isa {
+    /// [`Group::stage1`].
+    unsafe fn stage1<R: Guidance + Clone + PartialEq, D: Disturbance + Clone>(
+        g: &mut Group<N, Self, R, D>,
+        t: &Lanes<N, Self>,
+    ) -> Result<Stage1<Lanes<N, Self>>>;
+
+    /// [`Group::stages`].
+    unsafe fn stages<R: Guidance + Clone + PartialEq, D: Disturbance + Clone>(
+        g: &mut Group<N, Self, R, D>,
+        t: &Lanes<N, Self>,
+        t_next: &Lanes<N, Self>,
+        dt: &Lanes<N, Self>,
+        s1: &Stage1<Lanes<N, Self>>,
+    ) -> Result<State<Lanes<N, Self>>>;
+}
+
+/// `impl Kernel<$n> for $isa`, compiled with `$features` (none: the build's baseline).
+macro_rules! kernel {
+    ($isa:ty, $n:literal $(, $features:literal)?) => {
+        impl Kernel<$n> for $isa {
+            $(#[target_feature(enable = $features)])?
+            #[inline(never)]
+            unsafe fn stage1<R: Guidance + Clone + PartialEq, D: Disturbance + Clone>(
+                g: &mut Group<$n, Self, R, D>,
+                t: &Lanes<$n, Self>,
+            ) -> Result<Stage1<Lanes<$n, Self>>> {
+                g.stage1(t)
+            }
+
+            $(#[target_feature(enable = $features)])?
+            #[inline(never)]
+            unsafe fn stages<R: Guidance + Clone + PartialEq, D: Disturbance + Clone>(
+                g: &mut Group<$n, Self, R, D>,
+                t: &Lanes<$n, Self>,
+                t_next: &Lanes<$n, Self>,
+                dt: &Lanes<$n, Self>,
+                s1: &Stage1<Lanes<$n, Self>>,
+            ) -> Result<State<Lanes<$n, Self>>> {
+                g.stages(t, t_next, dt, s1)
+            }
+        }
+    };
+}
+
+#[cfg(target_arch = "x86_64")]
+kernel!(crate::real::x86::Sse2, 2);
+#[cfg(target_arch = "x86_64")]
+kernel!(crate::real::x86::Avx2, 4, "avx2");
+#[cfg(target_arch = "x86_64")]
+kernel!(crate::real::x86::Avx512, 8, "avx512f,avx512dq,avx512vl");
+
+/// Per-lane loops for any lane count ([`run_lanes_exact`], and every lane path off x86-64).
+impl<const N: usize> Kernel<N> for Portable {
+    #[inline(never)]
+    unsafe fn stage1<R: Guidance + Clone + PartialEq, D: Disturbance + Clone>(
+        g: &mut Group<N, Self, R, D>,
+        t: &Lanes<N, Self>,
+    ) -> Result<Stage1<Lanes<N, Self>>> {
+        g.stage1(t)
+    }
+
+    #[inline(never)]
+    unsafe fn stages<R: Guidance + Clone + PartialEq, D: Disturbance + Clone>(
+        g: &mut Group<N, Self, R, D>,
+        t: &Lanes<N, Self>,
+        t_next: &Lanes<N, Self>,
+        dt: &Lanes<N, Self>,
+        s1: &Stage1<Lanes<N, Self>>,
+    ) -> Result<State<Lanes<N, Self>>> {
+        g.stages(t, t_next, dt, s1)
+    }
+}
+
 /// Run `sims` with exactly `N` lanes (`N = 1` is the scalar path of the kernel), in this
 /// build's baseline instruction set. For tests and benchmarks.
 pub fn run_lanes_exact<const N: usize, R, D>(
@@ -359,7 +441,7 @@ struct Group<const N: usize, I: Isa, R: Guidance, D> {
 
 /// Run everything in `q` with `N` lanes.
 #[cfg_attr(not(debug_assertions), inline(always))]
-fn run_group<const N: usize, I: Isa, R: Guidance + Clone + PartialEq, D: Disturbance + Clone>(
+fn run_group<const N: usize, I: Kernel<N>, R: Guidance + Clone + PartialEq, D: Disturbance + Clone>(
     key: LaneKey,
     q: &mut Queue<'_, R, D>,
 ) {
@@ -457,7 +539,7 @@ struct Stage1<T> {
     out: LawOutput<T>,
 }
 
-impl<const N: usize, I: Isa, R: Guidance + Clone + PartialEq, D: Disturbance + Clone> Group<N, I, R, D> {
+impl<const N: usize, I: Kernel<N>, R: Guidance + Clone + PartialEq, D: Disturbance + Clone> Group<N, I, R, D> {
     /// Start the next run of the queue in lane `i` (none left: the lane stays empty).
     fn fill(&mut self, i: usize, q: &mut Queue<'_, R, D>) {
         while let Some((job, sim)) = q.pop() {
@@ -738,12 +820,14 @@ impl<const N: usize, I: Isa, R: Guidance + Clone + PartialEq, D: Disturbance + C
         r
     }
 
-    /// One step of every lane (inlined into the instruction-set-specific entry points).
-    #[cfg_attr(not(debug_assertions), inline(always))]
+    /// One step of every lane: the bookkeeping around the two kernels ([`Kernel`]), which the
+    /// group and the lane-by-lane redo share.
     fn step(&mut self, q: &mut Queue<'_, R, D>) {
         let (t, t_next, dt) = self.times();
         let (t, t_next, dt) = (Lanes::new(t), Lanes::new(t_next), Lanes::new(dt));
-        let s1 = match self.stage1(&t) {
+        // SAFETY (each kernel call below): a group of `I` exists only on a CPU with `I`'s
+        // instruction set (`run_lanes` detects it before entering `run_group`).
+        let s1 = match unsafe { I::stage1(self, &t) } {
             Ok(s1) => s1,
             Err(group_error) => {
                 // Some lane failed: find which, alone, with their own errors; then retry.
@@ -751,7 +835,7 @@ impl<const N: usize, I: Isa, R: Guidance + Clone + PartialEq, D: Disturbance + C
                 for i in 0..N {
                     if self.src[i] == i {
                         let ti = Lanes::<N, I>::splat(t.0[i]);
-                        if let Err(e) = self.alone(i, |g| g.stage1(&ti).map(drop)) {
+                        if let Err(e) = self.alone(i, |g| unsafe { I::stage1(g, &ti) }.map(drop)) {
                             failed.push((i, e));
                         }
                     }
@@ -841,7 +925,7 @@ impl<const N: usize, I: Isa, R: Guidance + Clone + PartialEq, D: Disturbance + C
             // New or shadowed lanes: their first stage is not the one computed above.
             return;
         }
-        match self.stages(&t, &t_next, &dt, &s1) {
+        match unsafe { I::stages(self, &t, &t_next, &dt, &s1) } {
             Ok(xn) => {
                 self.x = xn;
                 for s in self.slots.iter_mut().flatten() {
@@ -862,9 +946,9 @@ impl<const N: usize, I: Isa, R: Guidance + Clone + PartialEq, D: Disturbance + C
                         Lanes::<N, I>::splat(t_next.0[i]),
                         Lanes::<N, I>::splat(dt.0[i]),
                     );
-                    let r = self.alone(i, |g| {
-                        let s1 = g.stage1(&ti)?;
-                        g.stages(&ti, &ni, &di, &s1)
+                    let r = self.alone(i, |g| unsafe {
+                        let s1 = I::stage1(g, &ti)?;
+                        I::stages(g, &ti, &ni, &di, &s1)
                     });
                     match r {
                         Ok(x) => {
