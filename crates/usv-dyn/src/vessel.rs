@@ -30,7 +30,9 @@ pub fn rotation(psi: f64) -> Matrix3<f64> {
 /// [`Real`]: one rotation, or a lane of them.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Rot<T = f64> {
+    /// `cos psi`.
     pub c: T,
+    /// `sin psi`.
     pub s: T,
 }
 
@@ -38,6 +40,7 @@ pub struct Rot<T = f64> {
 pub const NEAR_MAX: f64 = 0.0625;
 
 impl<T: Real> Rot<T> {
+    /// `J(psi)` for the heading `psi` (rad), `sin`/`cos` by [`Real::sin_cos`].
     #[inline(always)]
     pub fn new(psi: T) -> Self {
         let (s, c) = psi.sin_cos();
@@ -105,6 +108,7 @@ impl Rot<f64> {
         }
     }
 
+    /// The dense `J(psi)`, as [`rotation`] returns it.
     #[inline]
     pub fn matrix(&self) -> Matrix3<f64> {
         let (c, s) = (self.c, self.s);
@@ -158,28 +162,49 @@ pub struct VesselParams {
     /// Longitudinal centre of gravity x_g (m).
     pub xg: f64,
     // Added mass (the paper writes X_{\dot u} etc.).
+    /// Surge added mass X_du (the paper's `X_{\dot u}`; kg). `m11 = m - X_du` in `M`.
     pub x_du: f64,
+    /// Sway added mass Y_dv (kg). `m22 = m - Y_dv` in `M`.
     pub y_dv: f64,
+    /// Sway-yaw added mass Y_dr (kg m). `m23 = m x_g - Y_dr` in `M`.
     pub y_dr: f64,
+    /// Yaw-sway added mass N_dv (kg m). `m32 = m x_g - N_dv` in `M`; [`VesselParams::validate`]
+    /// requires `n_dv == y_dr` (symmetric `M`; the paper prints `m32 = m x_g - Y_dr`).
     pub n_dv: f64,
+    /// Yaw added moment of inertia N_dr (kg m^2). `m33 = I_z - N_dr` in `M`.
     pub n_dr: f64,
     // Surge damping: d11 = -X_u - X_uu |u| - X_uuu u^2.
+    /// Linear surge damping X_u (N s/m), in `d11`.
     pub x_u: f64,
+    /// Quadratic surge damping X_uu, the `|u| u` term (N s^2/m^2), in `d11`.
     pub x_uu: f64,
+    /// Cubic surge damping X_uuu, the `u^3` term (N s^3/m^3), in `d11`.
     pub x_uuu: f64,
     // Sway damping: d22 = -Y_v - Y_vv |v| - Y_rv |r|, d23 = -Y_r - Y_vr |v| - Y_rr |r|.
+    /// Linear sway damping Y_v (N s/m), in `d22`.
     pub y_v: f64,
+    /// Sway damping Y_vv, the `|v| v` term (N s^2/m^2), in `d22`.
     pub y_vv: f64,
+    /// Sway damping Y_rv, the `|r| v` term (N s^2/m), in `d22`.
     pub y_rv: f64,
+    /// Linear sway damping due to yaw rate Y_r (N s), in `d23`.
     pub y_r: f64,
+    /// Sway damping Y_vr, the `|v| r` term (N s^2/m), in `d23`.
     pub y_vr: f64,
+    /// Sway damping Y_rr, the `|r| r` term (N s^2), in `d23`.
     pub y_rr: f64,
     // Yaw damping: d32 = -N_v - N_vv |v| - N_rv |r|, d33 = -N_r - N_vr |v| - N_rr |r|.
+    /// Linear yaw damping due to sway N_v (N s), in `d32`.
     pub n_v: f64,
+    /// Yaw damping N_vv, the `|v| v` term (N s^2/m), in `d32`.
     pub n_vv: f64,
+    /// Yaw damping N_rv, the `|r| v` term (N s^2), in `d32`.
     pub n_rv: f64,
+    /// Linear yaw damping N_r (N m s), in `d33`.
     pub n_r: f64,
+    /// Yaw damping N_vr, the `|v| r` term (N s^2), in `d33`.
     pub n_vr: f64,
+    /// Yaw damping N_rr, the `|r| r` term (N m s^2), in `d33`.
     pub n_rr: f64,
 }
 
@@ -441,9 +466,11 @@ impl Vessel {
         })
     }
 
+    /// The validated parameters.
     pub fn params(&self) -> &VesselParams {
         &self.params
     }
+    /// The Coriolis form [`Vessel::coriolis`] and [`Vessel::forces`] use.
     pub fn coriolis_form(&self) -> CoriolisForm {
         self.coriolis
     }
@@ -523,32 +550,60 @@ impl Vessel {
 /// `M` and `M^-1`; `c13v`, `c13r` the printed Coriolis form's `C_13 = c13v v - c13r r`.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct VesselCoeffs<T> {
+    /// `M_11 = m - X_du` (kg).
     pub m11: T,
+    /// `M_22 = m - Y_dv` (kg).
     pub m22: T,
+    /// `M_23 = m x_g - Y_dr` (kg m).
     pub m23: T,
+    /// `M_32 = m x_g - N_dv` (kg m).
     pub m32: T,
+    /// `M_33 = I_z - N_dr` (kg m^2).
     pub m33: T,
+    /// `(M^-1)_11` (1/kg).
     pub i11: T,
+    /// `(M^-1)_22` (1/kg).
     pub i22: T,
+    /// `(M^-1)_23` (1/(kg m)).
     pub i23: T,
+    /// `(M^-1)_32` (1/(kg m)).
     pub i32: T,
+    /// `(M^-1)_33` (1/(kg m^2)).
     pub i33: T,
+    /// `-m - Y_dv` (kg): the factor of `v` in the printed `C_13` ([`CoriolisForm::Printed`] only).
     pub c13v: T,
+    /// `m x_g - Y_dr` (kg m): the factor of `-r` in the printed `C_13` ([`CoriolisForm::Printed`]
+    /// only).
     pub c13r: T,
+    /// [`VesselParams::x_u`] (N s/m).
     pub x_u: T,
+    /// [`VesselParams::x_uu`] (N s^2/m^2).
     pub x_uu: T,
+    /// [`VesselParams::x_uuu`] (N s^3/m^3).
     pub x_uuu: T,
+    /// [`VesselParams::y_v`] (N s/m).
     pub y_v: T,
+    /// [`VesselParams::y_vv`] (N s^2/m^2).
     pub y_vv: T,
+    /// [`VesselParams::y_rv`] (N s^2/m).
     pub y_rv: T,
+    /// [`VesselParams::y_r`] (N s).
     pub y_r: T,
+    /// [`VesselParams::y_vr`] (N s^2/m).
     pub y_vr: T,
+    /// [`VesselParams::y_rr`] (N s^2).
     pub y_rr: T,
+    /// [`VesselParams::n_v`] (N s).
     pub n_v: T,
+    /// [`VesselParams::n_vv`] (N s^2/m).
     pub n_vv: T,
+    /// [`VesselParams::n_rv`] (N s^2).
     pub n_rv: T,
+    /// [`VesselParams::n_r`] (N m s).
     pub n_r: T,
+    /// [`VesselParams::n_vr`] (N s^2).
     pub n_vr: T,
+    /// [`VesselParams::n_rr`] (N m s^2).
     pub n_rr: T,
 }
 
