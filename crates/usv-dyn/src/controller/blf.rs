@@ -52,7 +52,11 @@ pub enum PseudoInverse {
     Exact,
     /// Tikhonov-damped `z2 / (|z2|^2 + rho^2)`: bounded by `1/(2 rho)`; no longer satisfies
     /// `z2^T p = 1` exactly, so the cancellations of the proof hold only for `|z2| >> rho`.
-    Damped { rho: f64 },
+    Damped {
+        /// `rho`, in the units of `z2` (m/s, rad/s); [`BlfController::new`] requires it in
+        /// [`crate::error::SQUARED_PARAMETER_RANGE`].
+        rho: f64,
+    },
 }
 
 /// Behaviour when a constrained error reaches its bound (`|z1_i| >= b1_i` or `|z2_i| >= b2_i`).
@@ -65,7 +69,11 @@ pub enum BarrierMode {
     /// Keep going: the barrier terms (`Q1`, `w1 = z1/(b1^2 - z1^2)`, `w2`) are evaluated at the
     /// error clamped to `[-(1 - margin) b, (1 - margin) b]`, so the law stays finite and keeps
     /// pushing inward outside the set. `margin` in (0, 1).
-    Guarded { margin: f64 },
+    Guarded {
+        /// The relative margin `g` of the clamp `(1 - g) b`; [`BlfController::new`] requires
+        /// [`MIN_MARGIN`] `<= margin < 1`.
+        margin: f64,
+    },
 }
 
 /// Sign of the constant `eps^2/2 + delta^2/2` terms in the last sum of (15).
@@ -84,9 +92,13 @@ pub enum EpsDeltaSign {
 /// Options for the points the paper leaves open.
 #[derive(Debug, Clone, Copy, PartialEq, Default)]
 pub struct BlfOptions {
+    /// How the acceleration inside (15) is obtained. Default: [`AlgebraicLoop::ImplicitNominal`].
     pub algebraic_loop: AlgebraicLoop,
+    /// `(z2^T)^+` of (14). Default: [`PseudoInverse::Exact`].
     pub pseudo_inverse: PseudoInverse,
+    /// What happens when `|z1_i|` or `|z2_i|` reaches its bound. Default: [`BarrierMode::Strict`].
     pub barrier: BarrierMode,
+    /// Sign of the `eps^2/2 + delta^2/2` terms of (15). Default: [`EpsDeltaSign::Printed`].
     pub eps_delta_sign: EpsDeltaSign,
     /// Leakage (sigma-modification) on the adaptive laws:
     /// `kh' = gamma0 (sum z2_i^2/(2 eps^2) - sigma kh)`, same for `mh` with `beta0`.
@@ -108,9 +120,15 @@ pub struct BlfGains {
     pub b1: Vector3<f64>,
     /// Bounds on |z2_i|.
     pub b2: Vector3<f64>,
+    /// Adaptation gain gamma_0 of `kappa_hat` in (16); > 0 (paper: 0.1).
     pub gamma0: f64,
+    /// Adaptation gain beta_0 of `mu_hat` in (16); > 0 (paper: 2.5).
     pub beta0: f64,
+    /// epsilon of (15), (16) (the `kappa_hat` terms carry `1/(2 eps^2)`); in
+    /// [`crate::error::SQUARED_PARAMETER_RANGE`] (paper: 0.5).
     pub eps: f64,
+    /// delta of (15), (16) (the `mu_hat` terms carry `1/(2 delta^2)`); in
+    /// [`crate::error::SQUARED_PARAMETER_RANGE`] (paper: 0.5).
     pub delta: f64,
 }
 
@@ -129,6 +147,9 @@ impl BlfGains {
         }
     }
 
+    /// Check that `k1`, `k2`, `gamma0`, `beta0` are finite and > 0, and that `b1`, `b2`, `eps`,
+    /// `delta` lie in [`crate::error::SQUARED_PARAMETER_RANGE`]. The error names the field
+    /// (`controller.k1[2]`, `controller.eps`, ...).
     pub fn validate(&self) -> Result<()> {
         check::positive3("controller.k1", &self.k1)?;
         check::positive3("controller.k2", &self.k2)?;
@@ -163,22 +184,31 @@ pub struct BlfController {
 /// runs' ([`crate::sim::lanes`]).
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct BlfConstants<T> {
+    /// Diagonal of K1 ([`BlfGains::k1`]).
     pub k1: V3<T>,
+    /// Diagonal of K2 ([`BlfGains::k2`]).
     pub k2: V3<T>,
+    /// Bounds on `|z1_i|` ([`BlfGains::b1`]).
     pub b1: V3<T>,
+    /// Bounds on `|z2_i|` ([`BlfGains::b2`]).
     pub b2: V3<T>,
-    /// `b1_i^2`, `b2_i^2`.
+    /// `b1_i^2`.
     pub b1sq: V3<T>,
+    /// `b2_i^2`.
     pub b2sq: V3<T>,
-    /// Guarded mode: the clamp `(1 - margin) b`; strict mode: unused.
+    /// Guarded mode: the clamp `(1 - margin) b1`; strict mode: `b1` (unused).
     pub lim1: V3<T>,
+    /// Guarded mode: the clamp `(1 - margin) b2`; strict mode: `b2` (unused).
     pub lim2: V3<T>,
-    /// `1 / (2 eps^2)`, `1 / (2 delta^2)`.
+    /// `1 / (2 eps^2)`.
     pub inv_2e2: T,
+    /// `1 / (2 delta^2)`.
     pub inv_2d2: T,
     /// The constant of the adaptive sum of (15), sign included: `-/+ 3 (eps^2/2 + delta^2/2)`.
     pub adaptive_constant: T,
+    /// [`BlfGains::gamma0`].
     pub gamma0: T,
+    /// [`BlfGains::beta0`].
     pub beta0: T,
     /// `rho^2` of [`PseudoInverse::Damped`] (0 otherwise).
     pub rho2: T,
@@ -244,11 +274,17 @@ impl BlfConstants<f64> {
 /// computed on the way.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct LawOutput<T> {
+    /// The commanded (unsaturated) force and moment `tau` of (15) (N, N, N m; body frame).
     pub tau: V3<T>,
+    /// `[kappa_hat', mu_hat']`, eq. (16) (with [`BlfOptions::leakage`] if set).
     pub dxc: [T; 2],
+    /// `z1 = eta - x_d` (m, m, rad).
     pub z1: V3<T>,
+    /// `z2 = nu - alpha` (m/s, m/s, rad/s).
     pub z2: V3<T>,
+    /// The virtual control `alpha` of (9) (m/s, m/s, rad/s; body frame).
     pub alpha: V3<T>,
+    /// The law's model forces `n(nu) = C(nu) nu + D(nu) nu` at the measured `nu` (N, N, N m).
     pub n_forces: V3<T>,
 }
 
@@ -301,12 +337,15 @@ impl BlfController {
         Ok(self)
     }
 
+    /// The gains and bounds.
     pub fn gains(&self) -> &BlfGains {
         &self.gains
     }
+    /// The options.
     pub fn options(&self) -> &BlfOptions {
         &self.options
     }
+    /// The controller's model of the vessel (the `model` of [`BlfController::new`]).
     pub fn model(&self) -> &Vessel {
         &self.model
     }

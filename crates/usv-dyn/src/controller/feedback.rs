@@ -43,6 +43,7 @@ pub struct Sampled<F> {
 }
 
 impl<F: StateFeedback> Sampled<F> {
+    /// Wrap `law`; no constraint monitoring until [`Sampled::with_monitor_bounds`].
     pub fn new(law: F) -> Self {
         Sampled {
             law: RefCell::new(law),

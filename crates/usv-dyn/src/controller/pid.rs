@@ -37,8 +37,11 @@ pub enum AntiWindup {
 /// Gains of [`PidController`] (diagonal, per axis: surge, sway, yaw).
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct PidGains {
+    /// Proportional gains on the body-frame position/heading error `e` (N/m, N/m, N m/rad); > 0.
     pub kp: Vector3<f64>,
+    /// Integral gains on `xi`, the integral of `e` (N/(m s), N/(m s), N m/(rad s)); >= 0.
     pub ki: Vector3<f64>,
+    /// Derivative gains on the body-frame velocity error `ev` (N s/m, N s/m, N m s/rad); >= 0.
     pub kd: Vector3<f64>,
 }
 
@@ -55,6 +58,8 @@ impl PidGains {
         }
     }
 
+    /// Check that `kp` is finite and > 0 and `ki`, `kd` are finite and >= 0 (per component; the
+    /// error names `controller.kp[i]`, ...).
     pub fn validate(&self) -> Result<()> {
         check::positive3("controller.kp", &self.kp)?;
         check::non_negative3("controller.ki", &self.ki)?;
