@@ -11,10 +11,16 @@ use crate::error::Result;
 /// Any built-in disturbance (static dispatch by `match`).
 #[derive(Debug, Clone, PartialEq)]
 pub enum AnyDisturbance {
+    /// `H = 0` ([`NoDisturbance`]).
     None(NoDisturbance),
+    /// A constant force ([`ConstantDisturbance`]).
     Constant(ConstantDisturbance),
+    /// A sinusoid per axis ([`SinusoidalDisturbance`]).
     Sinusoidal(SinusoidalDisturbance),
+    /// A seeded, bounded random force ([`GaussMarkovDisturbance`]).
     GaussMarkov(GaussMarkovDisturbance),
+    /// Current, waves, wind and a random force together ([`SeaDisturbance`]; boxed: it holds the
+    /// wave tables).
     Sea(Box<SeaDisturbance>),
 }
 

@@ -10,7 +10,9 @@ use crate::vessel::rotation;
 /// Earth-frame current velocity and its time derivative at one instant.
 #[derive(Debug, Clone, Copy, PartialEq, Default)]
 pub struct CurrentSample {
+    /// Current velocity `V_c = [V_x, V_y]` (m/s, earth frame).
     pub vel: Vector2<f64>,
+    /// Its time derivative `V_c'` (m/s^2, earth frame).
     pub acc: Vector2<f64>,
 }
 
@@ -21,6 +23,8 @@ pub struct CurrentSample {
 /// the state), whatever order the integrator asks in, so that RK4 stages agree and runs are
 /// reproducible bit for bit.
 pub trait Disturbance {
+    /// The force `H = [X, Y, N]` (N, N, N m; body frame) at time `t` (s) on a vessel at `eta` moving
+    /// with `nu`.
     fn force(&mut self, t: f64, eta: &Vector3<f64>, nu: &Vector3<f64>) -> Vector3<f64>;
     /// A bound `h_m` with `|H| <= h_m` for all t (Assumption 3).
     fn bound(&self) -> f64;
@@ -54,8 +58,10 @@ pub trait Disturbance {
 #[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
 #[cfg_attr(feature = "serde", serde(rename_all = "snake_case"))]
 pub enum Frame {
+    /// Given in the body frame, applied as is. Default.
     #[default]
     Body,
+    /// Given in the earth frame, rotated into the body frame by `J(psi)^T`.
     Earth,
 }
 

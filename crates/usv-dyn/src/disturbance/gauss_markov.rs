@@ -63,6 +63,7 @@ impl GaussMarkovDisturbance {
         Ok(d)
     }
 
+    /// The seed of the random process.
     pub fn seed(&self) -> u64 {
         self.seed
     }

@@ -70,6 +70,7 @@ impl Current {
         })
     }
 
+    /// The current and its time derivative at `t` (s): `V_c(t)` and `V_c'(t)`, earth frame.
     #[inline]
     pub fn sample(&self, t: f64) -> CurrentSample {
         let w = std::f64::consts::TAU / self.period;
@@ -84,9 +85,12 @@ impl Current {
 /// Which wave spectrum.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub enum Spectrum {
+    /// Pierson–Moskowitz (two-parameter, ITTC), set by `hs` and the peak frequency.
     PiersonMoskowitz,
     /// JONSWAP with peak-enhancement factor `gamma` (3.3 is the classical North Sea value).
     Jonswap {
+        /// Peak-enhancement factor; [`Waves::new`] requires it in [1, 10] (1 gives
+        /// Pierson–Moskowitz).
         gamma: f64,
     },
 }
@@ -349,9 +353,13 @@ impl Wind {
 /// acting together (see [`crate::sea`]).
 #[derive(Debug, Clone, Copy, PartialEq, Default)]
 pub struct SeaDisturbance {
+    /// The ocean current (enters the plant through the relative velocity; adds no force here).
     pub current: Option<Current>,
+    /// First-order wave forces.
     pub waves: Option<Waves>,
+    /// A bounded random force.
     pub random: Option<GaussMarkovDisturbance>,
+    /// Wind force from the relative wind.
     pub wind: Option<Wind>,
 }
 

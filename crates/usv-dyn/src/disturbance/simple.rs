@@ -30,6 +30,7 @@ pub struct ConstantDisturbance {
 }
 
 impl ConstantDisturbance {
+    /// `value = [X, Y, N]` (N, N, N m) in `frame`; every component must be finite.
     pub fn new(value: Vector3<f64>, frame: Frame) -> Result<Self> {
         check::finite3("disturbance.value", &value)?;
         Ok(ConstantDisturbance { value, frame })
@@ -56,6 +57,8 @@ pub struct SinusoidalDisturbance {
 }
 
 impl SinusoidalDisturbance {
+    /// `amplitude` `A` (N, N, N m), `omega` (rad/s), `phase` `phi` (rad), per axis, in `frame`;
+    /// every component must be finite.
     pub fn new(amplitude: Vector3<f64>, omega: Vector3<f64>, phase: Vector3<f64>, frame: Frame) -> Result<Self> {
         check::finite3("disturbance.amplitude", &amplitude)?;
         check::finite3("disturbance.omega", &omega)?;
