@@ -28,38 +28,71 @@ pub enum UsvError {
     /// A parameter failed validation. `name` is the full field path (e.g. `controller.k1[2]`).
     #[error("invalid parameter `{name}` = {value}: {reason}")]
     InvalidParameter {
+        /// The full field path, e.g. `controller.k1[2]`.
         name: String,
+        /// The refused value as text (in `e` notation when its decimal form is long).
         value: String,
+        /// What the value must satisfy, e.g. `must be > 0`.
         reason: String,
     },
     /// Strict barrier mode: a constrained error reached or left its bound.
     #[error("constraint violated: |{signal}| = {value:.6e} >= bound {bound} at t = {} s", Time(*.t))]
     ConstraintViolated {
+        /// Time (s) of the evaluation that found it.
         t: f64,
+        /// The constrained error component, `z1[i]` or `z2[i]`.
         signal: Signal,
+        /// Its value (signed, in the units of the signal: m, rad, m/s or rad/s).
         value: f64,
+        /// Its bound `b1_i` or `b2_i` (same units).
         bound: f64,
     },
     /// A state or signal became NaN or infinite.
     #[error("non-finite value in `{what}` at t = {} s", Time(*.t))]
-    NonFinite { t: f64, what: String },
+    NonFinite {
+        /// Time (s) at which it was found.
+        t: f64,
+        /// Which state or signal (e.g. `tau`, `z1[2]`).
+        what: String,
+    },
     /// A linear solve inside a control law was singular (e.g. the algebraic-loop solve).
     #[error("singular {what} at t = {} s (denominator {denominator:.3e})", Time(*.t))]
     Singular {
+        /// Time (s) of the evaluation.
         t: f64,
+        /// Which solve.
         what: &'static str,
+        /// The (relative) denominator that was too small or not finite.
         denominator: f64,
     },
     /// The caller's output buffer is too small or the run would exceed a documented limit.
     #[error("resource limit: {what}: needs {}, limit {limit}", needed_text(*.needed))]
-    ResourceLimit { what: String, needed: u64, limit: u64 },
+    ResourceLimit {
+        /// What was counted (steps, recording bytes, random knots, ...) and how to reduce it.
+        what: String,
+        /// How many the run would need (`u64::MAX`: more than can be counted).
+        needed: u64,
+        /// The limit, in the same unit.
+        limit: u64,
+    },
     /// A law, planner or model supplied by the user (e.g. a [`crate::controller::StateFeedback`])
     /// failed at time `t`; `message` is its own account.
     #[error("the user-supplied {what} failed at t = {t:.6} s: {message}")]
-    External { t: f64, what: String, message: String },
+    External {
+        /// Time (s) of the failed call.
+        t: f64,
+        /// What failed (e.g. `controller`).
+        what: String,
+        /// The user code's own account of the failure.
+        message: String,
+    },
     /// The run was cancelled by the caller (e.g. Ctrl-C forwarded from Python).
     #[error("cancelled at t = {} s", Time(*.t))]
-    Cancelled { t: f64 },
+    Cancelled {
+        /// Simulated time (s) reached when the run stopped (`0.0` for a batch run cancelled before it
+        /// started).
+        t: f64,
+    },
 }
 
 impl UsvError {
@@ -102,6 +135,7 @@ fn needed_text(needed: u64) -> String {
     }
 }
 
+/// The crate's result type: `std::result::Result<T, UsvError>`.
 pub type Result<T> = std::result::Result<T, UsvError>;
 
 /// Range of a parameter whose square (or the reciprocal of its square) enters the equations
