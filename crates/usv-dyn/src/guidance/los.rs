@@ -31,9 +31,19 @@ pub const MAX_LOOKAHEAD: f64 = 1.0e9;
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub enum Lookahead {
     /// `Delta` fixed.
-    Constant { delta: f64 },
+    Constant {
+        /// `Delta` (m); [`LineOfSight::new`] requires `0 < delta <=` [`MAX_LOOKAHEAD`].
+        delta: f64,
+    },
     /// `Delta(e) = (max - min) exp(-gamma e^2) + min`.
-    CrossTrack { min: f64, max: f64, gamma: f64 },
+    CrossTrack {
+        /// `Delta_min` (m), reached far from the path; `0 < min <= max`.
+        min: f64,
+        /// `Delta_max` (m), on the path (`e = 0`); `0 < max <=` [`MAX_LOOKAHEAD`].
+        max: f64,
+        /// `gamma_e` (1/m^2): how fast `Delta` shrinks with `e`; `>= 0`.
+        gamma: f64,
+    },
 }
 
 impl Lookahead {
@@ -85,13 +95,18 @@ pub enum LosLaw {
     /// Proportional LOS: no state.
     Los,
     /// Integral LOS with gain `sigma > 0` on the integral state.
-    Ilos { sigma: f64 },
+    Ilos {
+        /// `sigma` (1/s, `e_i` has units of m s); [`LineOfSight::new`] requires `0 < sigma <= 1e6`.
+        sigma: f64,
+    },
 }
 
 /// A LOS law with its lookahead.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct LineOfSight {
+    /// LOS or ILOS.
     pub law: LosLaw,
+    /// The lookahead distance `Delta`.
     pub lookahead: Lookahead,
 }
 

@@ -29,8 +29,9 @@ use crate::vessel::rotation;
 /// `[x_d (3), x_d' (3), x_d'' (3)]`.
 pub type ModelState = SVector<f64, 9>;
 
-/// Largest natural frequency (rad/s) and damping accepted (`omega^3` stays far from overflow).
+/// Largest natural frequency (rad/s) accepted (`omega^3` stays far from overflow).
 pub const MAX_OMEGA: f64 = 1.0e3;
+/// Largest relative damping accepted.
 pub const MAX_ZETA: f64 = 1.0e3;
 /// RK4 is stable on the negative real axis up to `|lambda| h = 2.785`; refuse a filter whose
 /// fastest pole comes within 10 % of it.
@@ -39,7 +40,11 @@ pub const MAX_POLE_STEP: f64 = 2.5;
 /// Per-axis natural frequency `omega_i` (rad/s) and relative damping `zeta_i`.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct ReferenceModel {
+    /// Natural frequency `omega_i` per axis (x, y, psi; rad/s); [`ReferenceModel::new`] requires
+    /// `0 < omega_i <=` [`MAX_OMEGA`].
     pub omega: Vector3<f64>,
+    /// Relative damping `zeta_i` per axis; [`ReferenceModel::new`] requires `0 < zeta_i <=`
+    /// [`MAX_ZETA`].
     pub zeta: Vector3<f64>,
 }
 
@@ -147,8 +152,11 @@ pub enum ModelStart {
 /// reference's position and heading; its output replaces the reference's derivatives.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Smoothed<R> {
+    /// The reference whose position and heading drive the filter.
     pub inner: R,
+    /// The filter.
     pub model: ReferenceModel,
+    /// Where the filter starts.
     pub start: ModelStart,
 }
 

@@ -20,10 +20,18 @@ pub type WaypointState = SVector<f64, 11>;
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub enum SpeedProfile {
     /// `U` until the last waypoint, where the target stops.
-    Constant { speed: f64 },
+    Constant {
+        /// `U` (m/s); [`WaypointGuidance::new`] requires `0 < speed <= 1000`.
+        speed: f64,
+    },
     /// `U min(1, (L - s) / d)`: the target slows down linearly over the last `d` metres
     /// (an exponential approach to the last waypoint, time constant `d / U`).
-    SlowDown { speed: f64, distance: f64 },
+    SlowDown {
+        /// `U` (m/s) before the slow-down; [`WaypointGuidance::new`] requires `0 < speed <= 1000`.
+        speed: f64,
+        /// `d` (m), measured back along the path from the last waypoint; `> 0`.
+        distance: f64,
+    },
 }
 
 impl SpeedProfile {
@@ -121,6 +129,7 @@ impl WaypointGuidance {
         })
     }
 
+    /// The waypoint polyline.
     pub fn path(&self) -> &Path {
         &self.path
     }
