@@ -7,6 +7,7 @@ use crate::error::Result;
 
 /// A state the integrator can combine linearly. Implementations are plain `Copy` data.
 pub trait OdeState: Copy + std::fmt::Debug {
+    /// The zero state (also the initial content of the stage buffers).
     fn zero() -> Self;
     /// `self += a * x`.
     fn axpy(&mut self, a: f64, x: &Self);
@@ -33,6 +34,7 @@ impl<const N: usize> OdeState for SVector<f64, N> {
 
 /// A controller state: an [`OdeState`] whose components can be read in order (for recording).
 pub trait ControllerState: OdeState {
+    /// The components in order (e.g. `[kappa_hat, mu_hat]` for the BLF law).
     fn components(&self) -> &[f64];
 }
 
@@ -45,7 +47,9 @@ impl<const N: usize> ControllerState for SVector<f64, N> {
 
 /// A first-order system `x' = f(t, x)`. `deriv` may fail (constraint, non-finite, singular).
 pub trait System {
+    /// The state `x`.
     type State: OdeState;
+    /// Write `f(t, x)` into `dx`. An error stops the step (and the run).
     fn deriv(&mut self, t: f64, x: &Self::State, dx: &mut Self::State) -> Result<()>;
 }
 
@@ -72,6 +76,7 @@ impl<S: OdeState> Default for Rk4<S> {
 }
 
 impl<S: OdeState> Rk4<S> {
+    /// Stage buffers set to [`OdeState::zero`] (the same as `Default`).
     pub fn new() -> Self {
         Self::default()
     }

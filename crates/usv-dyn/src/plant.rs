@@ -31,12 +31,16 @@ pub const MAX_T: f64 = 1.0e9;
 /// The physics of eqs. (4)-(5): vessel, saturation and environment.
 #[derive(Debug, Clone, PartialEq)]
 pub struct PlantModel<D> {
+    /// The vessel: `M`, `C(nu)`, `D(nu)` of eq. (5).
     pub vessel: Vessel,
+    /// The thrust limits of eq. (1).
     pub saturation: Saturation,
+    /// The environment: the force `H` and the ocean current.
     pub disturbance: D,
 }
 
 impl<D: Disturbance> PlantModel<D> {
+    /// The model of these three parts (each validated when it was built).
     pub fn new(vessel: Vessel, saturation: Saturation, disturbance: D) -> Self {
         PlantModel {
             vessel,
@@ -329,6 +333,7 @@ impl<D: Disturbance> Plant<D> {
     pub fn disturbance_force(&self) -> &Vector3<f64> {
         &self.h
     }
+    /// The physics the plant steps.
     pub fn model(&self) -> &PlantModel<D> {
         &self.model
     }

@@ -27,6 +27,7 @@ impl<D: Disturbance> PlantBatch<D> {
         Ok(PlantBatch { plants, saved })
     }
 
+    /// Number of vessels (at least one).
     pub fn len(&self) -> usize {
         self.plants.len()
     }
@@ -36,6 +37,7 @@ impl<D: Disturbance> PlantBatch<D> {
         self.plants.is_empty()
     }
 
+    /// The vessels, in the order given to [`PlantBatch::new`].
     pub fn plants(&self) -> &[Plant<D>] {
         &self.plants
     }

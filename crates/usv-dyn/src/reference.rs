@@ -12,8 +12,11 @@ use crate::trig;
 /// `x_d, x_d', x_d''` at one instant.
 #[derive(Debug, Clone, Copy, PartialEq, Default)]
 pub struct RefSample {
+    /// `x_d = [x_d (m), y_d (m), psi_d (rad)]`, earth frame.
     pub pos: Vector3<f64>,
+    /// `x_d'` (m/s, m/s, rad/s), earth frame.
     pub vel: Vector3<f64>,
+    /// `x_d''` (m/s^2, m/s^2, rad/s^2), earth frame.
     pub acc: Vector3<f64>,
 }
 
@@ -21,14 +24,18 @@ pub struct RefSample {
 /// instants or of runs).
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct RefLanes<T> {
+    /// `x_d` (m, m, rad), as [`RefSample::pos`].
     pub pos: V3<T>,
+    /// `x_d'` (m/s, m/s, rad/s), as [`RefSample::vel`].
     pub vel: V3<T>,
+    /// `x_d''` (m/s^2, m/s^2, rad/s^2), as [`RefSample::acc`].
     pub acc: V3<T>,
 }
 
 crate::lane_struct!(RefLanes { pos, vel, acc });
 
 impl RefLanes<f64> {
+    /// The same sample in this form (no rounding).
     #[inline(always)]
     pub fn of(rf: &RefSample) -> Self {
         RefLanes {
@@ -38,6 +45,7 @@ impl RefLanes<f64> {
         }
     }
 
+    /// Back to a [`RefSample`] (no rounding).
     #[inline(always)]
     pub fn to_sample(&self) -> RefSample {
         RefSample {
@@ -173,6 +181,9 @@ pub struct Circle {
 }
 
 impl Circle {
+    /// `center = [x, y]` (m, earth frame; finite), `radius` (m, > 0), `omega` (rad/s, finite,
+    /// non-zero; `> 0` turns from the `x` axis towards the `y` axis, north towards east in NED),
+    /// `phase` (rad, finite): the polar angle `theta = omega t + phase` of the point at `t = 0`.
     pub fn new(center: [f64; 2], radius: f64, omega: f64, phase: f64) -> Result<Self> {
         check::finite("reference.center[0]", center[0])?;
         check::finite("reference.center[1]", center[1])?;
@@ -218,6 +229,8 @@ pub struct StraightLine {
 }
 
 impl StraightLine {
+    /// `start = [x, y]` (m, earth frame) at `t = 0`, `heading` (rad, from the `x` axis), `speed`
+    /// (m/s; negative runs astern along `heading`). All must be finite.
     pub fn new(start: [f64; 2], heading: f64, speed: f64) -> Result<Self> {
         check::finite("reference.start[0]", start[0])?;
         check::finite("reference.start[1]", start[1])?;
@@ -243,8 +256,11 @@ impl Reference for StraightLine {
 /// Any built-in reference, for callers that pick one at run time (static dispatch by `match`).
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub enum AnyReference {
+    /// Eqs. (21)-(22) of the paper ([`PaperReference`]).
     Paper(PaperReference),
+    /// A circle ([`Circle`]).
     Circle(Circle),
+    /// A straight line ([`StraightLine`]).
     Line(StraightLine),
 }
 

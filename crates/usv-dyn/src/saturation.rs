@@ -42,6 +42,7 @@ impl Saturation {
         }
     }
 
+    /// `tau_max = [X_max (N), Y_max (N), N_max (N m)]` (`f64::INFINITY`: no limit on that axis).
     pub fn limits(&self) -> &Vector3<f64> {
         &self.tau_max
     }
