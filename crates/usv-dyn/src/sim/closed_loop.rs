@@ -28,15 +28,19 @@ pub type NoGuidanceState = SVector<f64, 0>;
 pub struct ClosedLoopState<S, G = NoGuidanceState> {
     /// `[x, y, psi, u, v, r]`.
     pub plant: Vector6<f64>,
+    /// The controller's state (e.g. `[kappa_hat, mu_hat]` of (16) for the BLF law).
     pub xc: S,
+    /// The guidance state (empty for a time-only reference).
     pub xg: G,
 }
 
 impl<S, G> ClosedLoopState<S, G> {
+    /// `eta = [x (m), y (m), psi (rad)]`, earth frame.
     #[inline]
     pub fn eta(&self) -> Vector3<f64> {
         self.plant.fixed_rows::<3>(0).into_owned()
     }
+    /// `nu = [u (m/s), v (m/s), r (rad/s)]`, body frame.
     #[inline]
     pub fn nu(&self) -> Vector3<f64> {
         self.plant.fixed_rows::<3>(3).into_owned()
@@ -75,7 +79,9 @@ fn no_samples() -> [(f64, RefSample); 2] {
 pub struct ClosedLoop<C: Controller, R: Guidance, D> {
     /// Vessel, saturation and environment: eqs. (4)-(5).
     pub plant: PlantModel<D>,
+    /// The control law.
     pub controller: C,
+    /// The reference: a time-only [`crate::reference::Reference`] or a [`Guidance`].
     pub reference: R,
     pub(crate) timing: ControlTiming,
     pub(crate) heading_error: HeadingError,
@@ -96,6 +102,8 @@ pub struct ClosedLoop<C: Controller, R: Guidance, D> {
 }
 
 impl<C: Controller, R: Guidance, D: Disturbance> ClosedLoop<C, R, D> {
+    /// The loop around the plant model of `vessel`, `saturation` and `disturbance` (see
+    /// [`ClosedLoop::from_plant`]).
     pub fn new(vessel: Vessel, saturation: Saturation, controller: C, reference: R, disturbance: D) -> Self {
         Self::from_plant(PlantModel::new(vessel, saturation, disturbance), controller, reference)
     }

@@ -34,6 +34,7 @@ pub struct SimConfig {
     pub duration: f64,
     /// Record every `record_every`-th step (and always the last).
     pub record_every: u64,
+    /// When the law is evaluated (every RK4 stage by default; a sampled law is always held).
     pub timing: ControlTiming,
     /// How `z1[2] = psi - psi_d` is formed (wrapped into `(-pi, pi]` by default).
     pub heading_error: HeadingError,
@@ -44,6 +45,10 @@ pub struct SimConfig {
 }
 
 impl SimConfig {
+    /// Step `dt` (s) over `duration` (s), with the defaults: every step recorded, continuous-time
+    /// law, wrapped heading error, `t0 = 0`, recordings up to [`DEFAULT_MAX_RECORD_BYTES`]. Not
+    /// validated here: [`SimConfig::steps`] does it (called by
+    /// [`Simulation::new`](super::Simulation::new)).
     pub fn new(dt: f64, duration: f64) -> Self {
         SimConfig {
             dt,
@@ -56,16 +61,19 @@ impl SimConfig {
         }
     }
 
+    /// Record every `k`-th step (and always the last); `k >= 1`.
     pub fn record_every(mut self, k: u64) -> Self {
         self.record_every = k;
         self
     }
 
+    /// Set the `timing` field: when the law is evaluated.
     pub fn timing(mut self, timing: ControlTiming) -> Self {
         self.timing = timing;
         self
     }
 
+    /// How `z1[2] = psi - psi_d` is formed.
     pub fn heading_error(mut self, heading_error: HeadingError) -> Self {
         self.heading_error = heading_error;
         self
@@ -115,7 +123,9 @@ impl SimConfig {
 /// Initial plant state `eta(0), nu(0)`.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct InitialState {
+    /// `eta(0) = [x (m), y (m), psi (rad)]`, earth frame.
     pub eta: Vector3<f64>,
+    /// `nu(0) = [u (m/s), v (m/s), r (rad/s)]`, body frame.
     pub nu: Vector3<f64>,
 }
 

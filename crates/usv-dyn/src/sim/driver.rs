@@ -24,9 +24,13 @@ pub(crate) const CANCEL_CHECK_EVERY: u64 = 4096;
 /// What a completed run returns.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Outcome<S, G = NoGuidanceState> {
+    /// Time (s) at the end of the run, `t0 + steps dt`.
     pub t_end: f64,
+    /// Number of RK4 steps taken.
     pub steps: u64,
+    /// The closed-loop state at `t_end`.
     pub final_state: ClosedLoopState<S, G>,
+    /// Error, force and constraint statistics over the run.
     pub metrics: Metrics,
     /// `z1[0..3]` then `z2[0..3]`; empty (`None`) if the controller has no bounds.
     pub events: Option<[ConstraintEvent; 6]>,
@@ -38,8 +42,12 @@ pub type RunOutcome<C, R> = Outcome<<C as Controller>::State, <R as Guidance>::S
 /// A complete simulation: the closed loop, its initial state and its time grid.
 #[derive(Debug, Clone)]
 pub struct Simulation<C: Controller, R: Guidance, D> {
+    /// The closed loop to integrate.
     pub system: ClosedLoop<C, R, D>,
+    /// The plant's initial state `eta(0)`, `nu(0)`, validated by [`Simulation::new`].
     pub initial: InitialState,
+    /// The time grid, validated by [`Simulation::new`], which also fixed the number of steps from
+    /// it; a later change is not validated again.
     pub config: SimConfig,
     steps: u64,
 }

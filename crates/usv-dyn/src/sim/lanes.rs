@@ -49,10 +49,15 @@ use crate::vessel::{rotation, CoriolisForm, Rot, VesselCoeffs};
 /// What runs of one lane group share. Runs with equal keys can be integrated together.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub struct LaneKey {
+    /// The plant vessel's Coriolis form.
     pub plant_coriolis: CoriolisForm,
+    /// The Coriolis form of the law's model of the vessel.
     pub model_coriolis: CoriolisForm,
+    /// [`BlfOptions::quadratic`]: the QLF law instead of the BLF one.
     pub quadratic: bool,
+    /// [`BarrierMode::Strict`] (`false`: guarded).
     pub strict: bool,
+    /// [`PseudoInverse::Damped`] (`false`: exact).
     pub damped: bool,
 }
 

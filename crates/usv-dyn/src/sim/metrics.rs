@@ -9,10 +9,13 @@ use crate::guidance::PathErrors;
 /// How one constrained signal behaved over a run (checked at every step).
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct ConstraintEvent {
+    /// The constrained signal, `z1[i]` or `z2[i]`.
     pub signal: Signal,
+    /// Its bound, `b1_i` or `b2_i` (in the units of the signal: m, rad, m/s or rad/s).
     pub bound: f64,
-    /// First and last step time with `|z| >= bound` (`None` if never).
+    /// First step time (s) with `|z| >= bound` (`None` if never).
     pub first_t: Option<f64>,
+    /// Last step time (s) with `|z| >= bound` (`None` if never).
     pub last_t: Option<f64>,
     /// Time spent on or outside the bound (steps outside times `dt`).
     pub time_outside: f64,
@@ -24,6 +27,7 @@ pub struct ConstraintEvent {
 }
 
 impl ConstraintEvent {
+    /// Whether `|z| >= bound` at some step.
     pub fn violated(&self) -> bool {
         self.first_t.is_some()
     }
@@ -32,10 +36,13 @@ impl ConstraintEvent {
 /// Summary statistics over every integration step (not only the recorded ones).
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Metrics {
+    /// Largest `|z1_i|` per axis (m, m, rad).
     pub max_abs_z1: Vector3<f64>,
+    /// Largest `|z2_i|` per axis (m/s, m/s, rad/s).
     pub max_abs_z2: Vector3<f64>,
-    /// RMS over the steps with `t >= t0 + duration / 2`.
+    /// RMS of `z1_i` over the steps with `t >= t0 + duration / 2` (m, m, rad).
     pub rms_z1_second_half: Vector3<f64>,
+    /// RMS of `z2_i` over the same steps (m/s, m/s, rad/s).
     pub rms_z2_second_half: Vector3<f64>,
     /// Fraction of steps with `|tau_i| > tau_i_max`.
     pub saturation_fraction: Vector3<f64>,
@@ -50,7 +57,9 @@ pub struct Metrics {
 /// Path-following statistics of a guided run (every step, the whole run).
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct PathMetrics {
+    /// RMS of the cross-track error `e` (m).
     pub rms_cross_track: f64,
+    /// Largest `|e|` (m).
     pub max_abs_cross_track: f64,
     /// RMS of the along-track error (vessel arc length minus the target's).
     pub rms_along_track: f64,

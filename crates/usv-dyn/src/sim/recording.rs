@@ -13,14 +13,22 @@ use crate::reference::RefSample;
 /// Everything known at one recorded instant.
 #[derive(Debug, Clone, Copy)]
 pub struct Sample<'a, S> {
+    /// Time (s).
     pub t: f64,
+    /// `eta = [x (m), y (m), psi (rad)]`, earth frame.
     pub eta: Vector3<f64>,
+    /// `nu = [u (m/s), v (m/s), r (rad/s)]`, body frame.
     pub nu: Vector3<f64>,
+    /// `x_d, x_d', x_d''` as the law saw them (heading on the branch
+    /// [`SimConfig::heading_error`](super::SimConfig::heading_error) chose).
     pub reference: &'a RefSample,
     /// `nu_d = J(psi_d)^T x_d'`: the body velocity of a vessel exactly on the reference, eq. (22).
     pub nu_d: Vector3<f64>,
+    /// The law's output: `tau`, the controller-state rate, `z1`, `z2`, `alpha`.
     pub control: &'a ControlOutput<S>,
+    /// The applied force `sat(tau)`, eq. (1) (N, N, N m; body frame).
     pub tau_sat: Vector3<f64>,
+    /// The controller's state.
     pub xc: &'a S,
     /// Cross-track and along-track errors, when the reference follows a path.
     pub path: Option<PathErrors>,
@@ -28,6 +36,7 @@ pub struct Sample<'a, S> {
 
 /// Receives the recorded samples.
 pub trait Observer<S> {
+    /// Called once per recorded step (steps `0, k, 2k, ...` and always the last), in time order.
     fn observe(&mut self, sample: &Sample<'_, S>);
 }
 
@@ -44,21 +53,35 @@ impl<S> Observer<S> for NoRecording {
 /// `(n, dim(controller state))`.
 #[derive(Debug, Clone, Default, PartialEq)]
 pub struct Recording {
+    /// Time (s), `(n,)`.
     pub t: Vec<f64>,
+    /// `eta = [x (m), y (m), psi (rad)]`, earth frame, `(n, 3)`.
     pub eta: Vec<f64>,
+    /// `nu = [u (m/s), v (m/s), r (rad/s)]`, body frame, `(n, 3)`.
     pub nu: Vec<f64>,
+    /// `x_d` (m, m, rad), earth frame, `(n, 3)`; the heading on the branch the law used
+    /// ([`Sample::reference`]).
     pub eta_d: Vec<f64>,
+    /// `nu_d = J(psi_d)^T x_d'` (m/s, m/s, rad/s), body frame, `(n, 3)` ([`Sample::nu_d`]).
     pub nu_d: Vec<f64>,
+    /// `z1 = eta - x_d` (m, m, rad), `(n, 3)`.
     pub z1: Vec<f64>,
+    /// `z2 = nu - alpha` (m/s, m/s, rad/s), `(n, 3)`.
     pub z2: Vec<f64>,
+    /// The virtual control `alpha` of (9), or the law's velocity reference (m/s, m/s, rad/s),
+    /// `(n, 3)`.
     pub alpha: Vec<f64>,
+    /// Commanded force `tau` (N, N, N m; body frame), `(n, 3)`.
     pub tau: Vec<f64>,
+    /// Applied force `sat(tau)` (N, N, N m; body frame), `(n, 3)`.
     pub tau_sat: Vec<f64>,
+    /// Controller state, `(n, xc_dim)` (e.g. `[kappa_hat, mu_hat]` for the BLF law).
     pub xc: Vec<f64>,
+    /// Dimension of the controller state (columns of `xc`).
     pub xc_dim: usize,
-    /// Cross-track and along-track errors (m), one per sample; empty when the reference
-    /// follows no path.
+    /// Cross-track error `e` (m), one per sample; empty when the reference follows no path.
     pub cross_track: Vec<f64>,
+    /// Along-track error (m), one per sample; empty when the reference follows no path.
     pub along_track: Vec<f64>,
 }
 
@@ -107,10 +130,12 @@ impl Recording {
         })
     }
 
+    /// Number of recorded samples.
     pub fn len(&self) -> usize {
         self.t.len()
     }
 
+    /// Whether nothing was recorded.
     pub fn is_empty(&self) -> bool {
         self.t.is_empty()
     }
