@@ -35,7 +35,9 @@ use std::sync::atomic::AtomicBool;
 #[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
 #[cfg_attr(feature = "serde", serde(deny_unknown_fields))]
 pub struct VesselSpec {
+    /// The coefficients, validated by [`Vessel::with_coriolis`].
     pub params: VesselParams,
+    /// The Coriolis form (absent in a file: [`CoriolisForm::SkewSymmetric`]).
     #[cfg_attr(feature = "serde", serde(default))]
     pub coriolis: CoriolisForm,
 }
@@ -50,19 +52,31 @@ pub struct VesselSpec {
 pub enum ReferenceSpec {
     /// Eq. (21): `x_d = ax sin(w t)`, `y_d = ay cos(4 w t)`, `psi_d = atan(y_d'/x_d')`.
     Paper {
+        /// `a_x` (m); > 0 (paper: 4).
         ax: f64,
+        /// `a_y` (m); finite, with `16 |a_y / a_x| <= 1e100` (paper: 1.4).
         ay: f64,
+        /// `w` (rad/s), the frequency of `x_d` (`y_d` has `4 w`); > 0 (paper: 0.5).
         w: f64,
     },
+    /// A circle ([`Circle::new`]).
     Circle {
+        /// `[x, y]` (m, earth frame).
         center: [f64; 2],
+        /// Radius (m); > 0.
         radius: f64,
+        /// Angular rate (rad/s), non-zero; its sign is the direction.
         omega: f64,
+        /// Polar angle at `t = 0` (rad).
         phase: f64,
     },
+    /// A straight line at constant speed ([`StraightLine::new`]).
     Line {
+        /// `[x, y]` (m, earth frame) at `t = 0`.
         start: [f64; 2],
+        /// Heading `psi_d` and direction of travel (rad).
         heading: f64,
+        /// Speed (m/s).
         speed: f64,
     },
     /// Waypoints with LOS/ILOS heading and a reference model ([`crate::guidance`]).
@@ -74,8 +88,10 @@ pub enum ReferenceSpec {
 #[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
 #[cfg_attr(feature = "serde", serde(rename_all = "snake_case"))]
 pub enum SpeedProfileKind {
+    /// [`SpeedProfile::Constant`]: `speed` until the last waypoint. Default.
     #[default]
     Constant,
+    /// [`SpeedProfile::SlowDown`] over the last `slow_down_distance`.
     SlowDown,
 }
 
@@ -84,8 +100,10 @@ pub enum SpeedProfileKind {
 #[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
 #[cfg_attr(feature = "serde", serde(rename_all = "snake_case"))]
 pub enum LosKind {
+    /// Proportional LOS ([`LosLaw::Los`]). Default.
     #[default]
     Los,
+    /// Integral LOS with gain `ilos_gain` ([`LosLaw::Ilos`]).
     Ilos,
 }
 
@@ -94,8 +112,10 @@ pub enum LosKind {
 #[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
 #[cfg_attr(feature = "serde", serde(rename_all = "snake_case"))]
 pub enum LookaheadKind {
+    /// [`Lookahead::Constant`]: `Delta = lookahead`. Default.
     #[default]
     Constant,
+    /// [`Lookahead::CrossTrack`]: `Delta(e)` from `lookahead` (on the path) down to `lookahead_min`.
     CrossTrack,
 }
 
@@ -108,12 +128,15 @@ pub struct WaypointsSpec {
     pub points: Vec<[f64; 2]>,
     /// Target-point speed `U` (m/s).
     pub speed: f64,
+    /// How the target point's speed varies along the path.
     pub speed_profile: SpeedProfileKind,
     /// Slow-down distance before the last waypoint (m; used with `slow_down`).
     pub slow_down_distance: f64,
+    /// The heading law: LOS or ILOS.
     pub guidance: LosKind,
     /// ILOS integral gain `sigma` (used with `ilos`).
     pub ilos_gain: f64,
+    /// Constant or cross-track-dependent lookahead.
     pub lookahead_kind: LookaheadKind,
     /// `Delta` (constant), or `Delta_max` (cross-track dependent) (m).
     pub lookahead: f64,
@@ -123,11 +146,13 @@ pub struct WaypointsSpec {
     pub lookahead_gamma: f64,
     /// Acceptance radius `R` (m).
     pub acceptance_radius: f64,
+    /// When the active segment moves on.
     pub switching: Switching,
     /// Reference-model natural frequencies `[x, y, psi]` (rad/s).
     pub model_omega: [f64; 3],
     /// Reference-model damping `[x, y, psi]`.
     pub model_zeta: [f64; 3],
+    /// Where the reference model starts.
     pub model_start: ModelStart,
 }
 
@@ -231,26 +256,40 @@ impl ReferenceSpec {
     serde(tag = "kind", rename_all = "snake_case", deny_unknown_fields)
 )]
 pub enum DisturbanceSpec {
+    /// `H = 0` ([`NoDisturbance`]).
     None,
+    /// A constant force ([`ConstantDisturbance::new`]).
     Constant {
+        /// `[X, Y, N]` (N, N, N m); finite.
         value: [f64; 3],
+        /// The frame `value` is given in.
         frame: Frame,
     },
+    /// `H_i = A_i sin(omega_i t + phi_i)` ([`SinusoidalDisturbance::new`]).
     Sinusoidal {
+        /// `A` (N, N, N m); finite.
         amplitude: [f64; 3],
+        /// `omega` (rad/s); finite.
         omega: [f64; 3],
+        /// `phi` (rad); finite.
         phase: [f64; 3],
+        /// The frame the force is given in.
         frame: Frame,
     },
+    /// A seeded, bounded random force ([`GaussMarkovDisturbance::new`]).
     GaussMarkov(GaussMarkovSpec),
     /// Current, waves and a random force together; each part optional.
     Sea {
+        /// Ocean current (absent in a file: none).
         #[cfg_attr(feature = "serde", serde(default))]
         current: Option<CurrentSpec>,
+        /// First-order wave forces (absent in a file: none).
         #[cfg_attr(feature = "serde", serde(default))]
         waves: Option<WavesSpec>,
+        /// Bounded random force (absent in a file: none).
         #[cfg_attr(feature = "serde", serde(default))]
         random: Option<GaussMarkovSpec>,
+        /// Wind force (absent in a file: none).
         #[cfg_attr(feature = "serde", serde(default))]
         wind: Option<WindSpec>,
     },
@@ -261,14 +300,23 @@ pub enum DisturbanceSpec {
 #[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
 #[cfg_attr(feature = "serde", serde(deny_unknown_fields))]
 pub struct WindSpec {
+    /// Mean wind speed (m/s); >= 0.
     pub mean: f64,
+    /// Direction the wind blows towards (rad, earth frame); finite.
     pub direction: f64,
+    /// Gust standard deviation (m/s; 0 = steady); >= 0. Gusts are bounded by `3 gust_sigma`.
     pub gust_sigma: f64,
+    /// Gust correlation time (s); > 0.
     pub gust_t_corr: f64,
+    /// Seed of the gust process.
     pub seed: u64,
+    /// Air density (kg/m^3); > 0.
     pub rho_a: f64,
+    /// `[A_F, A_L]`: frontal and lateral projected areas (m^2); >= 0.
     pub areas: [f64; 2],
+    /// Length `L` (m), the arm of the yaw moment; > 0.
     pub length: f64,
+    /// `[c_x, c_y, c_n]` of `C_X = -c_x cos g`, `C_Y = c_y sin g`, `C_N = c_n sin 2g`; finite.
     pub coefficients: [f64; 3],
 }
 
@@ -277,10 +325,15 @@ pub struct WindSpec {
 #[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
 #[cfg_attr(feature = "serde", serde(deny_unknown_fields))]
 pub struct GaussMarkovSpec {
+    /// Seed of the process.
     pub seed: u64,
+    /// The bound `h_m` of Assumption 3: `|H| <= h_m` (the knots are projected onto that ball); >= 0.
     pub h_m: f64,
+    /// Per-axis standard deviation before projection (N, N, N m; body frame); >= 0.
     pub sigma: [f64; 3],
+    /// Correlation time (s); > 0.
     pub t_corr: f64,
+    /// Knot spacing (s), `H` linear between knots; > 0.
     pub dt_knot: f64,
 }
 
@@ -295,8 +348,11 @@ impl GaussMarkovSpec {
 #[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
 #[cfg_attr(feature = "serde", serde(deny_unknown_fields))]
 pub struct CurrentSpec {
+    /// `V_0 = [V_x, V_y]` (m/s, earth frame); finite.
     pub velocity: [f64; 2],
+    /// `a` in `V_c = V_0 (1 + a sin(2 pi t / T))`; in [0, 1).
     pub amplitude: f64,
+    /// `T` (s); > 0.
     pub period: f64,
 }
 
@@ -305,7 +361,9 @@ pub struct CurrentSpec {
 #[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
 #[cfg_attr(feature = "serde", serde(rename_all = "snake_case"))]
 pub enum SpectrumKind {
+    /// [`Spectrum::PiersonMoskowitz`].
     PiersonMoskowitz,
+    /// [`Spectrum::Jonswap`] with [`WavesSpec::gamma`].
     Jonswap,
 }
 
@@ -314,15 +372,23 @@ pub enum SpectrumKind {
 #[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
 #[cfg_attr(feature = "serde", serde(deny_unknown_fields))]
 pub struct WavesSpec {
+    /// The wave spectrum.
     pub spectrum: SpectrumKind,
     /// JONSWAP peak enhancement (ignored for Pierson–Moskowitz).
     pub gamma: f64,
+    /// Significant wave height `Hs` (m); >= 0.
     pub hs: f64,
+    /// Peak period `Tp` (s); > 0.
     pub tp: f64,
+    /// Direction the waves travel towards (rad, earth frame); finite.
     pub direction: f64,
+    /// Force per metre of elevation `[g_X (N/m), g_Y (N/m), g_N (N m/m)]`; finite.
     pub gain: [f64; 3],
+    /// Number of harmonics, `1..=`[`MAX_COMPONENTS`](crate::sea::MAX_COMPONENTS).
     pub components: usize,
+    /// `[w_min, w_max]` (rad/s), `0 < w_min < w_max`.
     pub omega_range: [f64; 2],
+    /// Seed of the random frequencies and phases.
     pub seed: u64,
 }
 
@@ -350,8 +416,10 @@ impl WavesSpec {
 #[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
 #[cfg_attr(feature = "serde", serde(rename_all = "snake_case"))]
 pub enum PseudoInverseKind {
+    /// [`PseudoInverse::Exact`]. Default.
     #[default]
     Exact,
+    /// [`PseudoInverse::Damped`] with [`BacksteppingSpec::rho`].
     Damped,
 }
 
@@ -360,8 +428,10 @@ pub enum PseudoInverseKind {
 #[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
 #[cfg_attr(feature = "serde", serde(rename_all = "snake_case"))]
 pub enum BarrierKind {
+    /// [`BarrierMode::Strict`]. Default.
     #[default]
     Strict,
+    /// [`BarrierMode::Guarded`] with [`BacksteppingSpec::margin`].
     Guarded,
 }
 
@@ -370,24 +440,39 @@ pub enum BarrierKind {
 #[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
 #[cfg_attr(feature = "serde", serde(deny_unknown_fields))]
 pub struct BacksteppingSpec {
+    /// Diagonal of K1 ([`BlfGains::k1`]); > 0.
     pub k1: [f64; 3],
+    /// Diagonal of K2 ([`BlfGains::k2`]); > 0.
     pub k2: [f64; 3],
+    /// Bounds on `|z1_i|` (m, m, rad; [`BlfGains::b1`]).
     pub b1: [f64; 3],
+    /// Bounds on `|z2_i|` (m/s, m/s, rad/s; [`BlfGains::b2`]).
     pub b2: [f64; 3],
+    /// [`BlfGains::gamma0`]; > 0.
     pub gamma0: f64,
+    /// [`BlfGains::beta0`]; > 0.
     pub beta0: f64,
+    /// [`BlfGains::eps`].
     pub eps: f64,
+    /// [`BlfGains::delta`].
     pub delta: f64,
+    /// `kappa_hat(0)`; >= 0 (the paper does not state it; 0 in [`BacksteppingSpec::paper`]).
     pub kappa_hat0: f64,
+    /// `mu_hat(0)`; >= 0 (the paper does not state it; 0 in [`BacksteppingSpec::paper`]).
     pub mu_hat0: f64,
+    /// [`BlfOptions::algebraic_loop`].
     pub algebraic_loop: AlgebraicLoop,
+    /// [`BlfOptions::pseudo_inverse`], with `rho` below.
     pub pseudo_inverse: PseudoInverseKind,
     /// Damping of the pseudo-inverse (used when `pseudo_inverse = damped`).
     pub rho: f64,
+    /// [`BlfOptions::barrier`], with `margin` below.
     pub barrier: BarrierKind,
     /// Guard margin (used when `barrier = guarded`).
     pub margin: f64,
+    /// [`BlfOptions::eps_delta_sign`].
     pub eps_delta_sign: EpsDeltaSign,
+    /// [`BlfOptions::leakage`]; >= 0 (0: the paper's law).
     pub leakage: f64,
     /// The controller's model of the vessel; `None` = the plant's own parameters.
     #[cfg_attr(feature = "serde", serde(default))]
@@ -471,13 +556,21 @@ fn prefix_error(e: UsvError, from: &str, to: &str) -> UsvError {
 #[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
 #[cfg_attr(feature = "serde", serde(deny_unknown_fields))]
 pub struct PidSpec {
+    /// [`PidGains::kp`] (N/m, N/m, N m/rad); > 0.
     pub kp: [f64; 3],
+    /// [`PidGains::ki`] (N/(m s), N/(m s), N m/(rad s)); >= 0.
     pub ki: [f64; 3],
+    /// [`PidGains::kd`] (N s/m, N s/m, N m s/rad); >= 0.
     pub kd: [f64; 3],
+    /// Add the model feed-forward `tau_ff = M nu_d' + C(nu_d) nu_d + D(nu_d) nu_d`.
     pub feedforward: bool,
+    /// The anti-windup scheme.
     pub anti_windup: AntiWindup,
-    /// Bounds monitored for events (the paper's `b1`, `b2` by default).
+    /// Bound on `|z1|` monitored for events (m, m, rad; the Python package defaults to the
+    /// paper's `b1`); > 0.
     pub b1: [f64; 3],
+    /// Bound on `|z2|` monitored for events (m/s, m/s, rad/s; the Python package defaults to the
+    /// paper's `b2`); > 0.
     pub b2: [f64; 3],
     /// The controller's model of the vessel (feed-forward); `None` = the plant's own parameters.
     #[cfg_attr(feature = "serde", serde(default))]
@@ -598,7 +691,9 @@ impl DisturbanceSpec {
 #[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
 #[cfg_attr(feature = "serde", serde(deny_unknown_fields))]
 pub struct InitialSpec {
+    /// `eta(0) = [x (m), y (m), psi (rad)]`, earth frame; finite.
     pub eta: [f64; 3],
+    /// `nu(0) = [u (m/s), v (m/s), r (rad/s)]`, body frame; finite.
     pub nu: [f64; 3],
 }
 
@@ -607,6 +702,7 @@ pub struct InitialSpec {
 #[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
 #[cfg_attr(feature = "serde", serde(deny_unknown_fields))]
 pub struct SaturationSpec {
+    /// `[X_max (N), Y_max (N), N_max (N m)]`; > 0 (`inf`: no limit on that axis).
     pub tau_max: [f64; 3],
 }
 
@@ -615,19 +711,30 @@ pub struct SaturationSpec {
 #[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
 #[cfg_attr(feature = "serde", serde(deny_unknown_fields))]
 pub struct ScenarioSpec {
+    /// A label for the caller (the run does not read it).
     pub name: String,
+    /// Duration (s); > 0 and at least `dt`.
     pub duration: f64,
+    /// Step size (s); > 0.
     pub dt: f64,
+    /// Record every `record_every`-th step (and always the last); >= 1.
     pub record_every: u64,
+    /// When the law is evaluated.
     pub timing: ControlTiming,
     /// How the heading error `z1[2]` is formed; absent in a file = wrapped.
     #[cfg_attr(feature = "serde", serde(default))]
     pub heading_error: HeadingError,
+    /// The plant's vessel.
     pub vessel: VesselSpec,
+    /// The initial plant state.
     pub initial: InitialSpec,
+    /// The thrust limits.
     pub saturation: SaturationSpec,
+    /// The reference trajectory or guidance.
     pub reference: ReferenceSpec,
+    /// The disturbance and the sea.
     pub disturbance: DisturbanceSpec,
+    /// The control law.
     pub controller: ControllerSpec,
 }
 
@@ -888,12 +995,19 @@ pub struct WaypointsOutcome {
 /// The result of [`ScenarioSpec::run`], independent of the controller type.
 #[derive(Debug, Clone, PartialEq)]
 pub struct SpecRun {
+    /// The recording (`None` when the run was asked not to record).
     pub recording: Option<Recording>,
+    /// Time (s) at the end of the run.
     pub t_end: f64,
+    /// Number of RK4 steps taken.
     pub steps: u64,
+    /// Error, force and constraint statistics over the run.
     pub metrics: Metrics,
+    /// `z1[0..3]` then `z2[0..3]`; `None` if the controller has no bounds.
     pub events: Option<[ConstraintEvent; 6]>,
+    /// `eta` at `t_end` (m, m, rad), earth frame.
     pub final_eta: Vector3<f64>,
+    /// `nu` at `t_end` (m/s, m/s, rad/s), body frame.
     pub final_nu: Vector3<f64>,
     /// Final controller state (backstepping laws: `[kappa_hat, mu_hat]`; PID: the integrators).
     pub final_xc: Vec<f64>,
