@@ -37,19 +37,29 @@ pub trait Real:
     /// The mask with no lane set.
     fn none() -> Self::Mask;
 
+    /// `v` in every lane.
     fn splat(v: f64) -> Self;
     /// Lane 0 (the value itself for `f64`).
     fn first(self) -> f64;
+    /// `|self|` (`f64::abs`: the sign bit cleared).
     fn abs(self) -> Self;
     /// `|self|` with the sign of `sign` (`f64::copysign`).
     fn copysign(self, sign: Self) -> Self;
+    /// `self < other` (false where either is NaN).
     fn lt(self, other: Self) -> Self::Mask;
+    /// `self > other` (false where either is NaN).
     fn gt(self, other: Self) -> Self::Mask;
+    /// `self >= other` (false where either is NaN).
     fn ge(self, other: Self) -> Self::Mask;
+    /// `self == other` (false where either is NaN; `0.0 == -0.0`).
     fn eq(self, other: Self) -> Self::Mask;
+    /// Where `self` is NaN.
     fn is_nan(self) -> Self::Mask;
+    /// `a | b`, lane by lane.
     fn or(a: Self::Mask, b: Self::Mask) -> Self::Mask;
+    /// `a & b`, lane by lane.
     fn and(a: Self::Mask, b: Self::Mask) -> Self::Mask;
+    /// `!a`, lane by lane.
     fn not(a: Self::Mask) -> Self::Mask;
     /// `m ? a : b`, lane by lane.
     fn select(m: Self::Mask, a: Self, b: Self) -> Self;
@@ -159,21 +169,35 @@ impl Real for f64 {
 pub trait Isa: Copy + Debug + PartialEq + Default + 'static {
     /// A lane of booleans in this instruction set's form.
     type Mask<const N: usize>: Copy + Debug;
+    /// `a + b`, lane by lane.
     fn add<const N: usize>(a: [f64; N], b: [f64; N]) -> [f64; N];
+    /// `a - b`, lane by lane.
     fn sub<const N: usize>(a: [f64; N], b: [f64; N]) -> [f64; N];
+    /// `a * b`, lane by lane.
     fn mul<const N: usize>(a: [f64; N], b: [f64; N]) -> [f64; N];
+    /// `a / b`, lane by lane.
     fn div<const N: usize>(a: [f64; N], b: [f64; N]) -> [f64; N];
+    /// `|a|`: the sign bit cleared.
     fn abs<const N: usize>(a: [f64; N]) -> [f64; N];
     /// `-a`: the sign bit flipped.
     fn neg<const N: usize>(a: [f64; N]) -> [f64; N];
+    /// `|a|` with the sign of `b` (`f64::copysign`).
     fn copysign<const N: usize>(a: [f64; N], b: [f64; N]) -> [f64; N];
+    /// `a op b`, lane by lane.
     fn cmp<const N: usize>(op: Cmp, a: [f64; N], b: [f64; N]) -> Self::Mask<N>;
+    /// `a | b`, lane by lane.
     fn or<const N: usize>(a: Self::Mask<N>, b: Self::Mask<N>) -> Self::Mask<N>;
+    /// `a & b`, lane by lane.
     fn and<const N: usize>(a: Self::Mask<N>, b: Self::Mask<N>) -> Self::Mask<N>;
+    /// `!a`, lane by lane.
     fn not<const N: usize>(a: Self::Mask<N>) -> Self::Mask<N>;
+    /// The mask with no lane set.
     fn none<const N: usize>() -> Self::Mask<N>;
+    /// `m ? a : b`, lane by lane.
     fn select<const N: usize>(m: Self::Mask<N>, a: [f64; N], b: [f64; N]) -> [f64; N];
+    /// Whether any lane of `m` is set.
     fn any<const N: usize>(m: Self::Mask<N>) -> bool;
+    /// `(sin x, cos x)`, lane by lane, with the bits of [`trig::sin_cos`].
     fn sin_cos<const N: usize>(x: [f64; N]) -> ([f64; N], [f64; N]);
 }
 
@@ -181,10 +205,15 @@ pub trait Isa: Copy + Debug + PartialEq + Default + 'static {
 /// when either is NaN).
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum Cmp {
+    /// `a < b`.
     Lt,
+    /// `a > b`.
     Gt,
+    /// `a >= b`.
     Ge,
+    /// `a == b`.
     Eq,
+    /// Unordered: `a` or `b` is NaN.
     Unord,
 }
 
@@ -803,18 +832,22 @@ pub(crate) mod x86 {
 pub struct V3<T>(pub [T; 3]);
 
 impl<T: Real> V3<T> {
+    /// `[a, b, c]`.
     #[inline(always)]
     pub fn new(a: T, b: T, c: T) -> Self {
         V3([a, b, c])
     }
+    /// Each component `v[i]` in every lane.
     #[inline(always)]
     pub fn splat(v: [f64; 3]) -> Self {
         V3(v.map(T::splat))
     }
+    /// `[0, 0, 0]`.
     #[inline(always)]
     pub fn zeros() -> Self {
         V3([T::splat(0.0); 3])
     }
+    /// `f` applied to each component.
     #[inline(always)]
     pub fn map(self, f: impl Fn(T) -> T) -> Self {
         V3([f(self.0[0]), f(self.0[1]), f(self.0[2])])
@@ -824,10 +857,12 @@ impl<T: Real> V3<T> {
     pub fn cmul(self, o: Self) -> Self {
         V3([self.0[0] * o.0[0], self.0[1] * o.0[1], self.0[2] * o.0[2]])
     }
+    /// `(a0 b0 + a1 b1) + a2 b2`.
     #[inline(always)]
     pub fn dot(self, o: Self) -> T {
         self.0[0] * o.0[0] + self.0[1] * o.0[1] + self.0[2] * o.0[2]
     }
+    /// `self.dot(self)`.
     #[inline(always)]
     pub fn norm_squared(self) -> T {
         self.dot(self)
@@ -835,10 +870,12 @@ impl<T: Real> V3<T> {
 }
 
 impl V3<f64> {
+    /// From a nalgebra vector.
     #[inline(always)]
     pub fn of(v: &Vector3<f64>) -> Self {
         V3([v[0], v[1], v[2]])
     }
+    /// To a nalgebra vector.
     #[inline(always)]
     pub fn to_vector(self) -> Vector3<f64> {
         Vector3::new(self.0[0], self.0[1], self.0[2])
@@ -890,7 +927,9 @@ impl<T: Real> Mul<T> for V3<T> {
 pub trait Lane<const N: usize> {
     /// The same structure over `f64`.
     type One;
+    /// Lane `i` (`i < N`).
     fn get(&self, i: usize) -> Self::One;
+    /// Set lane `i` to `v` (`i < N`).
     fn set(&mut self, i: usize, v: &Self::One);
     /// Every lane set to `v`.
     fn splat_from(v: &Self::One) -> Self;

@@ -38,8 +38,13 @@ pub struct TrackingTask {
 /// What one step of the task gives back.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct TaskStep {
+    /// The observation, body frame (`J = J(psi)`): `(J^T z1)[0..2]` (m), `z1[2]` (rad),
+    /// `nu - J^T x_d'` (m/s, m/s, rad/s), `J^T x_d'` (m/s, m/s, rad/s).
     pub obs: [f64; OBS_DIM],
+    /// `z1 = [x - x_d, y - y_d, wrap(psi - psi_d)]` (m, m, rad), earth frame.
     pub z1: Vector3<f64>,
+    /// `-mean((z1 / b1)^2) - c_a mean(a^2)`, the action clipped to `[-1, 1]`, minus the penalty
+    /// when `outside`.
     pub reward: f64,
     /// Some `|z1_i| >= b1_i`.
     pub outside: bool,
