@@ -71,6 +71,8 @@
 //! The paper's hydrodynamic set is anti-damped in yaw: see
 //! [`vessel::VesselParams::cybership2_paper`].
 
+#![warn(missing_docs)]
+
 #[cfg(feature = "parallel")]
 pub mod batch;
 pub mod controller;
