@@ -970,6 +970,14 @@ impl<const N: usize, I: Isa> Lane<N> for V3<Lanes<N, I>> {
 }
 
 /// Implements [`Lane`] for a structure `$name<T>` whose fields are all `T` or `V3<T>`.
+///
+/// `lane_struct!(Name { a, b, c })` names every field (the generated `get` and `splat_from`
+/// build the structure from them, so a field left out does not compile) and gives
+/// `impl<const N: usize, I: Isa> Lane<N> for Name<Lanes<N, I>>` with `One = Name<f64>`: lane
+/// `i` read, written or splatted field by field. The macro is `#[macro_export]`ed (so reachable
+/// as `usv_dyn::lane_struct!`) but hidden from the rendered docs; this crate invokes it as
+/// `crate::lane_struct!` for [`crate::vessel::VesselCoeffs`], [`crate::controller::BlfConstants`],
+/// [`crate::reference::RefLanes`] and lane states of its own.
 #[macro_export]
 #[doc(hidden)]
 macro_rules! lane_struct {

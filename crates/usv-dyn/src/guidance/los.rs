@@ -96,7 +96,8 @@ pub enum LosLaw {
     Los,
     /// Integral LOS with gain `sigma > 0` on the integral state.
     Ilos {
-        /// `sigma` (1/s, `e_i` has units of m s); [`LineOfSight::new`] requires `0 < sigma <= 1e6`.
+        /// `sigma` (m/s: `e_i'` is dimensionless, so `e_i` is in s); [`LineOfSight::new`] requires
+        /// `0 < sigma <= 1e6`.
         sigma: f64,
     },
 }
