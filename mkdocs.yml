@@ -5,6 +5,10 @@ site_description: Simulation of trajectory-tracking controllers for unmanned sur
 docs_dir: docs
 site_dir: site
 strict: true
+hooks:
+  - docs/mathjax_hook.py   # MathJax from the installed django-static-mathjax package, no CDN
+exclude_docs: |
+  *.py
 theme:
   name: material
   font: false            # no web fonts: the site builds and reads offline
@@ -39,6 +43,11 @@ markdown_extensions:
   - pymdownx.snippets:
       base_path: ["."]
       check_paths: true
+  - pymdownx.arithmatex:   # $...$ and $$...$$ (as GitHub reads the README), typeset by MathJax
+      generic: true
+extra_javascript:
+  - javascripts/mathjax.js
+  - assets/mathjax/tex-chtml.js
 nav:
   - Home: index.md
   - User guide:
