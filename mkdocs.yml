@@ -47,7 +47,7 @@ markdown_extensions:
       generic: true
 extra_javascript:
   - javascripts/mathjax.js
-  - assets/mathjax/tex-chtml.js
+  - assets/mathjax/tex-svg.js
 nav:
   - Home: index.md
   - User guide:

@@ -3,8 +3,10 @@
 No CDN and no download: the files come from the ``docs`` extra (``pip install ".[docs]"``), which
 pins the package, and are added to the site as if they were pages' assets, under
 ``assets/mathjax/``. ``mkdocs.yml`` loads ``javascripts/mathjax.js`` (the configuration) and then
-``assets/mathjax/tex-chtml.js``. Besides that component, what it may load later is copied too:
-TeX extensions (autoloaded by macro), the CHTML fonts, and the menu's accessibility parts.
+``assets/mathjax/tex-svg.js``. Besides that component, what it may load later is copied too:
+TeX extensions (autoloaded by macro) and the menu's accessibility parts. SVG output, not CHTML:
+it draws glyphs as paths and needs no web fonts, which browsers refuse to load from ``file://``
+(a site opened from disk showed the math as blank space with CHTML).
 """
 
 from __future__ import annotations
@@ -19,8 +21,8 @@ from mkdocs.structure.files import File, Files
 DISTRIBUTION = "django-static-mathjax"
 DEST = "assets/mathjax"
 # Relative to MathJax's es5/ directory: the component the pages load and what it loads lazily.
-ENTRY = "tex-chtml.js"
-LAZY = ("input/tex/extensions", "output/chtml/fonts", "a11y", "sre", "ui")
+ENTRY = "tex-svg.js"
+LAZY = ("input/tex/extensions", "a11y", "sre", "ui")
 
 
 def mathjax_root() -> Path:

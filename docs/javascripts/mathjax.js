@@ -1,4 +1,4 @@
-// MathJax 3 configuration; read by assets/mathjax/tex-chtml.js, which mkdocs.yml loads after this
+// MathJax 3 configuration; read by assets/mathjax/tex-svg.js, which mkdocs.yml loads after this
 // file (both are served by the site itself: docs/mathjax_hook.py copies MathJax from its package).
 // pymdownx.arithmatex (generic mode) wraps $...$ in <span class="arithmatex">\(...\)</span> and
 // $$...$$ in <div class="arithmatex">\[...\]</div>; MathJax typesets those and nothing else.
