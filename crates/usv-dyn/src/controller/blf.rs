@@ -380,6 +380,8 @@ fn singular_error(t: f64, denominator: f64) -> UsvError {
 }
 
 impl Controller for BlfController {
+    const AVX2_LOOP: bool = true;
+
     type State = Vector2<f64>;
 
     fn initial_state(&self) -> Vector2<f64> {

@@ -108,6 +108,13 @@ pub trait Controller {
     /// Forget memory (called before a run).
     fn reset(&mut self) {}
 
+    /// `true`: [`crate::sim::Simulation::run`] compiles its loop a second time for AVX2 for this
+    /// law (chosen at run time on CPUs that have it; the same bits, about 10 % faster on the
+    /// paper's run, BENCHMARKS.md). Each copy costs build time, so it is for laws whose
+    /// evaluation is native and cheap (the BLF/QLF law, PID); a law that calls out to Python
+    /// gains nothing from it. Default: `false`.
+    const AVX2_LOOP: bool = false;
+
     /// `true` for a sampled (digital) law: the simulator evaluates it once at the start of each
     /// step and holds its output over the step (zero-order hold) whatever
     /// [`crate::sim::SimConfig::timing`] says, and never evaluates it outside the run (it may

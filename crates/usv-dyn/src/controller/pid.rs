@@ -109,6 +109,8 @@ impl PidController {
 }
 
 impl Controller for PidController {
+    const AVX2_LOOP: bool = true;
+
     type State = Vector3<f64>;
 
     fn initial_state(&self) -> Vector3<f64> {

@@ -141,10 +141,11 @@ impl<C: Controller, R: Guidance, D: Disturbance> Simulation<C, R, D> {
     /// Run from the initial state. Samples go to `observer`; the run stops with
     /// [`UsvError::Cancelled`] soon after `cancel` becomes true.
     ///
-    /// On an x86-64 CPU with AVX2 the loop runs in a copy of itself compiled for AVX2 (chosen
-    /// at run time, so the default build stays portable): the same IEEE operations in the same
-    /// order (the compiler fuses no multiply-add, and FMA is not enabled), so the same bits, in
-    /// fewer instructions. See BENCHMARKS.md, "One run".
+    /// For a law with [`Controller::AVX2_LOOP`] (the built-in ones), on an x86-64 CPU with AVX2,
+    /// the loop runs in a copy of itself compiled for AVX2 (chosen at run time, so the default
+    /// build stays portable): the same IEEE operations in the same order (the compiler fuses no
+    /// multiply-add, and FMA is not enabled), so the same bits, in fewer instructions. See
+    /// BENCHMARKS.md, "One run".
     pub fn run<O: Observer<C::State>>(
         &mut self,
         observer: &mut O,
@@ -154,16 +155,28 @@ impl<C: Controller, R: Guidance, D: Disturbance> Simulation<C, R, D> {
     }
 
     /// As [`Simulation::run`], with the loop compiled for `path` ([`CpuPath::Avx512`] runs the
-    /// AVX2 copy; a path this CPU lacks runs as [`CpuPath::Baseline`]). Every path gives the
-    /// same result bit for bit; this is for tests and benchmarks.
+    /// AVX2 copy; a path this CPU lacks, or a law without [`Controller::AVX2_LOOP`], runs as
+    /// [`CpuPath::Baseline`]). Every path gives the same result bit for bit; this is for tests
+    /// and benchmarks.
     pub fn run_on<O: Observer<C::State>>(
         &mut self,
         path: CpuPath,
         observer: &mut O,
         cancel: Option<&AtomicBool>,
     ) -> Result<RunOutcome<C, R>> {
+        self.run_dyn(path, observer, cancel)
+    }
+
+    /// [`Simulation::run_on`] with the observer behind a `dyn` reference: one copy of the loop
+    /// per law and reference, whatever the observer (it is called once per recorded sample).
+    fn run_dyn(
+        &mut self,
+        path: CpuPath,
+        observer: &mut dyn Observer<C::State>,
+        cancel: Option<&AtomicBool>,
+    ) -> Result<RunOutcome<C, R>> {
         #[cfg(target_arch = "x86_64")]
-        if path != CpuPath::Baseline && std::arch::is_x86_feature_detected!("avx2") {
+        if C::AVX2_LOOP && path != CpuPath::Baseline && std::arch::is_x86_feature_detected!("avx2") {
             // SAFETY: the CPU has AVX2 (detected just above).
             return unsafe { self.run_avx2(observer, cancel) };
         }
@@ -177,9 +190,9 @@ impl<C: Controller, R: Guidance, D: Disturbance> Simulation<C, R, D> {
     /// The CPU must support AVX2.
     #[cfg(target_arch = "x86_64")]
     #[target_feature(enable = "avx2")]
-    unsafe fn run_avx2<O: Observer<C::State>>(
+    unsafe fn run_avx2(
         &mut self,
-        observer: &mut O,
+        observer: &mut dyn Observer<C::State>,
         cancel: Option<&AtomicBool>,
     ) -> Result<RunOutcome<C, R>> {
         self.run_loop(observer, cancel)
@@ -187,9 +200,9 @@ impl<C: Controller, R: Guidance, D: Disturbance> Simulation<C, R, D> {
 
     /// The loop of [`Simulation::run`].
     #[inline(always)]
-    fn run_loop<O: Observer<C::State>>(
+    fn run_loop(
         &mut self,
-        observer: &mut O,
+        observer: &mut dyn Observer<C::State>,
         cancel: Option<&AtomicBool>,
     ) -> Result<RunOutcome<C, R>> {
         let cfg = self.config;
@@ -226,6 +239,7 @@ impl<C: Controller, R: Guidance, D: Disturbance> Simulation<C, R, D> {
         let n = self.steps;
         let t_half = cfg.t0 + 0.5 * (n as f64) * cfg.dt;
         let k = cfg.record_every;
+        let sampled = observer.wants_samples();
         let mut step: u64 = 0;
         loop {
             let t = cfg.t0 + (step as f64) * cfg.dt;
@@ -255,7 +269,7 @@ impl<C: Controller, R: Guidance, D: Disturbance> Simulation<C, R, D> {
                 sys.plant.saturation.active(&out.tau),
                 if last { 0.0 } else { cfg.dt },
             );
-            if last || step.is_multiple_of(k) {
+            if sampled && (last || step.is_multiple_of(k)) {
                 let nu_d = rotation(rf.pos[2]).transpose() * rf.vel;
                 observer.observe(&Sample {
                     t,

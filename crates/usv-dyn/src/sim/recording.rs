@@ -38,6 +38,13 @@ pub struct Sample<'a, S> {
 pub trait Observer<S> {
     /// Called once per recorded step (steps `0, k, 2k, ...` and always the last), in time order.
     fn observe(&mut self, sample: &Sample<'_, S>);
+
+    /// `false` if [`Observer::observe`] ignores its samples: the driver then builds none (it
+    /// calls the observer through a `dyn` reference, so it cannot see that for itself).
+    /// Default: `true`.
+    fn wants_samples(&self) -> bool {
+        true
+    }
 }
 
 /// Discards everything (for metrics-only runs).
@@ -47,6 +54,10 @@ pub struct NoRecording;
 impl<S> Observer<S> for NoRecording {
     #[inline]
     fn observe(&mut self, _sample: &Sample<'_, S>) {}
+
+    fn wants_samples(&self) -> bool {
+        false
+    }
 }
 
 /// Column store of recorded signals. Vectors are flat, row-major `(n, 3)`; `xc` is
