@@ -7,7 +7,7 @@
 //! `T = Lanes<N, I>`, the RK4 combination is written in the same order, and the reference and
 //! the disturbance are evaluated lane by lane by the run's own (scalar) objects. So a run's
 //! result is bit for bit the same alone or in a batch, at any lane position, on any thread
-//! count and on any of the instruction sets (see `tests/same_answer.rs`).
+//! count and on any of the instruction sets (see `tests/it/same_answer.rs` and `tests/it/lanes.rs`).
 //!
 //! Runs of one group must share a structure ([`LaneKey`]): Coriolis forms of the plant and of
 //! the law's model, and the law's option kinds. Gains, bounds, vessels, saturation limits,

@@ -4,8 +4,7 @@ use nalgebra::Vector3;
 use usv_dyn::prelude::*;
 use usv_dyn::Result;
 
-mod common;
-use common::ConstantController;
+use crate::common::ConstantController;
 
 /// Skjetne's CyberShip II masses with every damping coefficient set to zero.
 fn undamped() -> VesselParams {

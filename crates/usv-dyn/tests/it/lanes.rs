@@ -4,8 +4,6 @@
 //! machine has and every thread count gives the scalar driver's result bit for bit: outcome,
 //! metrics, events, recording, and for failing runs the same error.
 
-mod common;
-
 use usv_dyn::batch::{run_batch_with, LanePolicy};
 use usv_dyn::disturbance::Frame;
 use usv_dyn::reference::AnyReference;
@@ -93,7 +91,7 @@ fn sims(specs: &[ScenarioSpec]) -> Vec<BlfSimulation> {
 /// Every number a run returns, recording included, as bits (errors as their text).
 fn fingerprint(r: &Result<SpecRun, UsvError>) -> Vec<u64> {
     match r {
-        Ok(r) => common::fingerprint(r),
+        Ok(r) => crate::common::fingerprint(r),
         Err(e) => format!("{e:?}").bytes().map(u64::from).collect(),
     }
 }
@@ -146,28 +144,57 @@ fn every_lane_count_gives_the_scalar_driver_bits() {
     }
 }
 
-#[test]
-fn every_position_and_cpu_path_of_a_batch() {
+/// Batches of the mix on lane path `path`, `(offset, size, threads)`: the batch holds scenarios
+/// `offset, offset + 1, ...` (mod 12), so each lands at several lane positions and refills.
+fn check_positions(combos: &[(CpuPath, usize, usize, usize)]) {
     let specs = mix();
     let want = scalar(&specs, false);
+    for &(path, offset, size, threads) in combos {
+        let ids: Vec<usize> = (0..size).map(|i| (i + offset) % specs.len()).collect();
+        let batch: Vec<ScenarioSpec> = ids.iter().map(|&k| specs[k].clone()).collect();
+        let out = run_batch_with(&batch, threads, false, None, None, LanePolicy::Path(path)).unwrap();
+        for (pos, (&k, r)) in ids.iter().zip(&out).enumerate() {
+            assert_eq!(
+                fingerprint(r),
+                want[k],
+                "{path:?}: scenario {k} at position {pos} of {size}, {threads} thread(s)"
+            );
+        }
+    }
+}
+
+const OFFSETS: [usize; 4] = [0, 1, 5, 7];
+const SIZES: [usize; 4] = [1, 3, 9, 17];
+
+/// Every CPU path with every batch size, every offset and both thread counts (paired, not
+/// crossed: a representative mix; the whole product is the ignored test below).
+#[test]
+fn every_position_and_cpu_path_of_a_batch() {
+    let mut combos = Vec::new();
     for path in CpuPath::available() {
-        for offset in [0usize, 1, 5, 7] {
-            for size in [1usize, 3, 9, 17] {
-                let ids: Vec<usize> = (0..size).map(|i| (i + offset) % specs.len()).collect();
-                let batch: Vec<ScenarioSpec> = ids.iter().map(|&k| specs[k].clone()).collect();
-                for threads in [1usize, 2] {
-                    let out = run_batch_with(&batch, threads, false, None, None, LanePolicy::Path(path)).unwrap();
-                    for (pos, (&k, r)) in ids.iter().zip(&out).enumerate() {
-                        assert_eq!(
-                            fingerprint(r),
-                            want[k],
-                            "{path:?}: scenario {k} at position {pos} of {size}, {threads} thread(s)"
-                        );
-                    }
+        for (i, (offset, size)) in OFFSETS.into_iter().zip(SIZES).enumerate() {
+            combos.push((path, offset, size, 1 + i % 2));
+        }
+    }
+    check_positions(&combos);
+}
+
+/// The whole product of paths, offsets, sizes and thread counts. `.ci/run` runs it after the
+/// README's `cargo test` (same build): `cargo test --test it -- --ignored _exhaustive`.
+#[test]
+#[ignore = "exhaustive sweep, run by .ci/run"]
+fn every_position_and_cpu_path_of_a_batch_exhaustive() {
+    let mut combos = Vec::new();
+    for path in CpuPath::available() {
+        for offset in OFFSETS {
+            for size in SIZES {
+                for threads in [1, 2] {
+                    combos.push((path, offset, size, threads));
                 }
             }
         }
     }
+    check_positions(&combos);
 }
 
 /// A strict barrier exit, a non-finite run and a singular solve end their own lanes with the

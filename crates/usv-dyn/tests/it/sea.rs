@@ -4,8 +4,7 @@
 use nalgebra::Vector3;
 use usv_dyn::prelude::*;
 
-mod common;
-use common::ConstantController;
+use crate::common::ConstantController;
 use usv_dyn::sea::{Current, Spectrum, Waves};
 
 fn waves(spectrum: Spectrum, seed: u64) -> Waves {

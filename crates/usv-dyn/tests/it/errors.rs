@@ -6,8 +6,7 @@ use usv_dyn::controller::{ControlOutput, Controller};
 use usv_dyn::prelude::*;
 use usv_dyn::Result;
 
-mod common;
-use common::ConstantController;
+use crate::common::ConstantController;
 use usv_dyn::sim::{DEFAULT_MAX_RECORD_BYTES, MAX_STEPS};
 
 /// Like [`assert_invalid`], for names whose path prefix is still being settled upstream: the name

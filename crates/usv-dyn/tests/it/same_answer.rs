@@ -3,9 +3,7 @@
 //! strict-barrier run that stops early fails alone exactly as in a batch, without touching its
 //! neighbours.
 
-mod common;
-
-use common::fingerprint;
+use crate::common::fingerprint;
 use usv_dyn::batch::run_batch;
 use usv_dyn::spec::{ControllerSpec, ScenarioSpec};
 use usv_dyn::UsvError;
@@ -23,8 +21,9 @@ fn scenario(k: usize) -> ScenarioSpec {
     s
 }
 
-#[test]
-fn alone_or_in_any_batch_position_size_and_thread_count_bit_for_bit() {
+/// Each scenario alone, and in batches `(size, threads, offset)`: the batch holds scenarios
+/// `offset, offset + 1, ...` (mod 5), so each lands at several positions.
+fn check_batches(combos: &[(usize, usize, usize)]) {
     let alone: Vec<Vec<u64>> = (0..5)
         .map(|k| fingerprint(&scenario(k).run(false, None).unwrap()))
         .collect();
@@ -34,23 +33,49 @@ fn alone_or_in_any_batch_position_size_and_thread_count_bit_for_bit() {
             assert_ne!(alone[a], alone[b], "scenarios {a} and {b} coincide");
         }
     }
-    for size in [1usize, 3, 8, 13] {
-        for threads in [1usize, 2] {
+    for &(size, threads, offset) in combos {
+        let ids: Vec<usize> = (0..size).map(|i| (i + offset) % 5).collect();
+        let specs: Vec<ScenarioSpec> = ids.iter().map(|&k| scenario(k)).collect();
+        let out = run_batch(&specs, threads, false, None, None).unwrap();
+        for (pos, (k, r)) in ids.iter().zip(&out).enumerate() {
+            let r = r.as_ref().unwrap();
+            assert_eq!(
+                fingerprint(r),
+                alone[*k],
+                "scenario {k} at position {pos} of {size}, {threads} thread(s)"
+            );
+        }
+    }
+}
+
+const SIZES: [usize; 4] = [1, 3, 8, 13];
+
+/// Every size on one and two threads, each at an offset of its own: every scenario at several
+/// positions (a representative mix; the whole product is the ignored test below).
+#[test]
+fn alone_or_in_any_batch_position_size_and_thread_count_bit_for_bit() {
+    let combos: Vec<_> = SIZES
+        .iter()
+        .enumerate()
+        .flat_map(|(i, &size)| [(size, 1, i % 5), (size, 2, (i + 2) % 5)])
+        .collect();
+    check_batches(&combos);
+}
+
+/// The whole product of sizes, thread counts and offsets. `.ci/run` runs it after the README's
+/// `cargo test` (same build): `cargo test --test it -- --ignored _exhaustive`.
+#[test]
+#[ignore = "exhaustive sweep, run by .ci/run"]
+fn every_batch_position_size_and_thread_count_exhaustive() {
+    let mut combos = Vec::new();
+    for size in SIZES {
+        for threads in [1, 2] {
             for offset in 0..5 {
-                let ids: Vec<usize> = (0..size).map(|i| (i + offset) % 5).collect();
-                let specs: Vec<ScenarioSpec> = ids.iter().map(|&k| scenario(k)).collect();
-                let out = run_batch(&specs, threads, false, None, None).unwrap();
-                for (pos, (k, r)) in ids.iter().zip(&out).enumerate() {
-                    let r = r.as_ref().unwrap();
-                    assert_eq!(
-                        fingerprint(r),
-                        alone[*k],
-                        "scenario {k} at position {pos} of {size}, {threads} thread(s)"
-                    );
-                }
+                combos.push((size, threads, offset));
             }
         }
     }
+    check_batches(&combos);
 }
 
 #[test]

@@ -1,0 +1,20 @@
+//! The crate's integration tests, one module per subject, in one test binary (one link, and
+//! generic code shared by several subjects compiled once). `cargo test --test it lanes::` runs one
+//! subject.
+
+mod common;
+
+mod alloc;
+mod analytic;
+mod baselines;
+mod convergence;
+mod errors;
+mod fuzz;
+mod guidance;
+mod lanes;
+mod plant;
+mod properties;
+mod same_answer;
+mod sea;
+mod vessel;
+mod waypoints;
