@@ -847,3 +847,13 @@ def test_numbers_in_core_messages_are_short() -> None:
     with pytest.raises(usvdyn.InvalidParameterError) as info:
         S.paper(controller=BC(b1=(1e200, 0.57, 0.14)))
     assert "= 1e200:" in str(info.value) and len(str(info.value)) < 200
+
+
+def test_a_long_path_in_a_message_keeps_its_file_name() -> None:
+    from usvdyn._fields import MAX_REPR, clip
+
+    path = "/" + "deep/" * 40 + "fig4.png"
+    shown = clip(path)
+    assert len(shown) == MAX_REPR
+    assert shown.endswith("/fig4.png") and shown.startswith("/deep/") and "..." in shown
+    assert clip("/short/fig4.png") == "/short/fig4.png"

@@ -44,8 +44,12 @@ def short(value: object) -> str:
 
 
 def clip(text: str) -> str:
-    """``text`` cut to :data:`MAX_REPR` characters (for names and paths shown in messages)."""
-    return text if len(text) <= MAX_REPR else text[: MAX_REPR - 3] + "..."
+    """``text`` cut to :data:`MAX_REPR` characters (for names and paths shown in messages): its
+    beginning and its end, which for a path is the file name, with ``...`` between."""
+    if len(text) <= MAX_REPR:
+        return text
+    head = (MAX_REPR - 3) // 3
+    return text[:head] + "..." + text[len(text) - (MAX_REPR - 3 - head) :]
 
 
 def bad(path: str, value: object, reason: str) -> InvalidParameterError:
