@@ -191,10 +191,10 @@ trait Kernel<const N: usize>: Isa {
     ) -> Result<State<Lanes<N, Self>>>;
 }
 
-/// `impl Kernel<$n> for $isa`, compiled with `$features` (none: the build's baseline).
+/// `impl<$generics> Kernel<$n> for $isa`, compiled with `$features` (none: the build's baseline).
 macro_rules! kernel {
-    ($isa:ty, $n:literal $(, $features:literal)?) => {
-        impl Kernel<$n> for $isa {
+    ([$($generics:tt)*] $n:tt, $isa:ty $(, $features:literal)?) => {
+        impl<$($generics)*> Kernel<$n> for $isa {
             $(#[target_feature(enable = $features)])?
             #[inline(never)]
             unsafe fn stage1<R: Guidance + Clone + PartialEq, D: Disturbance + Clone>(
@@ -220,33 +220,13 @@ macro_rules! kernel {
 }
 
 #[cfg(target_arch = "x86_64")]
-kernel!(crate::real::x86::Sse2, 2);
+kernel!([] 2, crate::real::x86::Sse2);
 #[cfg(target_arch = "x86_64")]
-kernel!(crate::real::x86::Avx2, 4, "avx2");
+kernel!([] 4, crate::real::x86::Avx2, "avx2");
 #[cfg(target_arch = "x86_64")]
-kernel!(crate::real::x86::Avx512, 8, "avx512f,avx512dq,avx512vl");
-
-/// Per-lane loops for any lane count ([`run_lanes_exact`], and every lane path off x86-64).
-impl<const N: usize> Kernel<N> for Portable {
-    #[inline(never)]
-    unsafe fn stage1<R: Guidance + Clone + PartialEq, D: Disturbance + Clone>(
-        g: &mut Group<N, Self, R, D>,
-        t: &Lanes<N, Self>,
-    ) -> Result<Stage1<Lanes<N, Self>>> {
-        g.stage1(t)
-    }
-
-    #[inline(never)]
-    unsafe fn stages<R: Guidance + Clone + PartialEq, D: Disturbance + Clone>(
-        g: &mut Group<N, Self, R, D>,
-        t: &Lanes<N, Self>,
-        t_next: &Lanes<N, Self>,
-        dt: &Lanes<N, Self>,
-        s1: &Stage1<Lanes<N, Self>>,
-    ) -> Result<State<Lanes<N, Self>>> {
-        g.stages(t, t_next, dt, s1)
-    }
-}
+kernel!([] 8, crate::real::x86::Avx512, "avx512f,avx512dq,avx512vl");
+// Per-lane loops for any lane count ([`run_lanes_exact`], and every lane path off x86-64).
+kernel!([const N: usize] N, Portable);
 
 /// Run `sims` with exactly `N` lanes (`N = 1` is the scalar path of the kernel), in this
 /// build's baseline instruction set. For tests and benchmarks.
