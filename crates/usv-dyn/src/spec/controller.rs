@@ -1,0 +1,201 @@
+//! The `[controller]` section: the backstepping laws (BLF, QLF) and the PID baseline, flat form.
+
+use super::prefix_error;
+use crate::controller::{
+    AlgebraicLoop, AntiWindup, BarrierMode, BlfController, BlfGains, BlfOptions, EpsDeltaSign, PidController, PidGains,
+    PseudoInverse,
+};
+use crate::error::Result;
+use crate::saturation::Saturation;
+use crate::vessel::{CoriolisForm, Vessel, VesselParams};
+
+/// `(z2^T)^+` choice, flat form.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+#[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
+#[cfg_attr(feature = "serde", serde(rename_all = "snake_case"))]
+pub enum PseudoInverseKind {
+    /// [`PseudoInverse::Exact`]. Default.
+    #[default]
+    Exact,
+    /// [`PseudoInverse::Damped`] with [`BacksteppingSpec::rho`].
+    Damped,
+}
+
+/// Barrier behaviour, flat form.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+#[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
+#[cfg_attr(feature = "serde", serde(rename_all = "snake_case"))]
+pub enum BarrierKind {
+    /// [`BarrierMode::Strict`]. Default.
+    #[default]
+    Strict,
+    /// [`BarrierMode::Guarded`] with [`BacksteppingSpec::margin`].
+    Guarded,
+}
+
+/// The backstepping law of the paper (BLF), or its quadratic-Lyapunov twin (QLF).
+#[derive(Debug, Clone, Copy, PartialEq)]
+#[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
+#[cfg_attr(feature = "serde", serde(deny_unknown_fields))]
+pub struct BacksteppingSpec {
+    /// Diagonal of K1 ([`BlfGains::k1`]); > 0.
+    pub k1: [f64; 3],
+    /// Diagonal of K2 ([`BlfGains::k2`]); > 0.
+    pub k2: [f64; 3],
+    /// Bounds on `|z1_i|` (m, m, rad; [`BlfGains::b1`]).
+    pub b1: [f64; 3],
+    /// Bounds on `|z2_i|` (m/s, m/s, rad/s; [`BlfGains::b2`]).
+    pub b2: [f64; 3],
+    /// [`BlfGains::gamma0`]; > 0.
+    pub gamma0: f64,
+    /// [`BlfGains::beta0`]; > 0.
+    pub beta0: f64,
+    /// [`BlfGains::eps`].
+    pub eps: f64,
+    /// [`BlfGains::delta`].
+    pub delta: f64,
+    /// `kappa_hat(0)`; >= 0 (the paper does not state it; 0 in [`BacksteppingSpec::paper`]).
+    pub kappa_hat0: f64,
+    /// `mu_hat(0)`; >= 0 (the paper does not state it; 0 in [`BacksteppingSpec::paper`]).
+    pub mu_hat0: f64,
+    /// [`BlfOptions::algebraic_loop`].
+    pub algebraic_loop: AlgebraicLoop,
+    /// [`BlfOptions::pseudo_inverse`], with `rho` below.
+    pub pseudo_inverse: PseudoInverseKind,
+    /// Damping of the pseudo-inverse (used when `pseudo_inverse = damped`).
+    pub rho: f64,
+    /// [`BlfOptions::barrier`], with `margin` below.
+    pub barrier: BarrierKind,
+    /// Guard margin (used when `barrier = guarded`).
+    pub margin: f64,
+    /// [`BlfOptions::eps_delta_sign`].
+    pub eps_delta_sign: EpsDeltaSign,
+    /// [`BlfOptions::leakage`]; >= 0 (0: the paper's law).
+    pub leakage: f64,
+    /// The controller's model of the vessel; `None` = the plant's own parameters.
+    #[cfg_attr(feature = "serde", serde(default))]
+    pub model: Option<VesselParams>,
+}
+
+impl BacksteppingSpec {
+    /// The paper's gains, with the paper-reproduction options (guarded barrier, margin 0.01).
+    pub fn paper() -> Self {
+        let g = BlfGains::paper();
+        BacksteppingSpec {
+            k1: g.k1.into(),
+            k2: g.k2.into(),
+            b1: g.b1.into(),
+            b2: g.b2.into(),
+            gamma0: g.gamma0,
+            beta0: g.beta0,
+            eps: g.eps,
+            delta: g.delta,
+            kappa_hat0: 0.0,
+            mu_hat0: 0.0,
+            algebraic_loop: AlgebraicLoop::ImplicitNominal,
+            pseudo_inverse: PseudoInverseKind::Exact,
+            rho: 0.1,
+            barrier: BarrierKind::Guarded,
+            margin: 0.01,
+            eps_delta_sign: EpsDeltaSign::Printed,
+            leakage: 0.0,
+            model: None,
+        }
+    }
+
+    pub(super) fn build(&self, plant: &Vessel, coriolis: CoriolisForm, quadratic: bool) -> Result<BlfController> {
+        let model = match &self.model {
+            None => *plant,
+            Some(p) => {
+                Vessel::with_coriolis(*p, coriolis).map_err(|e| prefix_error(e, "vessel.", "controller.model."))?
+            }
+        };
+        let gains = BlfGains {
+            k1: self.k1.into(),
+            k2: self.k2.into(),
+            b1: self.b1.into(),
+            b2: self.b2.into(),
+            gamma0: self.gamma0,
+            beta0: self.beta0,
+            eps: self.eps,
+            delta: self.delta,
+        };
+        let options = BlfOptions {
+            algebraic_loop: self.algebraic_loop,
+            pseudo_inverse: match self.pseudo_inverse {
+                PseudoInverseKind::Exact => PseudoInverse::Exact,
+                PseudoInverseKind::Damped => PseudoInverse::Damped { rho: self.rho },
+            },
+            barrier: match self.barrier {
+                BarrierKind::Strict => BarrierMode::Strict,
+                BarrierKind::Guarded => BarrierMode::Guarded { margin: self.margin },
+            },
+            eps_delta_sign: self.eps_delta_sign,
+            leakage: self.leakage,
+            quadratic,
+        };
+        BlfController::new(model, gains, options)?.with_initial_estimates(self.kappa_hat0, self.mu_hat0)
+    }
+}
+
+/// The PID baseline ([`PidController`]).
+#[derive(Debug, Clone, Copy, PartialEq)]
+#[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
+#[cfg_attr(feature = "serde", serde(deny_unknown_fields))]
+pub struct PidSpec {
+    /// [`PidGains::kp`] (N/m, N/m, N m/rad); > 0.
+    pub kp: [f64; 3],
+    /// [`PidGains::ki`] (N/(m s), N/(m s), N m/(rad s)); >= 0.
+    pub ki: [f64; 3],
+    /// [`PidGains::kd`] (N s/m, N s/m, N m s/rad); >= 0.
+    pub kd: [f64; 3],
+    /// Add the model feed-forward `tau_ff = M nu_d' + C(nu_d) nu_d + D(nu_d) nu_d`.
+    pub feedforward: bool,
+    /// The anti-windup scheme.
+    pub anti_windup: AntiWindup,
+    /// Bound on `|z1|` monitored for events (m, m, rad; the Python package defaults to the
+    /// paper's `b1`); > 0.
+    pub b1: [f64; 3],
+    /// Bound on `|z2|` monitored for events (m/s, m/s, rad/s; the Python package defaults to the
+    /// paper's `b2`); > 0.
+    pub b2: [f64; 3],
+    /// The controller's model of the vessel (feed-forward); `None` = the plant's own parameters.
+    #[cfg_attr(feature = "serde", serde(default))]
+    pub model: Option<VesselParams>,
+}
+
+impl PidSpec {
+    pub(super) fn build(
+        &self,
+        plant: &Vessel,
+        coriolis: CoriolisForm,
+        saturation: Saturation,
+    ) -> Result<PidController> {
+        let model = match &self.model {
+            None => *plant,
+            Some(p) => {
+                Vessel::with_coriolis(*p, coriolis).map_err(|e| prefix_error(e, "vessel.", "controller.model."))?
+            }
+        };
+        let gains = PidGains {
+            kp: self.kp.into(),
+            ki: self.ki.into(),
+            kd: self.kd.into(),
+        };
+        PidController::new(model, gains, saturation, self.feedforward, self.anti_windup)?
+            .with_monitor_bounds(self.b1.into(), self.b2.into())
+    }
+}
+
+/// The control law.
+#[derive(Debug, Clone, Copy, PartialEq)]
+#[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
+#[cfg_attr(feature = "serde", serde(tag = "kind", rename_all = "snake_case"))]
+pub enum ControllerSpec {
+    /// The paper's adaptive BLF law, eqs. (9), (10), (15), (16).
+    Blf(BacksteppingSpec),
+    /// The same design with quadratic Lyapunov functions (barrier terms removed).
+    Qlf(BacksteppingSpec),
+    /// PID on body-frame errors with feed-forward and anti-windup.
+    Pid(PidSpec),
+}
