@@ -21,7 +21,8 @@ __all__ = ["Lanes", "RunFailure", "cpu_paths", "run_chunk", "simulate", "simulat
 
 def cpu_paths() -> list[str]:
     """The SIMD lane paths of :func:`simulate_many` this CPU can run, narrowest first:
-    ``"baseline"`` (x86-64 SSE2, 2 lanes), then ``"avx2"`` (4) and ``"avx512"`` (8)."""
+    ``"baseline"`` (the x86-64 baseline: no lanes, each run alone), then ``"avx2"`` (4 lanes) and
+    ``"avx512"`` (8)."""
     return list(_core.cpu_paths())
 
 
@@ -180,8 +181,8 @@ def simulate_many(
     ``lanes``: BLF/QLF scenarios with a time-only reference, no ocean current and the law
     evaluated at every stage with the implicit nominal solve are integrated several at a time,
     one per SIMD lane (``"auto"``: as wide as the runs fill, up to 8 lanes with AVX-512, 4 with
-    AVX2, 2 with SSE2, and a lone run alone; ``"baseline"``, ``"avx2"``, ``"avx512"``: that path,
-    or the widest available; ``"off"``: each run alone). Every choice gives the same results bit for bit, on one
+    AVX2, and a lone run or any run on a CPU without AVX2 alone; ``"avx2"``, ``"avx512"``: that
+    path, or the widest available; ``"baseline"`` (no lane kernel) and ``"off"``: each run alone). Every choice gives the same results bit for bit, on one
     machine; only the speed differs. :func:`usvdyn.cpu_paths` lists what this CPU has.
 
     Limits, checked on both paths before any run starts or is sent: ``threads`` <= 256

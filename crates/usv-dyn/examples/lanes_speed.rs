@@ -25,7 +25,7 @@ fn main() {
     for p in CpuPath::available() {
         policies.push((
             match p {
-                CpuPath::Baseline => "baseline (2 lanes)",
+                CpuPath::Baseline => "baseline (no lanes)",
                 CpuPath::Avx2 => "avx2 (4 lanes)",
                 CpuPath::Avx512 => "avx512 (8 lanes)",
             },

@@ -71,11 +71,12 @@ pub fn run_batch(
 /// choice gives the same bits; only the speed differs.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
 pub enum LanePolicy {
-    /// Lanes as wide as the runs fill ([`auto_path`]): 8 with AVX-512, 4 with AVX2, 2 with
-    /// SSE2 (every x86-64 CPU); a lone run alone. Default.
+    /// Lanes as wide as the runs fill ([`auto_path`]): 8 with AVX-512, 4 with AVX2; a lone run,
+    /// or any run on a CPU without AVX2, alone. Default.
     #[default]
     Auto,
-    /// This path, or the widest this CPU has if it lacks it.
+    /// This path, or the widest this CPU has if it lacks it ([`CpuPath::Baseline`] has no lane
+    /// kernel: its runs go one by one through the scalar driver, as with [`LanePolicy::Off`]).
     Path(CpuPath),
     /// Every run alone in [`crate::sim::Simulation::run`] (the scalar driver).
     Off,
@@ -117,14 +118,13 @@ pub fn run_batch_with(
 /// The path [`LanePolicy::Auto`] takes for `k` compatible runs on a CPU whose widest path is
 /// `best`; `None`: run them one at a time. A lane group costs about the same per step whether
 /// its lanes are all busy or not (idle lanes shadow a busy one), so the width follows the number
-/// of runs. Measured on the paper run (BENCHMARKS.md): one run alone ~310 ns per step, a 2-lane
-/// SSE2 step ~400 ns, a 4-lane AVX2 step ~570 ns, an 8-lane AVX-512 step ~880 ns. Hence: one run
-/// alone, two in 2 lanes, three or four in 4, more in the widest.
+/// of runs. Measured on the paper run (BENCHMARKS.md): one run alone ~310 ns per step, a 4-lane
+/// AVX2 step ~570 ns, an 8-lane AVX-512 step ~880 ns. Hence: one run alone, two to four in 4
+/// lanes, more in the widest; without AVX2 (the baseline path has no lane kernel) one at a time.
 pub fn auto_path(k: usize, best: CpuPath) -> Option<CpuPath> {
     match (k, best) {
-        (0 | 1, _) => None,
-        (2, _) | (_, CpuPath::Baseline) => Some(CpuPath::Baseline),
-        (3 | 4, _) => Some(CpuPath::Avx2),
+        (0 | 1, _) | (_, CpuPath::Baseline) => None,
+        (2..=4, _) => Some(CpuPath::Avx2),
         (_, p) => Some(p),
     }
 }
@@ -252,11 +252,13 @@ mod tests {
     fn auto_path_follows_the_number_of_runs() {
         use CpuPath::*;
         assert_eq!(auto_path(1, Avx512), None);
-        assert_eq!(auto_path(2, Avx512), Some(Baseline));
+        assert_eq!(auto_path(2, Avx512), Some(Avx2));
+        assert_eq!(auto_path(2, Avx2), Some(Avx2));
+        assert_eq!(auto_path(2, Baseline), None);
         assert_eq!(auto_path(3, Avx512), Some(Avx2));
         assert_eq!(auto_path(4, Avx2), Some(Avx2));
         assert_eq!(auto_path(5, Avx512), Some(Avx512));
         assert_eq!(auto_path(5, Avx2), Some(Avx2));
-        assert_eq!(auto_path(9, Baseline), Some(Baseline));
+        assert_eq!(auto_path(9, Baseline), None);
     }
 }

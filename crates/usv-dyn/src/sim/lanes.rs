@@ -1,5 +1,6 @@
 //! The lane kernel: `N` runs of the BLF closed loop integrated side by side, one run per SIMD
-//! lane (`N` = 8 on AVX-512, 4 on AVX2, 2 with the SSE2 of every x86-64 CPU), chosen at run time.
+//! lane (`N` = 8 on AVX-512, 4 on AVX2), chosen at run time. A CPU without AVX2 (or
+//! [`CpuPath::Baseline`]) runs them one by one in the scalar driver, with the same bits.
 //!
 //! Every lane computes exactly what [`Simulation::run`] computes for its run, operation for
 //! operation: the law ([`blf_law`]), the plant ([`rates_still_water`]), the saturation
@@ -32,7 +33,7 @@ use super::closed_loop::{non_finite_stage, non_finite_tau, ClosedLoopState};
 use super::config::ControlTiming;
 use super::driver::{check_output, non_finite_output, non_finite_state, RunOutcome, Simulation, CANCEL_CHECK_EVERY};
 use super::metrics::Accumulator;
-use super::recording::{Observer, Recording, Sample};
+use super::recording::{NoRecording, Observer, Recording, Sample};
 use crate::controller::{blf_law, AlgebraicLoop, BarrierMode, BlfConstants, BlfController, BlfOptions, Controller};
 use crate::controller::{ControlOutput, LawOutput, PseudoInverse, RefLanes};
 use crate::disturbance::Disturbance;
@@ -133,15 +134,29 @@ where
         #[cfg(target_arch = "x86_64")]
         // SAFETY: as above.
         CpuPath::Avx2 => unsafe { x86::run_avx2(key, &mut queue) },
-        #[cfg(target_arch = "x86_64")]
-        _ => run_group::<2, crate::real::x86::Sse2, R, D>(key, &mut queue),
-        #[cfg(not(target_arch = "x86_64"))]
-        _ => run_group::<2, Portable, R, D>(key, &mut queue),
+        // The baseline path has no lane kernel: a 2-lane SSE2 kernel cost a third of the
+        // crate's optimisation time for 1.08x (BENCHMARKS.md, "First contact in minutes").
+        _ => run_alone(&mut queue),
     }
     results
         .into_iter()
         .map(|r| r.unwrap_or(Err(UsvError::Cancelled { t: 0.0 })))
         .collect()
+}
+
+/// Every run of the queue alone in the scalar driver ([`Simulation::run`]): the same bits as
+/// the lanes.
+fn run_alone<R: Guidance + Clone + PartialEq, D: Disturbance + Clone>(q: &mut Queue<'_, R, D>) {
+    while let Some((job, mut sim)) = q.pop() {
+        let result = if q.record[job] {
+            let dim = crate::integrator::ControllerState::components(&sim.system.controller.initial_state()).len();
+            Recording::for_run(&sim.config, dim, R::FOLLOWS_PATH)
+                .and_then(|mut rec| sim.run(&mut rec, q.cancel).map(|o| (Some(rec), o)))
+        } else {
+            sim.run(&mut NoRecording, q.cancel).map(|o| (None, o))
+        };
+        q.finish(job, result);
+    }
 }
 
 #[cfg(target_arch = "x86_64")]
@@ -219,8 +234,6 @@ macro_rules! kernel {
     };
 }
 
-#[cfg(target_arch = "x86_64")]
-kernel!([] 2, crate::real::x86::Sse2);
 #[cfg(target_arch = "x86_64")]
 kernel!([] 4, crate::real::x86::Avx2, "avx2");
 #[cfg(target_arch = "x86_64")]
