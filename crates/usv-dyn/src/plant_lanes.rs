@@ -5,6 +5,10 @@
 //! A group that this step does not cover (a current, mixed Coriolis forms, a refused time step or
 //! a state that stops being finite) is left untouched and the caller steps its plants one by one,
 //! which gives each its own result or error.
+//!
+//! The step is inlined into the instruction-set entry points (`#[inline(always)]`) in optimised
+//! builds only: forced inlining at the test profile's `opt-level = 1` made one entry point take
+//! 20-26 s of LLVM time per disturbance type (loop passes over the unrolled lane loops).
 
 use nalgebra::{Vector3, Vector6};
 
@@ -25,7 +29,7 @@ crate::lane_struct!(X { eta, nu });
 
 impl<T: Real> X<T> {
     /// `self + a x` ([`crate::integrator::OdeState::axpy`] on `Vector6`, in its order).
-    #[inline(always)]
+    #[cfg_attr(not(debug_assertions), inline(always))]
     fn axpy(&self, a: T, x: &Self) -> Self {
         let (s, v) = (self.eta, x.eta);
         let eta = V3::new(s[0] + a * v[0], s[1] + a * v[1], s[2] + a * v[2]);
@@ -38,7 +42,7 @@ impl<T: Real> X<T> {
 /// Step `plants[i]` by `dt` under `taus[i]` (`plants.len() == taus.len() == N`; `taus` finite and
 /// `dt > 0`, as [`crate::plant_batch::PlantBatch`] checks first). Returns `false`, with every
 /// plant unchanged, when the group needs the one-by-one path.
-#[inline(always)]
+#[cfg_attr(not(debug_assertions), inline(always))]
 pub(crate) fn step_group<const N: usize, I: Isa, D: Disturbance>(
     plants: &mut [Plant<D>],
     taus: &[Vector3<f64>],
@@ -114,14 +118,14 @@ pub(crate) fn step_group<const N: usize, I: Isa, D: Disturbance>(
 }
 
 /// Eqs. (4)-(5) at a stage ([`rates_still_water`]).
-#[inline(always)]
+#[cfg_attr(not(debug_assertions), inline(always))]
 fn rates<T: Real>(k: &VesselCoeffs<T>, form: CoriolisForm, x: &X<T>, rot: &Rot<T>, tau_sat: V3<T>, hf: V3<T>) -> X<T> {
     let (eta, nu) = rates_still_water(k, form, rot, x.nu, tau_sat, hf, None);
     X { eta, nu }
 }
 
 /// A stage after the first: `J` by angle addition from the step's start (`Plant`'s `Held`).
-#[inline(always)]
+#[cfg_attr(not(debug_assertions), inline(always))]
 #[allow(clippy::too_many_arguments)]
 fn stage<const N: usize, I: Isa, D: Disturbance>(
     plants: &mut [Plant<D>],
@@ -139,7 +143,7 @@ fn stage<const N: usize, I: Isa, D: Disturbance>(
 }
 
 /// `H(t_i, x_i)` of every lane's plant (`PlantModel::force`); zero disturbances are not asked.
-#[inline(always)]
+#[cfg_attr(not(debug_assertions), inline(always))]
 fn force<const N: usize, I: Isa, D: Disturbance>(
     plants: &mut [Plant<D>],
     t: &Lanes<N, I>,

@@ -1,6 +1,6 @@
 //! Criterion benchmarks of the engine (never run by CI; see BENCHMARKS.md for the figures).
 //!
-//! `cargo bench -p usv-dyn --bench engine`
+//! `cargo bench -p usv-bench --bench engine`
 
 use std::hint::black_box;
 

@@ -1,6 +1,6 @@
 //! Criterion benchmarks of the steppable plant (never run by CI; figures in BENCHMARKS.md).
 //!
-//! `cargo bench -p usv-dyn --bench plant`
+//! `cargo bench -p usv-bench --bench plant`
 
 use std::hint::black_box;
 
