@@ -1000,144 +1000,75 @@ macro_rules! lane_struct {
     };
 }
 
-#[cfg(test)]
-mod tests {
-    use super::*;
-
-    #[test]
-    fn lanes_are_the_scalar_operations() {
-        let a = Lanes::<4>::new([1.5, -2.0, f64::NAN, 0.0]);
-        let b = Lanes::<4>::new([0.25, 3.0, 1.0, -0.0]);
-        for i in 0..4 {
-            let (x, y) = (a.0[i], b.0[i]);
-            assert_eq!((a + b).0[i].to_bits(), (x + y).to_bits());
-            assert_eq!((a * b).0[i].to_bits(), (x * y).to_bits());
-            assert_eq!((a / b).0[i].to_bits(), (x / y).to_bits());
-            assert_eq!((a - b).0[i].to_bits(), (x - y).to_bits());
-            assert_eq!(a.clamp_sym(Lanes::splat(1.0)).0[i].to_bits(), {
-                let v = x.clamp_sym(1.0);
-                v.to_bits()
-            });
-            assert_eq!(a.lt(b)[i], x < y);
-            assert_eq!(<Lanes<4> as Real>::is_nan(a)[i], x.is_nan());
-        }
-        assert!(Lanes::<4>::any(a.is_nan()));
-        assert!(!Lanes::<4>::any(b.is_nan()));
-    }
-
-    /// The explicit AVX2 / AVX-512 lanes give the portable lanes' bits for every operation,
-    /// special values included (run on the instruction sets this CPU has).
-    #[cfg(target_arch = "x86_64")]
-    #[test]
-    fn explicit_instruction_sets_match_the_portable_lanes() {
-        use crate::trig::CpuPath;
-        let special = [
-            0.0,
-            -0.0,
-            1.0,
-            -1.5,
-            1e-310,
-            -1e300,
-            f64::INFINITY,
-            f64::NEG_INFINITY,
-            f64::NAN,
-            3.25,
-        ];
-        let mut vals = Vec::new();
-        for &a in &special {
-            for &b in &special {
-                vals.push((a, b));
+/// For the crate's tests: the explicit SSE2 / AVX2 / AVX-512 lanes give the portable lanes'
+/// bits for every operation on the pairs `vals`, on the instruction sets this CPU has. (The
+/// explicit types stay crate-private: on a CPU without their set they are undefined behaviour.)
+/// Panics at the first difference, naming the operation, the lane and the inputs.
+#[doc(hidden)]
+#[cfg(target_arch = "x86_64")]
+pub fn check_instruction_sets(vals: &[(f64, f64)]) {
+    use crate::trig::CpuPath;
+    fn check<I: Isa, const N: usize>(vals: &[(f64, f64)]) {
+        for chunk in vals.chunks(N) {
+            let mut a = [0.5; N];
+            let mut b = [0.25; N];
+            for (k, &(x, y)) in chunk.iter().enumerate() {
+                a[k] = x;
+                b[k] = y;
             }
-        }
-        fn check<I: Isa, const N: usize>(vals: &[(f64, f64)]) {
-            for chunk in vals.chunks(N) {
-                let mut a = [0.5; N];
-                let mut b = [0.25; N];
-                for (k, &(x, y)) in chunk.iter().enumerate() {
-                    a[k] = x;
-                    b[k] = y;
+            let (la, lb) = (Lanes::<N, I>::new(a), Lanes::<N, I>::new(b));
+            let (pa, pb) = (Lanes::<N, Portable>::new(a), Lanes::<N, Portable>::new(b));
+            let same = |x: Lanes<N, I>, y: Lanes<N, Portable>, what: &str| {
+                for k in 0..N {
+                    assert_eq!(x.0[k].to_bits(), y.0[k].to_bits(), "{what} lane {k}: {a:?} {b:?}");
                 }
-                let (la, lb) = (Lanes::<N, I>::new(a), Lanes::<N, I>::new(b));
-                let (pa, pb) = (Lanes::<N, Portable>::new(a), Lanes::<N, Portable>::new(b));
-                let same = |x: Lanes<N, I>, y: Lanes<N, Portable>, what: &str| {
-                    for k in 0..N {
-                        assert_eq!(x.0[k].to_bits(), y.0[k].to_bits(), "{what} lane {k}: {a:?} {b:?}");
-                    }
-                };
-                same(la + lb, pa + pb, "add");
-                same(la - lb, pa - pb, "sub");
-                same(la * lb, pa * pb, "mul");
-                same(la / lb, pa / pb, "div");
-                same(-la, -pa, "neg");
-                same(la.abs(), pa.abs(), "abs");
-                same(la.copysign(lb), pa.copysign(pb), "copysign");
+            };
+            same(la + lb, pa + pb, "add");
+            same(la - lb, pa - pb, "sub");
+            same(la * lb, pa * pb, "mul");
+            same(la / lb, pa / pb, "div");
+            same(-la, -pa, "neg");
+            same(la.abs(), pa.abs(), "abs");
+            same(la.copysign(lb), pa.copysign(pb), "copysign");
+            same(
+                la.clamp_sym(Lanes::splat(1.0)),
+                pa.clamp_sym(Lanes::splat(1.0)),
+                "clamp",
+            );
+            for (m, pm, what) in [
+                (la.lt(lb), pa.lt(pb), "lt"),
+                (la.gt(lb), pa.gt(pb), "gt"),
+                (la.ge(lb), pa.ge(pb), "ge"),
+                (la.eq(lb), pa.eq(pb), "eq"),
+                (
+                    <Lanes<N, I> as Real>::is_nan(la),
+                    <Lanes<N, Portable> as Real>::is_nan(pa),
+                    "nan",
+                ),
+            ] {
+                same(Lanes::select(m, la, lb), Lanes::select(pm, pa, pb), what);
                 same(
-                    la.clamp_sym(Lanes::splat(1.0)),
-                    pa.clamp_sym(Lanes::splat(1.0)),
-                    "clamp",
+                    Lanes::select(Lanes::<N, I>::not(m), la, lb),
+                    Lanes::select(Lanes::<N, Portable>::not(pm), pa, pb),
+                    what,
                 );
-                for (m, pm, what) in [
-                    (la.lt(lb), pa.lt(pb), "lt"),
-                    (la.gt(lb), pa.gt(pb), "gt"),
-                    (la.ge(lb), pa.ge(pb), "ge"),
-                    (la.eq(lb), pa.eq(pb), "eq"),
-                    (
-                        <Lanes<N, I> as Real>::is_nan(la),
-                        <Lanes<N, Portable> as Real>::is_nan(pa),
-                        "nan",
-                    ),
-                ] {
-                    same(Lanes::select(m, la, lb), Lanes::select(pm, pa, pb), what);
-                    same(
-                        Lanes::select(Lanes::<N, I>::not(m), la, lb),
-                        Lanes::select(Lanes::<N, Portable>::not(pm), pa, pb),
-                        what,
-                    );
-                    assert_eq!(Lanes::<N, I>::any(m), Lanes::<N, Portable>::any(pm), "{what}");
-                }
-                let (s, c) = la.sin_cos();
-                let (ps, pc) = pa.sin_cos();
-                same(s, ps, "sin");
-                same(c, pc, "cos");
+                assert_eq!(Lanes::<N, I>::any(m), Lanes::<N, Portable>::any(pm), "{what}");
             }
-        }
-        let paths = CpuPath::available();
-        check::<x86::Sse2, 2>(&vals);
-        check::<x86::Sse2, 3>(&vals);
-        if paths.contains(&CpuPath::Avx2) {
-            check::<x86::Avx2, 4>(&vals);
-            check::<x86::Avx2, 3>(&vals); // the portable fallback of another width
-        }
-        if paths.contains(&CpuPath::Avx512) {
-            check::<x86::Avx512, 8>(&vals);
-            check::<x86::Avx512, 5>(&vals);
+            let (s, c) = la.sin_cos();
+            let (ps, pc) = pa.sin_cos();
+            same(s, ps, "sin");
+            same(c, pc, "cos");
         }
     }
-
-    #[test]
-    fn clamp_sym_is_f64_clamp() {
-        for x in [
-            -5.0,
-            -1.0,
-            -0.5,
-            -0.0,
-            0.0,
-            0.5,
-            1.0,
-            5.0,
-            f64::INFINITY,
-            f64::NEG_INFINITY,
-        ] {
-            assert_eq!(x.clamp_sym(1.0).to_bits(), x.clamp(-1.0, 1.0).to_bits(), "{x}");
-        }
-        assert!(f64::NAN.clamp_sym(1.0).is_nan());
+    let paths = CpuPath::available();
+    check::<x86::Sse2, 2>(vals);
+    check::<x86::Sse2, 3>(vals);
+    if paths.contains(&CpuPath::Avx2) {
+        check::<x86::Avx2, 4>(vals);
+        check::<x86::Avx2, 3>(vals); // the portable fallback of another width
     }
-
-    #[test]
-    fn v3_dot_is_nalgebras() {
-        let a = Vector3::new(0.1, -7.3e3, 2.2e-5);
-        let b = Vector3::new(3.3, 0.7, -9.1e8);
-        assert_eq!(V3::of(&a).dot(V3::of(&b)).to_bits(), a.dot(&b).to_bits());
-        assert_eq!(V3::of(&a).norm_squared().to_bits(), a.norm_squared().to_bits());
+    if paths.contains(&CpuPath::Avx512) {
+        check::<x86::Avx512, 8>(vals);
+        check::<x86::Avx512, 5>(vals);
     }
 }
