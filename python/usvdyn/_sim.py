@@ -182,8 +182,9 @@ def simulate_many(
     evaluated at every stage with the implicit nominal solve are integrated several at a time,
     one per SIMD lane (``"auto"``: as wide as the runs fill, up to 8 lanes with AVX-512, 4 with
     AVX2, and a lone run or any run on a CPU without AVX2 alone; ``"avx2"``, ``"avx512"``: that
-    path, or the widest available; ``"baseline"`` (no lane kernel) and ``"off"``: each run alone). Every choice gives the same results bit for bit, on one
-    machine; only the speed differs. :func:`usvdyn.cpu_paths` lists what this CPU has.
+    path, or the widest available; ``"baseline"`` (no lane kernel) and ``"off"``: each run
+    alone). Every choice gives the same results bit for bit, on one machine; only the speed
+    differs. :func:`usvdyn.cpu_paths` lists what this CPU has.
 
     Limits, checked on both paths before any run starts or is sent: ``threads`` <= 256
     (``usvdyn._core.MAX_THREADS``; never more threads than scenarios are started), and with
