@@ -1,0 +1,328 @@
+//! The XML that goes into an `.fmu` beside the binary, written from the variable table:
+//! `modelDescription.xml` (FMI 2.0) and `OspModelDescription.xml` (OSP-IS 1.0: typed variable
+//! groups with units), with start values given as [`crate::start_values`] text.
+//!
+//! [`usvfmu_describe`] is the same for a packager in another language (the Python
+//! `usvdyn.export_fmu` loads the built library and calls it), so that the description zipped with
+//! a binary is always the one that binary was built with.
+
+use std::ffi::{c_char, c_int, CStr, CString};
+use std::fmt::Write as _;
+
+use crate::model::{guid, Model};
+use crate::start_values;
+use crate::variables::{format_value, Causality, Kind, Values, UNITS};
+use crate::vessel::VesselFmu;
+
+/// The default experiment of a description.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Experiment {
+    /// `stopTime` (s), if any.
+    pub stop_time: Option<f64>,
+    /// `stepSize` (s): the communication step a master uses by default.
+    pub step_size: f64,
+}
+
+fn esc(s: &str) -> String {
+    s.replace('&', "&amp;")
+        .replace('<', "&lt;")
+        .replace('>', "&gt;")
+        .replace('"', "&quot;")
+}
+
+fn unit_definitions(used: impl Iterator<Item = &'static str>, out: &mut String) {
+    let used: Vec<&str> = used.collect();
+    out.push_str("  <UnitDefinitions>\n");
+    for (name, [kg, m, s, rad]) in UNITS.iter().filter(|(n, _)| used.contains(n)) {
+        let mut base = String::new();
+        for (sym, e) in [("kg", kg), ("m", m), ("s", s), ("rad", rad)] {
+            if *e != 0 {
+                let _ = write!(base, " {sym}=\"{e}\"");
+            }
+        }
+        let _ = writeln!(out, "    <Unit name=\"{}\"><BaseUnit{base}/></Unit>", esc(name));
+    }
+    out.push_str("  </UnitDefinitions>\n");
+}
+
+/// `modelDescription.xml` of `M` with the start values `values`.
+pub fn model_description<M: Model>(values: &Values, exp: Experiment) -> String {
+    let info = M::INFO;
+    let mut x = String::new();
+    x.push_str("<?xml version=\"1.0\" encoding=\"UTF-8\"?>\n");
+    let _ = writeln!(
+        x,
+        "<fmiModelDescription fmiVersion=\"2.0\" modelName=\"{id}\" guid=\"{guid}\" description=\"{d}\" \
+         generationTool=\"usv-fmu {v}\" version=\"{v}\" variableNamingConvention=\"structured\" \
+         numberOfEventIndicators=\"0\">",
+        id = info.identifier,
+        guid = guid::<M>(),
+        d = esc(info.description),
+        v = env!("CARGO_PKG_VERSION"),
+    );
+    let _ = writeln!(
+        x,
+        "  <CoSimulation modelIdentifier=\"{}\" needsExecutionTool=\"false\" \
+         canHandleVariableCommunicationStepSize=\"true\" canInterpolateInputs=\"false\" \
+         maxOutputDerivativeOrder=\"0\" canRunAsynchronuously=\"false\" \
+         canBeInstantiatedOnlyOncePerProcess=\"false\" canNotUseMemoryManagementFunctions=\"true\" \
+         canGetAndSetFMUstate=\"true\" canSerializeFMUstate=\"false\" \
+         providesDirectionalDerivative=\"false\"/>",
+        info.identifier
+    );
+    unit_definitions(M::VARIABLES.iter().map(|v| v.unit).filter(|u| !u.is_empty()), &mut x);
+    x.push_str("  <LogCategories>\n");
+    for c in ["logStatusError", "logStatusWarning", "logInfo"] {
+        let _ = writeln!(x, "    <Category name=\"{c}\"/>");
+    }
+    x.push_str("  </LogCategories>\n");
+    let stop = exp.stop_time.map(|t| format!(" stopTime=\"{t:?}\"")).unwrap_or_default();
+    let _ = writeln!(x, "  <DefaultExperiment startTime=\"0.0\"{stop} stepSize=\"{:?}\"/>", exp.step_size);
+    x.push_str("  <ModelVariables>\n");
+    let mut outputs = Vec::new();
+    for (vr, v) in M::VARIABLES.iter().enumerate() {
+        let (variability, initial) = match v.causality {
+            Causality::Parameter => ("fixed", " initial=\"exact\""),
+            Causality::Input => ("continuous", ""),
+            Causality::Output => ("continuous", " initial=\"calculated\""),
+        };
+        let _ = writeln!(
+            x,
+            "    <!-- {} -->\n    <ScalarVariable name=\"{}\" valueReference=\"{vr}\" description=\"{}\" \
+             causality=\"{}\" variability=\"{variability}\"{initial}>",
+            vr + 1,
+            esc(v.name),
+            esc(v.description),
+            v.causality.as_str(),
+        );
+        let start = match v.causality {
+            Causality::Output => {
+                outputs.push(vr + 1);
+                String::new()
+            }
+            _ => format!(" start=\"{}\"", format_value(v, values[vr])),
+        };
+        let unit = if v.unit.is_empty() { String::new() } else { format!(" unit=\"{}\"", esc(v.unit)) };
+        match v.kind {
+            Kind::Choice(_) => {
+                let _ = writeln!(x, "      <Integer{start}/>");
+            }
+            _ => {
+                let _ = writeln!(x, "      <Real{unit}{start}/>");
+            }
+        }
+        x.push_str("    </ScalarVariable>\n");
+    }
+    x.push_str("  </ModelVariables>\n  <ModelStructure>\n    <Outputs>\n");
+    // The outputs at a communication point depend on no input of that point (no direct
+    // feedthrough: inputs act over the step that follows).
+    for i in &outputs {
+        let _ = writeln!(x, "      <Unknown index=\"{i}\" dependencies=\"\"/>");
+    }
+    x.push_str("    </Outputs>\n    <InitialUnknowns>\n");
+    for i in &outputs {
+        let _ = writeln!(x, "      <Unknown index=\"{i}\"/>");
+    }
+    x.push_str("    </InitialUnknowns>\n  </ModelStructure>\n</fmiModelDescription>\n");
+    x
+}
+
+/// The OSP-IS variable groups of the vessel: `(element, group name, variables)`.
+const VESSEL_GROUPS: &[(&str, &str, &[&str])] = &[
+    ("Force", "thrust_force", &["tau[0]", "tau[1]"]),
+    ("Torque", "thrust_torque", &["tau[2]"]),
+    ("Force", "external_force", &["force[0]", "force[1]"]),
+    ("Torque", "external_torque", &["force[2]"]),
+    ("LinearDisplacement", "position", &["eta[0]", "eta[1]"]),
+    ("AngularDisplacement", "heading", &["eta[2]"]),
+    ("LinearVelocity", "linear_velocity", &["nu[0]", "nu[1]"]),
+    ("AngularVelocity", "angular_velocity", &["nu[2]"]),
+    ("Force", "applied_thrust_force", &["tau_sat[0]", "tau_sat[1]"]),
+    ("Torque", "applied_thrust_torque", &["tau_sat[2]"]),
+];
+
+/// `OspModelDescription.xml` of the vessel FMU (OSP-IS 1.0).
+pub fn osp_model_description_vessel() -> String {
+    let table = VesselFmu::VARIABLES;
+    let unit_of = |name: &str| {
+        table
+            .iter()
+            .find(|v| v.name == name)
+            .map(|v| v.unit)
+            .unwrap_or_default()
+    };
+    let mut x = String::new();
+    x.push_str("<?xml version=\"1.0\" encoding=\"utf-8\"?>\n");
+    x.push_str(
+        "<OspModelDescription xmlns=\"https://open-simulation-platform.com/OspModelDescription/1.0.0\" version=\"1.0\">\n",
+    );
+    unit_definitions(
+        VESSEL_GROUPS.iter().flat_map(|g| g.2.iter()).map(|n| unit_of(n)),
+        &mut x,
+    );
+    x.push_str("  <VariableGroups>\n");
+    for (element, name, vars) in VESSEL_GROUPS {
+        let _ = writeln!(x, "    <{element} name=\"{name}\">");
+        for v in *vars {
+            let _ = writeln!(x, "      <Variable ref=\"{}\" unit=\"{}\"/>", esc(v), esc(unit_of(v)));
+        }
+        let _ = writeln!(x, "    </{element}>");
+    }
+    x.push_str("  </VariableGroups>\n</OspModelDescription>\n");
+    x
+}
+
+/// What [`describe`] writes.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Document {
+    /// `modelDescription.xml`.
+    ModelDescription,
+    /// `OspModelDescription.xml`.
+    OspModelDescription,
+}
+
+/// The document `doc` of the model `identifier` with the start values `start_text`, which are
+/// checked as the FMU will check them: applied to the defaults, then the model is built from
+/// them (so a start value the FMU would refuse at initialization is refused here, by name).
+/// `step_size`: the default communication step (`None`: 10 internal steps).
+pub fn describe(
+    identifier: &str,
+    start_text: &str,
+    stop_time: Option<f64>,
+    step_size: Option<f64>,
+    doc: Document,
+) -> Result<String, String> {
+    if identifier != VesselFmu::INFO.identifier {
+        return Err(format!(
+            "no model `{identifier}` (this library has `{}`)",
+            VesselFmu::INFO.identifier
+        ));
+    }
+    let mut values = VesselFmu::defaults();
+    start_values::apply(VesselFmu::VARIABLES, start_text, &mut values)?;
+    VesselFmu::build(&mut values.clone(), 0.0)?;
+    VesselFmu::preview_outputs(&mut values);
+    let dt = values[crate::vessel::DT];
+    let step_size = step_size.unwrap_or(10.0 * dt);
+    if let Some(t) = stop_time {
+        if !(t.is_finite() && t > 0.0) {
+            return Err(format!("stop_time = {t:?}: must be a positive finite number"));
+        }
+    }
+    let rule = if values[crate::vessel::STEP_RULE] == 0.0 {
+        crate::vessel::StepRule::Exact
+    } else {
+        crate::vessel::StepRule::Split
+    };
+    rule.substeps(step_size, dt).map_err(|e| format!("step_size: {e}"))?;
+    Ok(match doc {
+        Document::ModelDescription => model_description::<VesselFmu>(
+            &values,
+            Experiment {
+                stop_time,
+                step_size,
+            },
+        ),
+        Document::OspModelDescription => osp_model_description_vessel(),
+    })
+}
+
+/// C entry of [`describe`] for packagers: `which` 0 = `modelDescription.xml`, 1 =
+/// `OspModelDescription.xml`; `stop_time`, `step_size` NaN = not given. Returns 0 and the
+/// document in `*out`, or 1 and the reason in `*out`; free `*out` with [`usvfmu_free`].
+///
+/// # Safety
+/// `identifier` and `start_text` are NUL-terminated strings; `out` points to writable storage.
+#[no_mangle]
+pub unsafe extern "C" fn usvfmu_describe(
+    identifier: *const c_char,
+    start_text: *const c_char,
+    stop_time: f64,
+    step_size: f64,
+    which: c_int,
+    out: *mut *mut c_char,
+) -> c_int {
+    if identifier.is_null() || start_text.is_null() || out.is_null() {
+        return 2;
+    }
+    let r = std::panic::catch_unwind(|| {
+        // SAFETY: NUL-terminated strings (the contract above).
+        let id = unsafe { CStr::from_ptr(identifier) }.to_string_lossy();
+        let text = unsafe { CStr::from_ptr(start_text) }.to_string_lossy();
+        let doc = match which {
+            0 => Document::ModelDescription,
+            1 => Document::OspModelDescription,
+            _ => return Err(format!("which = {which}: must be 0 or 1")),
+        };
+        let opt = |x: f64| (!x.is_nan()).then_some(x);
+        describe(&id, &text, opt(stop_time), opt(step_size), doc)
+    })
+    .unwrap_or_else(|_| Err("internal error (a panic in usv-fmu)".into()));
+    let (code, s) = match r {
+        Ok(s) => (0, s),
+        Err(e) => (1, e),
+    };
+    // SAFETY: `out` is writable (the contract above).
+    unsafe { *out = CString::new(s.replace('\0', " ")).unwrap_or_default().into_raw() };
+    code
+}
+
+/// Free a string from [`usvfmu_describe`].
+///
+/// # Safety
+/// `s` is null or a string from [`usvfmu_describe`], freed once.
+#[no_mangle]
+pub unsafe extern "C" fn usvfmu_free(s: *mut c_char) {
+    if !s.is_null() {
+        // SAFETY: the contract above.
+        drop(unsafe { CString::from_raw(s) });
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn the_description_lists_every_variable_with_its_start() {
+        let x = describe("usv_dyn_vessel", "dt = 0.01\nsaturation.tau_max[2] = inf", Some(40.0), None, Document::ModelDescription)
+            .unwrap();
+        assert_eq!(x.matches("<ScalarVariable ").count(), VesselFmu::VARIABLES.len());
+        assert!(x.contains("name=\"dt\" valueReference=\"24\""));
+        assert!(x.contains("<Real unit=\"s\" start=\"0.01\"/>"));
+        assert!(x.contains("<Real unit=\"N.m\" start=\"INF\"/>"));
+        assert!(x.contains("stopTime=\"40.0\" stepSize=\"0.1\""));
+        assert!(x.contains(&guid::<VesselFmu>()));
+        assert_eq!(x.matches("<Unknown index=").count(), 2 * 9);
+    }
+
+    #[test]
+    fn bad_start_values_are_refused_by_name() {
+        for (text, says) in [
+            ("vessel.m = -3", "vessel.m"),
+            ("saturation.tau_max[0] = 0", "saturation.tau_max[0]"),
+            ("dt = -1", "`dt`"),
+            ("nope = 1", "no variable `nope`"),
+        ] {
+            let e = describe("usv_dyn_vessel", text, None, None, Document::ModelDescription).unwrap_err();
+            assert!(e.contains(says), "{text}: {e}");
+        }
+        assert!(describe("usv_dyn_vessel", "", None, Some(0.0105), Document::ModelDescription)
+            .unwrap_err()
+            .contains("not an integer multiple"));
+        assert!(describe("other", "", None, None, Document::ModelDescription).unwrap_err().contains("no model"));
+    }
+
+    #[test]
+    fn osp_groups_name_real_variables() {
+        let x = osp_model_description_vessel();
+        for (_, _, vars) in VESSEL_GROUPS {
+            for v in *vars {
+                assert!(crate::variables::find(VesselFmu::VARIABLES, v).is_some(), "{v}");
+            }
+        }
+        assert!(x.contains("<Force name=\"thrust_force\">"));
+        assert!(x.contains("<Variable ref=\"nu[2]\" unit=\"rad/s\"/>"));
+        assert!(x.contains("<Unit name=\"N\"><BaseUnit kg=\"1\" m=\"1\" s=\"-2\"/></Unit>"));
+    }
+}

@@ -1,0 +1,636 @@
+//! The FMI 2.0 co-simulation C ABI (`fmi2Functions.h`, `fmi2FunctionTypes.h`,
+//! `fmi2TypesPlatform.h` of the standard, written out here): every function a co-simulation
+//! master may look up, serving [`Instance`]s of the vessel model.
+//!
+//! Safety contract: the one of the FMI 2.0 standard (a master passes the component this library
+//! returned, arrays of the stated lengths, NUL-terminated strings). Beyond it, null pointers and
+//! unknown value references are refused with `fmi2Error`, every refusal is reported through the
+//! master's logger, and a panic (a bug) is caught and returned as `fmi2Fatal` instead of
+//! unwinding into the master.
+#![allow(non_snake_case, clippy::missing_safety_doc)]
+
+use std::ffi::{c_char, c_int, c_uint, c_void, CStr, CString};
+use std::panic::{catch_unwind, AssertUnwindSafe};
+
+use crate::instance::Instance;
+use crate::model::{guid, Model};
+use crate::start_values;
+use crate::vessel::VesselFmu;
+
+/// `fmi2Status`.
+#[repr(C)]
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Status {
+    /// `fmi2OK`.
+    Ok = 0,
+    /// `fmi2Warning`.
+    Warning = 1,
+    /// `fmi2Discard`.
+    Discard = 2,
+    /// `fmi2Error`.
+    Error = 3,
+    /// `fmi2Fatal`.
+    Fatal = 4,
+    /// `fmi2Pending`.
+    Pending = 5,
+}
+
+/// `fmi2CallbackLogger` (C-variadic: called here with the format `"%s"` and one string).
+pub type Logger = unsafe extern "C" fn(*mut c_void, *const c_char, c_int, *const c_char, *const c_char, ...);
+
+/// `fmi2CallbackFunctions`.
+#[repr(C)]
+#[derive(Debug, Clone, Copy)]
+pub struct CallbackFunctions {
+    /// `logger`.
+    pub logger: Option<Logger>,
+    /// `allocateMemory` (not used: this FMU allocates with Rust's allocator).
+    pub allocate_memory: Option<unsafe extern "C" fn(usize, usize) -> *mut c_void>,
+    /// `freeMemory` (not used).
+    pub free_memory: Option<unsafe extern "C" fn(*mut c_void)>,
+    /// `stepFinished` (not used: steps are synchronous).
+    pub step_finished: Option<unsafe extern "C" fn(*mut c_void, c_int)>,
+    /// `componentEnvironment`, passed back to the logger.
+    pub component_environment: *mut c_void,
+}
+
+/// `fmi2CoSimulation` in `fmi2Type`.
+pub const CO_SIMULATION: c_int = 1;
+/// `fmi2Terminated` in `fmi2StatusKind`.
+pub const TERMINATED: c_int = 3;
+/// `fmi2LastSuccessfulTime` in `fmi2StatusKind`.
+pub const LAST_SUCCESSFUL_TIME: c_int = 2;
+
+/// The model this library serves.
+type Served = VesselFmu;
+
+/// What `fmi2Instantiate` returns: an instance and its logger.
+pub struct Component {
+    instance: Instance<Served>,
+    callbacks: Option<CallbackFunctions>,
+    name: CString,
+    debug: bool,
+}
+
+impl Component {
+    fn log(&self, status: Status, message: &str) {
+        let category: &CStr = match status {
+            Status::Ok | Status::Pending => c"logInfo",
+            Status::Warning | Status::Discard => c"logStatusWarning",
+            Status::Error | Status::Fatal => c"logStatusError",
+        };
+        if status == Status::Ok && !self.debug {
+            return;
+        }
+        let Some(cb) = self.callbacks else { return };
+        let Some(logger) = cb.logger else { return };
+        let text = CString::new(message.replace('\0', " ")).unwrap_or_default();
+        // SAFETY: the master's logger with its own environment pointer; every string is ours and
+        // NUL-terminated; the format "%s" consumes exactly the one string passed.
+        unsafe {
+            logger(
+                cb.component_environment,
+                self.name.as_ptr(),
+                status as c_int,
+                category.as_ptr(),
+                c"%s".as_ptr(),
+                text.as_ptr(),
+            )
+        };
+    }
+
+    /// `Ok` or, after logging the message, `fmi2Error`.
+    fn report(&self, r: Result<(), String>) -> Status {
+        match r {
+            Ok(()) => Status::Ok,
+            Err(e) => {
+                self.log(Status::Error, &e);
+                Status::Error
+            }
+        }
+    }
+}
+
+/// Run `f` on the component `c`; `fmi2Error` for a null component, `fmi2Fatal` for a panic.
+unsafe fn with(c: *mut c_void, f: impl FnOnce(&mut Component) -> Status) -> c_int {
+    if c.is_null() {
+        return Status::Error as c_int;
+    }
+    // SAFETY: a non-null component is one that fmi2Instantiate returned (FMI contract).
+    let comp = unsafe { &mut *(c as *mut Component) };
+    match catch_unwind(AssertUnwindSafe(|| f(&mut *comp))) {
+        Ok(s) => s as c_int,
+        Err(_) => {
+            comp.log(Status::Fatal, "internal error (a panic in usv-fmu: please report it)");
+            Status::Fatal as c_int
+        }
+    }
+}
+
+/// Run `f` on the instance of `c` and report its refusal as `fmi2Error`.
+unsafe fn call(c: *mut c_void, f: impl FnOnce(&mut Instance<Served>) -> Result<(), String>) -> c_int {
+    unsafe {
+        with(c, |comp| {
+            let r = f(&mut comp.instance);
+            comp.report(r)
+        })
+    }
+}
+
+/// A slice from a C array, refusing null with a non-zero length.
+unsafe fn slice<'a, T>(p: *const T, n: usize) -> Option<&'a [T]> {
+    if n == 0 {
+        Some(&[])
+    } else if p.is_null() {
+        None
+    } else {
+        // SAFETY: the master passes `n` elements at `p` (FMI contract).
+        Some(unsafe { std::slice::from_raw_parts(p, n) })
+    }
+}
+
+unsafe fn slice_mut<'a, T>(p: *mut T, n: usize) -> Option<&'a mut [T]> {
+    if n == 0 {
+        Some(&mut [])
+    } else if p.is_null() {
+        None
+    } else {
+        // SAFETY: as `slice`.
+        Some(unsafe { std::slice::from_raw_parts_mut(p, n) })
+    }
+}
+
+fn null_arg(comp: &Component, what: &str) -> Status {
+    comp.log(Status::Error, &format!("{what}: a null array with a non-zero length"));
+    Status::Error
+}
+
+unsafe fn text(p: *const c_char) -> Option<String> {
+    if p.is_null() {
+        None
+    } else {
+        // SAFETY: a NUL-terminated string from the master.
+        Some(unsafe { CStr::from_ptr(p) }.to_string_lossy().into_owned())
+    }
+}
+
+/// `fmi2GetTypesPlatform`: `"default"`: the standard's platform types.
+#[no_mangle]
+pub extern "C" fn fmi2GetTypesPlatform() -> *const c_char {
+    c"default".as_ptr()
+}
+
+/// `fmi2GetVersion`: `"2.0"`.
+#[no_mangle]
+pub extern "C" fn fmi2GetVersion() -> *const c_char {
+    c"2.0".as_ptr()
+}
+
+/// Log through `callbacks` before an instance exists (a refused `fmi2Instantiate`).
+unsafe fn log_early(callbacks: Option<CallbackFunctions>, name: &str, message: &str) {
+    let comp = Component {
+        instance: match Instance::new(None) {
+            Ok(i) => i,
+            Err(_) => return,
+        },
+        callbacks,
+        name: CString::new(name.replace('\0', " ")).unwrap_or_default(),
+        debug: false,
+    };
+    comp.log(Status::Error, message);
+}
+
+/// `fmi2Instantiate`: A new co-simulation instance, or null (with the reason logged) for another `fmuType`, a `fmuGUID` of another build, or unreadable/invalid start values in the resources.
+#[no_mangle]
+pub unsafe extern "C" fn fmi2Instantiate(
+    instance_name: *const c_char,
+    fmu_type: c_int,
+    fmu_guid: *const c_char,
+    fmu_resource_location: *const c_char,
+    functions: *const CallbackFunctions,
+    _visible: c_int,
+    logging_on: c_int,
+) -> *mut c_void {
+    let r = catch_unwind(|| {
+        // SAFETY: FMI contract (a valid callbacks struct, NUL-terminated strings, or null).
+        let callbacks = unsafe { functions.as_ref() }.copied();
+        let name = unsafe { text(instance_name) }.unwrap_or_default();
+        let refuse = |msg: String| {
+            unsafe { log_early(callbacks, &name, &format!("fmi2Instantiate: {msg}")) };
+            std::ptr::null_mut()
+        };
+        if fmu_type != CO_SIMULATION {
+            return refuse(format!(
+                "fmuType = {fmu_type}: {} is a co-simulation FMU only",
+                Served::INFO.identifier
+            ));
+        }
+        let expected = guid::<Served>();
+        match unsafe { text(fmu_guid) } {
+            Some(g) if g == expected => {}
+            g => {
+                return refuse(format!(
+                    "fmuGUID = {g:?} is not this binary's {expected} (modelDescription.xml and binary from different builds?)"
+                ))
+            }
+        }
+        let start_text = match unsafe { text(fmu_resource_location) }.as_deref().and_then(start_values::resource_dir) {
+            Some(dir) => match std::fs::read_to_string(dir.join(start_values::FILE)) {
+                Ok(t) => Some(t),
+                Err(e) if e.kind() == std::io::ErrorKind::NotFound => None,
+                Err(e) => return refuse(format!("cannot read resources/{}: {e}", start_values::FILE)),
+            },
+            None => None,
+        };
+        let instance = match Instance::new(start_text.as_deref()) {
+            Ok(i) => i,
+            Err(e) => return refuse(e),
+        };
+        let comp = Box::new(Component {
+            instance,
+            callbacks,
+            name: CString::new(name.replace('\0', " ")).unwrap_or_default(),
+            debug: logging_on != 0,
+        });
+        Box::into_raw(comp) as *mut c_void
+    });
+    r.unwrap_or(std::ptr::null_mut())
+}
+
+/// `fmi2FreeInstance`: Free an instance (null: nothing).
+#[no_mangle]
+pub unsafe extern "C" fn fmi2FreeInstance(c: *mut c_void) {
+    if !c.is_null() {
+        // SAFETY: a component from fmi2Instantiate, freed once (FMI contract).
+        drop(unsafe { Box::from_raw(c as *mut Component) });
+    }
+}
+
+/// `fmi2SetDebugLogging`: Switch info messages on or off (errors and warnings are always logged).
+#[no_mangle]
+pub unsafe extern "C" fn fmi2SetDebugLogging(
+    c: *mut c_void,
+    logging_on: c_int,
+    _n_categories: usize,
+    _categories: *const *const c_char,
+) -> c_int {
+    unsafe {
+        with(c, |comp| {
+            comp.debug = logging_on != 0;
+            Status::Ok
+        })
+    }
+}
+
+/// `fmi2SetupExperiment`: Set the start time (tolerance and stop time are not used).
+#[no_mangle]
+pub unsafe extern "C" fn fmi2SetupExperiment(
+    c: *mut c_void,
+    _tolerance_defined: c_int,
+    _tolerance: f64,
+    start_time: f64,
+    _stop_time_defined: c_int,
+    _stop_time: f64,
+) -> c_int {
+    unsafe { call(c, |i| i.setup_experiment(start_time)) }
+}
+
+/// `fmi2EnterInitializationMode`: Enter initialization mode.
+#[no_mangle]
+pub unsafe extern "C" fn fmi2EnterInitializationMode(c: *mut c_void) -> c_int {
+    unsafe { call(c, |i| i.enter_initialization()) }
+}
+
+/// `fmi2ExitInitializationMode`: Build the model from the parameters; `fmi2Error` naming the parameter when one is refused.
+#[no_mangle]
+pub unsafe extern "C" fn fmi2ExitInitializationMode(c: *mut c_void) -> c_int {
+    unsafe { call(c, |i| i.exit_initialization()) }
+}
+
+/// `fmi2Terminate`: End the simulation (values stay readable).
+#[no_mangle]
+pub unsafe extern "C" fn fmi2Terminate(c: *mut c_void) -> c_int {
+    unsafe { call(c, |i| i.terminate()) }
+}
+
+/// `fmi2Reset`: Back to the state after `fmi2Instantiate` (the FMU's start values).
+#[no_mangle]
+pub unsafe extern "C" fn fmi2Reset(c: *mut c_void) -> c_int {
+    unsafe {
+        with(c, |comp| {
+            comp.instance.reset();
+            Status::Ok
+        })
+    }
+}
+
+unsafe fn get_values<T: Copy>(
+    c: *mut c_void,
+    vr: *const c_uint,
+    nvr: usize,
+    value: *mut T,
+    int: bool,
+    conv: impl Fn(f64) -> T,
+) -> c_int {
+    unsafe {
+        with(c, |comp| {
+            let what = if int { "fmi2GetInteger" } else { "fmi2GetReal" };
+            let (Some(vrs), Some(out)) = (slice(vr, nvr), slice_mut(value, nvr)) else {
+                return null_arg(comp, what);
+            };
+            match comp.instance.get(vrs, int) {
+                Ok(xs) => {
+                    for (o, x) in out.iter_mut().zip(xs) {
+                        *o = conv(x);
+                    }
+                    Status::Ok
+                }
+                Err(e) => comp.report(Err(e)),
+            }
+        })
+    }
+}
+
+unsafe fn set_values<T: Copy>(
+    c: *mut c_void,
+    vr: *const c_uint,
+    nvr: usize,
+    value: *const T,
+    int: bool,
+    conv: impl Fn(T) -> f64,
+) -> c_int {
+    unsafe {
+        with(c, |comp| {
+            let what = if int { "fmi2SetInteger" } else { "fmi2SetReal" };
+            let (Some(vrs), Some(xs)) = (slice(vr, nvr), slice(value, nvr)) else {
+                return null_arg(comp, what);
+            };
+            let xs: Vec<f64> = xs.iter().map(|&x| conv(x)).collect();
+            let r = comp.instance.set(vrs, &xs, int);
+            comp.report(r)
+        })
+    }
+}
+
+/// `fmi2GetReal`: Read Real variables by value reference.
+#[no_mangle]
+pub unsafe extern "C" fn fmi2GetReal(c: *mut c_void, vr: *const c_uint, nvr: usize, value: *mut f64) -> c_int {
+    unsafe { get_values(c, vr, nvr, value, false, |x| x) }
+}
+
+/// `fmi2GetInteger`: Read Integer variables.
+#[no_mangle]
+pub unsafe extern "C" fn fmi2GetInteger(c: *mut c_void, vr: *const c_uint, nvr: usize, value: *mut c_int) -> c_int {
+    unsafe { get_values(c, vr, nvr, value, true, |x| x as c_int) }
+}
+
+/// `fmi2SetReal`: Set Real parameters/inputs, all or none; each value checked.
+#[no_mangle]
+pub unsafe extern "C" fn fmi2SetReal(c: *mut c_void, vr: *const c_uint, nvr: usize, value: *const f64) -> c_int {
+    unsafe { set_values(c, vr, nvr, value, false, |x| x) }
+}
+
+/// `fmi2SetInteger`: Set Integer parameters (choices), all or none.
+#[no_mangle]
+pub unsafe extern "C" fn fmi2SetInteger(c: *mut c_void, vr: *const c_uint, nvr: usize, value: *const c_int) -> c_int {
+    unsafe { set_values(c, vr, nvr, value, true, |x| x as f64) }
+}
+
+/// The model has no Boolean and no String variables: any value reference is refused.
+unsafe fn no_such(c: *mut c_void, what: &str, nvr: usize) -> c_int {
+    unsafe {
+        with(c, |comp| {
+            if nvr == 0 {
+                return Status::Ok;
+            }
+            comp.report(Err(format!("{what}: this model has no variables of that type")))
+        })
+    }
+}
+
+/// `fmi2GetBoolean`: No Boolean variables: refused for any value reference.
+#[no_mangle]
+pub unsafe extern "C" fn fmi2GetBoolean(c: *mut c_void, _vr: *const c_uint, nvr: usize, _v: *mut c_int) -> c_int {
+    unsafe { no_such(c, "fmi2GetBoolean", nvr) }
+}
+
+/// `fmi2SetBoolean`: No Boolean variables: refused for any value reference.
+#[no_mangle]
+pub unsafe extern "C" fn fmi2SetBoolean(c: *mut c_void, _vr: *const c_uint, nvr: usize, _v: *const c_int) -> c_int {
+    unsafe { no_such(c, "fmi2SetBoolean", nvr) }
+}
+
+/// `fmi2GetString`: No String variables: refused for any value reference.
+#[no_mangle]
+pub unsafe extern "C" fn fmi2GetString(
+    c: *mut c_void,
+    _vr: *const c_uint,
+    nvr: usize,
+    _v: *mut *const c_char,
+) -> c_int {
+    unsafe { no_such(c, "fmi2GetString", nvr) }
+}
+
+/// `fmi2SetString`: No String variables: refused for any value reference.
+#[no_mangle]
+pub unsafe extern "C" fn fmi2SetString(
+    c: *mut c_void,
+    _vr: *const c_uint,
+    nvr: usize,
+    _v: *const *const c_char,
+) -> c_int {
+    unsafe { no_such(c, "fmi2SetString", nvr) }
+}
+
+type State = crate::instance::Snapshot<Served>;
+
+/// `fmi2GetFMUstate`: Store the whole state (a new one, or over a state this instance returned before).
+#[no_mangle]
+pub unsafe extern "C" fn fmi2GetFMUstate(c: *mut c_void, state: *mut *mut c_void) -> c_int {
+    unsafe {
+        with(c, |comp| {
+            if state.is_null() {
+                return comp.report(Err("fmi2GetFMUstate: FMUstate is null".into()));
+            }
+            let s = comp.instance.snapshot();
+            // SAFETY: `*state` is null or a state this instance returned before (FMI contract).
+            let old = *state as *mut State;
+            if old.is_null() {
+                *state = Box::into_raw(Box::new(s)) as *mut c_void;
+            } else {
+                *old = s;
+            }
+            Status::Ok
+        })
+    }
+}
+
+/// `fmi2SetFMUstate`: Go back to a stored state.
+#[no_mangle]
+pub unsafe extern "C" fn fmi2SetFMUstate(c: *mut c_void, state: *mut c_void) -> c_int {
+    unsafe {
+        with(c, |comp| {
+            // SAFETY: a state from fmi2GetFMUstate of this model (FMI contract).
+            match (state as *const State).as_ref() {
+                Some(s) => {
+                    comp.instance.restore(s);
+                    Status::Ok
+                }
+                None => comp.report(Err("fmi2SetFMUstate: FMUstate is null".into())),
+            }
+        })
+    }
+}
+
+/// `fmi2FreeFMUstate`: Free a stored state and clear the pointer.
+#[no_mangle]
+pub unsafe extern "C" fn fmi2FreeFMUstate(c: *mut c_void, state: *mut *mut c_void) -> c_int {
+    unsafe {
+        with(c, |_| {
+            if !state.is_null() && !(*state).is_null() {
+                // SAFETY: a state from fmi2GetFMUstate, freed once; the pointer is cleared.
+                drop(Box::from_raw(*state as *mut State));
+                *state = std::ptr::null_mut();
+            }
+            Status::Ok
+        })
+    }
+}
+
+/// Refuse a function this FMU does not provide (its capability flag is false).
+unsafe fn unsupported(c: *mut c_void, what: &str) -> c_int {
+    unsafe { with(c, |comp| comp.report(Err(format!("{what} is not supported by this FMU")))) }
+}
+
+/// `fmi2SerializedFMUstateSize`: Not supported (`canSerializeFMUstate = false`).
+#[no_mangle]
+pub unsafe extern "C" fn fmi2SerializedFMUstateSize(c: *mut c_void, _s: *mut c_void, _size: *mut usize) -> c_int {
+    unsafe { unsupported(c, "fmi2SerializedFMUstateSize (canSerializeFMUstate = false)") }
+}
+
+/// `fmi2SerializeFMUstate`: Not supported.
+#[no_mangle]
+pub unsafe extern "C" fn fmi2SerializeFMUstate(
+    c: *mut c_void,
+    _s: *mut c_void,
+    _bytes: *mut c_char,
+    _size: usize,
+) -> c_int {
+    unsafe { unsupported(c, "fmi2SerializeFMUstate (canSerializeFMUstate = false)") }
+}
+
+/// `fmi2DeSerializeFMUstate`: Not supported.
+#[no_mangle]
+pub unsafe extern "C" fn fmi2DeSerializeFMUstate(
+    c: *mut c_void,
+    _bytes: *const c_char,
+    _size: usize,
+    _s: *mut *mut c_void,
+) -> c_int {
+    unsafe { unsupported(c, "fmi2DeSerializeFMUstate (canSerializeFMUstate = false)") }
+}
+
+/// `fmi2GetDirectionalDerivative`: Not supported (`providesDirectionalDerivative = false`).
+#[no_mangle]
+pub unsafe extern "C" fn fmi2GetDirectionalDerivative(
+    c: *mut c_void,
+    _unknown: *const c_uint,
+    _n_unknown: usize,
+    _known: *const c_uint,
+    _n_known: usize,
+    _dv_known: *const f64,
+    _dv_unknown: *mut f64,
+) -> c_int {
+    unsafe { unsupported(c, "fmi2GetDirectionalDerivative (providesDirectionalDerivative = false)") }
+}
+
+/// `fmi2SetRealInputDerivatives`: Not supported (`canInterpolateInputs = false`).
+#[no_mangle]
+pub unsafe extern "C" fn fmi2SetRealInputDerivatives(
+    c: *mut c_void,
+    _vr: *const c_uint,
+    _nvr: usize,
+    _order: *const c_int,
+    _value: *const f64,
+) -> c_int {
+    unsafe { unsupported(c, "fmi2SetRealInputDerivatives (canInterpolateInputs = false)") }
+}
+
+/// `fmi2GetRealOutputDerivatives`: Not supported (`maxOutputDerivativeOrder = 0`).
+#[no_mangle]
+pub unsafe extern "C" fn fmi2GetRealOutputDerivatives(
+    c: *mut c_void,
+    _vr: *const c_uint,
+    _nvr: usize,
+    _order: *const c_int,
+    _value: *mut f64,
+) -> c_int {
+    unsafe { unsupported(c, "fmi2GetRealOutputDerivatives (maxOutputDerivativeOrder = 0)") }
+}
+
+/// `fmi2DoStep`: Advance from `currentCommunicationPoint` (the instance's time) by `communicationStepSize` with the inputs held; `fmi2Error` with the reason logged, the state unchanged, when refused.
+#[no_mangle]
+pub unsafe extern "C" fn fmi2DoStep(
+    c: *mut c_void,
+    current_communication_point: f64,
+    communication_step_size: f64,
+    _no_set_fmu_state_prior: c_int,
+) -> c_int {
+    unsafe {
+        call(c, |i| i.do_step(current_communication_point, communication_step_size))
+    }
+}
+
+/// `fmi2CancelStep`: Not supported: steps are synchronous.
+#[no_mangle]
+pub unsafe extern "C" fn fmi2CancelStep(c: *mut c_void) -> c_int {
+    unsafe { unsupported(c, "fmi2CancelStep (steps are synchronous)") }
+}
+
+/// Status queries of an asynchronous step: steps are synchronous, so only the last successful
+/// time is answered; the rest is `fmi2Discard`.
+#[no_mangle]
+pub unsafe extern "C" fn fmi2GetStatus(c: *mut c_void, _kind: c_int, _value: *mut c_int) -> c_int {
+    unsafe { with(c, |_| Status::Discard) }
+}
+
+/// `fmi2GetRealStatus`: `fmi2LastSuccessfulTime`; anything else is `fmi2Discard`.
+#[no_mangle]
+pub unsafe extern "C" fn fmi2GetRealStatus(c: *mut c_void, kind: c_int, value: *mut f64) -> c_int {
+    unsafe {
+        with(c, |comp| {
+            if kind != LAST_SUCCESSFUL_TIME || value.is_null() {
+                return Status::Discard;
+            }
+            *value = comp.instance.time();
+            Status::Ok
+        })
+    }
+}
+
+/// `fmi2GetIntegerStatus`: `fmi2Discard` (no integer status).
+#[no_mangle]
+pub unsafe extern "C" fn fmi2GetIntegerStatus(c: *mut c_void, _kind: c_int, _value: *mut c_int) -> c_int {
+    unsafe { with(c, |_| Status::Discard) }
+}
+
+/// `fmi2GetBooleanStatus`: `fmi2Terminated`: always false (the FMU never asks to stop); anything else `fmi2Discard`.
+#[no_mangle]
+pub unsafe extern "C" fn fmi2GetBooleanStatus(c: *mut c_void, kind: c_int, value: *mut c_int) -> c_int {
+    unsafe {
+        with(c, |_| {
+            // fmi2Terminated: the FMU never asks to stop the simulation.
+            if kind != TERMINATED || value.is_null() {
+                return Status::Discard;
+            }
+            *value = 0;
+            Status::Ok
+        })
+    }
+}
+
+/// `fmi2GetStringStatus`: `fmi2Discard` (no string status).
+#[no_mangle]
+pub unsafe extern "C" fn fmi2GetStringStatus(c: *mut c_void, _kind: c_int, _value: *mut *const c_char) -> c_int {
+    unsafe { with(c, |_| Status::Discard) }
+}
