@@ -27,6 +27,7 @@ from .errors import (
     UsvError,
 )
 from .frames import to_frame
+from .fmu import export_fmu
 from .plant import Plant, PlantBatch, Rollout
 from .run import ConstraintEvent, Metrics, Run
 from .scenario import (
@@ -95,6 +96,7 @@ __all__ = [
     "__version__",
     "compare",
     "cpu_paths",
+    "export_fmu",
     "simulate",
     "simulate_many",
     "sweep",

@@ -99,6 +99,17 @@ def _parser() -> argparse.ArgumentParser:
         help="allow a comparison beyond the budget (20000 runs, 1e9 RK4 steps)",
     )
     cmp.add_argument("--force", action="store_true", help="overwrite an existing comparison in --out")
+    fmu = sub.add_parser(
+        "export-fmu",
+        help="write the vessel as an FMI 2.0 co-simulation FMU (needs the built usv-fmu library: docs/guide/fmu.md)",
+    )
+    fmu.add_argument("out", help="the .fmu file to write")
+    fmu.add_argument("--scenario", help="scenario TOML whose vessel, limits, initial state and dt become start values")
+    fmu.add_argument("--library", help="the built libusv_fmu.so (default: $USVDYN_FMU_LIBRARY or the source tree's)")
+    fmu.add_argument("--step-size", type=float, help="default communication step (s; default 10 dt)")
+    fmu.add_argument("--step-rule", choices=["exact", "split"], default="exact", help="communication step vs dt")
+    fmu.add_argument("--no-osp", action="store_true", help="do not write <stem>_OspModelDescription.xml beside it")
+    fmu.add_argument("--force", action="store_true", help="overwrite existing files")
     sc = sub.add_parser("scenario", help="print a complete scenario file to start from")
     sc.add_argument(
         "name", choices=["paper", "waypoints"], help="which built-in scenario (waypoints: the lawnmower survey)"
@@ -299,6 +310,20 @@ def _execute(args: argparse.Namespace) -> int:
         return 0
     if args.command == "compare":
         return _compare(args)
+    if args.command == "export-fmu":
+        from .fmu import export_fmu
+
+        path = export_fmu(
+            args.out,
+            args.scenario,
+            library=args.library,
+            step_size=args.step_size,
+            step_rule=args.step_rule,
+            osp=not args.no_osp,
+            overwrite=args.force,
+        )
+        print(f"usvdyn: wrote {path}")
+        return 0
     if args.command == "reproduce":
         changes = {}
         if args.duration is not None:
