@@ -256,7 +256,7 @@ def test_bad_inputs_are_fmi_errors_with_messages_and_change_nothing(slave: Slave
     assert "is an output" in refused(lambda: slave.set(**{"eta[0]": 1.0}))
     assert "no variable has value reference 9999" in refused(slave.fmu.getReal, [9999])
     assert "is an Integer variable" in refused(slave.fmu.getReal, [slave.vr["vessel.coriolis"]])
-    assert "not supported" in refused(slave.fmu.getBoolean, [0])
+    assert "no variables of that type" in refused(slave.fmu.getBoolean, [0])
     # Still usable: the next good step goes through.
     slave.fmu.doStep(0.01, 0.01)
     assert not np.array_equal(slave.outputs(), before)
