@@ -58,6 +58,7 @@ nav:
       - Monte Carlo, sweeps and Dask: guide/many-runs.md
       - Waypoints and line-of-sight: guide/waypoints.md
       - Your own controller, stepping, RL: guide/open-loop.md
+      - The vessel as an FMU (OSP, FMPy): guide/fmu.md
       - The Rust crate: guide/rust.md
       - Choices the paper leaves open: guide/choices.md
       - Development loop: guide/development.md

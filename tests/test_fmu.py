@@ -10,6 +10,7 @@ profile, incremental) unless ``USVDYN_FMU_LIBRARY`` names one.
 from __future__ import annotations
 
 import math
+import re
 import os
 import shutil
 import subprocess
@@ -346,6 +347,7 @@ def test_fmu_state_get_and_set(slave: Slave) -> None:
 
 
 def test_libcosim_runs_the_example_system(vessel_fmu: Path, tmp_path: Path) -> None:
+    pytest.importorskip("libcosimpy", reason="libcosimpy ships wheels for Linux x86-64 only")
     from libcosimpy.CosimExecution import CosimExecution
     from libcosimpy.CosimObserver import CosimObserver
 
@@ -399,3 +401,16 @@ def test_cli_export_fmu(library: Path, tmp_path: Path, capsys: pytest.CaptureFix
     assert cli.main(args) == 2
     assert "refusing to overwrite" in capsys.readouterr().err
     assert cli.main([*args, "--force"]) == 0
+
+
+def test_the_guide_examples_run(library: Path, tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
+    """The ``py`` blocks of docs/guide/fmu.md, in order (tests/test_docs.py runs ``python`` blocks,
+    which cannot find a built FMU library)."""
+    blocks = re.findall(r"```py\n(.*?)```", (ROOT / "docs" / "guide" / "fmu.md").read_text(encoding="utf-8"), re.S)
+    assert len(blocks) == 3
+    monkeypatch.setenv("USVDYN_FMU_LIBRARY", str(library))
+    monkeypatch.chdir(tmp_path)
+    shutil.copy(OSP_EXAMPLE, tmp_path / "OspSystemStructure.xml")
+    for block in blocks:
+        exec(compile(block, "docs/guide/fmu.md", "exec"), {"__name__": "__docs__"})
+    assert (tmp_path / "vessel.fmu").is_file() and (tmp_path / "vessel_OspModelDescription.xml").is_file()
