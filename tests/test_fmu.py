@@ -10,8 +10,8 @@ profile, incremental) unless ``USVDYN_FMU_LIBRARY`` names one.
 from __future__ import annotations
 
 import math
-import re
 import os
+import re
 import shutil
 import subprocess
 import xml.etree.ElementTree as ET
@@ -176,7 +176,14 @@ def test_description_validates_and_carries_the_scenario(library: Path, tmp_path:
     groups = osp.find("o:VariableGroups", ns)
     assert groups is not None
     kinds = {g.tag.split("}")[1] for g in groups}
-    assert kinds == {"Force", "Torque", "LinearDisplacement", "AngularDisplacement", "LinearVelocity", "AngularVelocity"}
+    assert kinds == {
+        "Force",
+        "Torque",
+        "LinearDisplacement",
+        "AngularDisplacement",
+        "LinearVelocity",
+        "AngularVelocity",
+    }
     defined = {u.get("name") for u in osp.iter(f"{{{ns['o']}}}Unit")}
     for v in osp.iter(f"{{{ns['o']}}}Variable"):
         assert units[v.get("ref", "")] == v.get("unit") and v.get("unit") in defined
@@ -377,7 +384,10 @@ def test_export_refuses_bad_arguments_and_never_leaves_or_overwrites_a_file(libr
         ({"out": tmp_path / "v.fmu", "library": tmp_path / "missing.so"}, "library"),
         ({"out": tmp_path / "v.fmu", "step_size": 0.0105}, "step_size"),
         ({"out": tmp_path / "v.fmu", "step_rule": "sometimes"}, "step_rule"),
-        ({"out": tmp_path / "v.fmu", "scenario": usvdyn.Scenario.paper(disturbance=usvdyn.ConstantDisturbance())}, "disturbance"),
+        (
+            {"out": tmp_path / "v.fmu", "scenario": usvdyn.Scenario.paper(disturbance=usvdyn.ConstantDisturbance())},
+            "disturbance",
+        ),
         ({"out": tmp_path / "v.fmu", "scenario": tmp_path / "no.toml"}, str(tmp_path / "no.toml")),
     ]
     for kwargs, field in cases:

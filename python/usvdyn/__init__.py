@@ -26,8 +26,8 @@ from .errors import (
     StateError,
     UsvError,
 )
-from .frames import to_frame
 from .fmu import export_fmu
+from .frames import to_frame
 from .plant import Plant, PlantBatch, Rollout
 from .run import ConstraintEvent, Metrics, Run
 from .scenario import (

@@ -16,6 +16,9 @@ use usv_fmu::vessel::{VesselFmu, ETA, TAU};
 const DT: f64 = 1e-3;
 const STEP: f64 = 10.0 * DT;
 const TAU_IN: [f64; 6] = [120.0, 10.0, 5.0, 0.0, 0.0, 0.0];
+/// Both paths start again from rest every 100 communication steps (1 s): the paper's vessel is
+/// anti-damped in yaw and leaves the finite numbers by t = 2 s under this command.
+const RESET_EVERY: u64 = 100;
 
 fn plant() -> Plant<NoDisturbance> {
     let p = VesselParams::cybership2_paper();
@@ -44,7 +47,7 @@ fn communication_step(c: &mut Criterion) {
     let tau = Vector3::new(TAU_IN[0], TAU_IN[1], TAU_IN[2]);
     g.bench_function("plant_step_x10_rust", |b| {
         b.iter(|| {
-            if p.steps() >= 1_000_000 {
+            if p.steps() >= 10 * RESET_EVERY {
                 p.reset(Vector3::zeros(), Vector3::zeros(), 0.0).unwrap();
             }
             for _ in 0..10 {
@@ -61,7 +64,7 @@ fn communication_step(c: &mut Criterion) {
     let mut n = 0u64;
     g.bench_function("fmi2_set_dostep_get", |b| {
         b.iter(|| unsafe {
-            if n >= 100_000 {
+            if n >= RESET_EVERY {
                 assert_eq!(fmi2Reset(inst), 0);
                 let vr = [24u32, 15, 16, 17, 18, 19, 20];
                 let v = [DT, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0];
