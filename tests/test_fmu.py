@@ -171,7 +171,7 @@ def test_description_validates_and_carries_the_scenario(library: Path, tmp_path:
             "documentation/index.html",
         }
     # The OSP description beside it: typed groups whose variables and units are the FMU's.
-    osp = ET.parse(tmp_path / "v_OspModelDescription.xml").getroot()
+    osp = ET.parse(tmp_path / f"{MODEL}_OspModelDescription.xml").getroot()
     ns = {"o": "https://open-simulation-platform.com/OspModelDescription/1.0.0"}
     groups = osp.find("o:VariableGroups", ns)
     assert groups is not None
@@ -407,7 +407,7 @@ def test_cli_export_fmu(library: Path, tmp_path: Path, capsys: pytest.CaptureFix
     assert cli.main(args) == 0
     md = read_model_description(str(out))
     assert {v.name: v.start for v in md.modelVariables}["dt"] == "0.005"
-    assert (tmp_path / "cli_OspModelDescription.xml").is_file()
+    assert (tmp_path / f"{MODEL}_OspModelDescription.xml").is_file()
     assert cli.main(args) == 2
     assert "refusing to overwrite" in capsys.readouterr().err
     assert cli.main([*args, "--force"]) == 0
@@ -423,4 +423,43 @@ def test_the_guide_examples_run(library: Path, tmp_path: Path, monkeypatch: pyte
     shutil.copy(OSP_EXAMPLE, tmp_path / "OspSystemStructure.xml")
     for block in blocks:
         exec(compile(block, "docs/guide/fmu.md", "exec"), {"__name__": "__docs__"})
-    assert (tmp_path / "vessel.fmu").is_file() and (tmp_path / "vessel_OspModelDescription.xml").is_file()
+    assert (tmp_path / "vessel.fmu").is_file() and (tmp_path / f"{MODEL}_OspModelDescription.xml").is_file()
+
+
+def test_libcosim_couples_two_fmus_through_osp_variable_groups(vessel_fmu: Path, tmp_path: Path) -> None:
+    """The two-vessel example: the thrust the pusher applies acts on the pushed vessel as its
+    external force, connected by OSP-IS groups (which needs the OspModelDescription). In a
+    fixed-step co-simulation the coupling lags one communication step: the pushed vessel feels
+    nothing over the first step (the pusher's ``tau_sat`` is 0 before it has stepped), then the
+    pusher's saturated thrust."""
+    pytest.importorskip("libcosimpy", reason="libcosimpy ships wheels for Linux x86-64 only")
+    from libcosimpy.CosimExecution import CosimExecution
+    from libcosimpy.CosimObserver import CosimObserver
+
+    system = tmp_path / "OspSystemStructure.xml"
+    shutil.copy(OSP_EXAMPLE.with_name("OspSystemStructure_two_vessels.xml"), system)
+    shutil.copy(vessel_fmu, tmp_path / "vessel.fmu")
+    shutil.copy(vessel_fmu.with_name(f"{MODEL}_OspModelDescription.xml"), tmp_path)
+    execution = CosimExecution.from_osp_config_file(str(system))
+    pushed = execution.slave_index_from_instance_name("pushed")
+    vr = {v.name.decode(): v.reference for v in execution.slave_variables(pushed)}
+    observer = CosimObserver.create_last_value()
+    execution.add_observer(observer)
+    names = [f"{s}[{i}]" for s in ("eta", "nu") for i in range(3)]
+    rows = []
+    for _ in range(150):
+        assert execution.step()
+        rows.append(observer.last_real_values(pushed, [vr[n] for n in names]))
+    push = (100.0, 0.0, 5.0)  # the pusher's command, within the limits: its tau_sat
+    first = usvdyn.Plant(stable_scenario())
+    first.reset()
+    for _ in range(10):
+        first.step([0.0, 0.0, 0.0], 1e-3)
+    ref = [np.concatenate([first.eta, first.nu])]
+    then = usvdyn.Plant(stable_scenario(disturbance=usvdyn.ConstantDisturbance(value=push, frame="body")))
+    then.reset(first.eta, first.nu, first.t)
+    for _ in range(149):
+        for _ in range(10):
+            then.step([0.0, 0.0, 0.0], 1e-3)
+        ref.append(np.concatenate([then.eta, then.nu]))
+    assert np.abs(np.array(rows) - np.array(ref)).max() <= 1e-12

@@ -108,7 +108,9 @@ def _parser() -> argparse.ArgumentParser:
     fmu.add_argument("--library", help="the built libusv_fmu.so (default: $USVDYN_FMU_LIBRARY or the source tree's)")
     fmu.add_argument("--step-size", type=float, help="default communication step (s; default 10 dt)")
     fmu.add_argument("--step-rule", choices=["exact", "split"], default="exact", help="communication step vs dt")
-    fmu.add_argument("--no-osp", action="store_true", help="do not write <stem>_OspModelDescription.xml beside it")
+    fmu.add_argument(
+        "--no-osp", action="store_true", help="do not write usv_dyn_vessel_OspModelDescription.xml beside it"
+    )
     fmu.add_argument("--force", action="store_true", help="overwrite existing files")
     sc = sub.add_parser("scenario", help="print a complete scenario file to start from")
     sc.add_argument(

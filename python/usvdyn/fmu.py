@@ -204,16 +204,18 @@ def export_fmu(
     ``scenario``: a :class:`~usvdyn.Scenario`, a scenario TOML file, or ``None`` (the paper's).
     ``library``: the built ``libusv_fmu.so`` (default: :func:`find_library`). ``step_size``: the
     default communication step in the description (default ``10 dt``; with ``step_rule="exact"`` it
-    must be a multiple of ``dt``). ``osp``: also write ``<stem>_OspModelDescription.xml`` beside the
-    FMU (OSP's variable groups, where libcosim looks for it). ``overwrite``: replace existing files
-    (otherwise an existing ``out`` is refused). Returns the path written.
+    must be a multiple of ``dt``). ``osp``: also write ``usv_dyn_vessel_OspModelDescription.xml``
+    (OSP's variable groups) beside the FMU, the name libcosim looks for (``<modelName>_...``).
+    ``overwrite``: replace existing files (otherwise an existing ``out`` is refused). Returns the
+    path written.
 
     Bad arguments raise :class:`~usvdyn.InvalidParameterError` naming the field before anything
     is written; the archive is written to a temporary file and renamed into place only when
     complete.
     """
     path = _out_path(out, ".fmu")
-    osp_path = path.with_name(f"{path.stem}_OspModelDescription.xml") if osp else None
+    # libcosim looks for `<modelName>_OspModelDescription.xml` beside the FMU (or the config file).
+    osp_path = path.with_name(f"{MODEL}_OspModelDescription.xml") if osp else None
     if not overwrite:
         for p in (path, osp_path):
             if p is not None and os.path.lexists(p):

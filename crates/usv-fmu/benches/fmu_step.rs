@@ -29,7 +29,15 @@ fn plant() -> Plant<NoDisturbance> {
 fn fmu() -> *mut std::ffi::c_void {
     let g = std::ffi::CString::new(guid::<VesselFmu>()).unwrap();
     unsafe {
-        let c = fmi2Instantiate(c"bench".as_ptr(), CO_SIMULATION, g.as_ptr(), std::ptr::null(), std::ptr::null(), 0, 0);
+        let c = fmi2Instantiate(
+            c"bench".as_ptr(),
+            CO_SIMULATION,
+            g.as_ptr(),
+            std::ptr::null(),
+            std::ptr::null(),
+            0,
+            0,
+        );
         assert!(!c.is_null());
         let vr = [24u32, 15, 16, 17, 18, 19, 20];
         let v = [DT, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0];

@@ -76,8 +76,15 @@ pub fn model_description<M: Model>(values: &Values, exp: Experiment) -> String {
         let _ = writeln!(x, "    <Category name=\"{c}\"/>");
     }
     x.push_str("  </LogCategories>\n");
-    let stop = exp.stop_time.map(|t| format!(" stopTime=\"{t:?}\"")).unwrap_or_default();
-    let _ = writeln!(x, "  <DefaultExperiment startTime=\"0.0\"{stop} stepSize=\"{:?}\"/>", exp.step_size);
+    let stop = exp
+        .stop_time
+        .map(|t| format!(" stopTime=\"{t:?}\""))
+        .unwrap_or_default();
+    let _ = writeln!(
+        x,
+        "  <DefaultExperiment startTime=\"0.0\"{stop} stepSize=\"{:?}\"/>",
+        exp.step_size
+    );
     x.push_str("  <ModelVariables>\n");
     let mut outputs = Vec::new();
     for (vr, v) in M::VARIABLES.iter().enumerate() {
@@ -102,7 +109,11 @@ pub fn model_description<M: Model>(values: &Values, exp: Experiment) -> String {
             }
             _ => format!(" start=\"{}\"", format_value(v, values[vr])),
         };
-        let unit = if v.unit.is_empty() { String::new() } else { format!(" unit=\"{}\"", esc(v.unit)) };
+        let unit = if v.unit.is_empty() {
+            String::new()
+        } else {
+            format!(" unit=\"{}\"", esc(v.unit))
+        };
         match v.kind {
             Kind::Choice(_) => {
                 let _ = writeln!(x, "      <Integer{start}/>");
@@ -216,13 +227,7 @@ pub fn describe(
     };
     rule.substeps(step_size, dt).map_err(|e| format!("step_size: {e}"))?;
     Ok(match doc {
-        Document::ModelDescription => model_description::<VesselFmu>(
-            &values,
-            Experiment {
-                stop_time,
-                step_size,
-            },
-        ),
+        Document::ModelDescription => model_description::<VesselFmu>(&values, Experiment { stop_time, step_size }),
         Document::OspModelDescription => osp_model_description_vessel(),
     })
 }
@@ -285,8 +290,14 @@ mod tests {
 
     #[test]
     fn the_description_lists_every_variable_with_its_start() {
-        let x = describe("usv_dyn_vessel", "dt = 0.01\nsaturation.tau_max[2] = inf", Some(40.0), None, Document::ModelDescription)
-            .unwrap();
+        let x = describe(
+            "usv_dyn_vessel",
+            "dt = 0.01\nsaturation.tau_max[2] = inf",
+            Some(40.0),
+            None,
+            Document::ModelDescription,
+        )
+        .unwrap();
         assert_eq!(x.matches("<ScalarVariable ").count(), VesselFmu::VARIABLES.len());
         assert!(x.contains("name=\"dt\" valueReference=\"24\""));
         assert!(x.contains("<Real unit=\"s\" start=\"0.01\"/>"));
@@ -307,10 +318,14 @@ mod tests {
             let e = describe("usv_dyn_vessel", text, None, None, Document::ModelDescription).unwrap_err();
             assert!(e.contains(says), "{text}: {e}");
         }
-        assert!(describe("usv_dyn_vessel", "", None, Some(0.0105), Document::ModelDescription)
+        assert!(
+            describe("usv_dyn_vessel", "", None, Some(0.0105), Document::ModelDescription)
+                .unwrap_err()
+                .contains("not an integer multiple")
+        );
+        assert!(describe("other", "", None, None, Document::ModelDescription)
             .unwrap_err()
-            .contains("not an integer multiple"));
-        assert!(describe("other", "", None, None, Document::ModelDescription).unwrap_err().contains("no model"));
+            .contains("no model"));
     }
 
     #[test]

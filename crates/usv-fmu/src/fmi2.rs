@@ -234,7 +234,10 @@ pub unsafe extern "C" fn fmi2Instantiate(
                 ))
             }
         }
-        let start_text = match unsafe { text(fmu_resource_location) }.as_deref().and_then(start_values::resource_dir) {
+        let start_text = match unsafe { text(fmu_resource_location) }
+            .as_deref()
+            .and_then(start_values::resource_dir)
+        {
             Some(dir) => match std::fs::read_to_string(dir.join(start_values::FILE)) {
                 Ok(t) => Some(t),
                 Err(e) if e.kind() == std::io::ErrorKind::NotFound => None,
@@ -499,7 +502,11 @@ pub unsafe extern "C" fn fmi2FreeFMUstate(c: *mut c_void, state: *mut *mut c_voi
 
 /// Refuse a function this FMU does not provide (its capability flag is false).
 unsafe fn unsupported(c: *mut c_void, what: &str) -> c_int {
-    unsafe { with(c, |comp| comp.report(Err(format!("{what} is not supported by this FMU")))) }
+    unsafe {
+        with(c, |comp| {
+            comp.report(Err(format!("{what} is not supported by this FMU")))
+        })
+    }
 }
 
 /// `fmi2SerializedFMUstateSize`: Not supported (`canSerializeFMUstate = false`).
@@ -541,7 +548,12 @@ pub unsafe extern "C" fn fmi2GetDirectionalDerivative(
     _dv_known: *const f64,
     _dv_unknown: *mut f64,
 ) -> c_int {
-    unsafe { unsupported(c, "fmi2GetDirectionalDerivative (providesDirectionalDerivative = false)") }
+    unsafe {
+        unsupported(
+            c,
+            "fmi2GetDirectionalDerivative (providesDirectionalDerivative = false)",
+        )
+    }
 }
 
 /// `fmi2SetRealInputDerivatives`: Not supported (`canInterpolateInputs = false`).
@@ -576,9 +588,7 @@ pub unsafe extern "C" fn fmi2DoStep(
     communication_step_size: f64,
     _no_set_fmu_state_prior: c_int,
 ) -> c_int {
-    unsafe {
-        call(c, |i| i.do_step(current_communication_point, communication_step_size))
-    }
+    unsafe { call(c, |i| i.do_step(current_communication_point, communication_step_size)) }
 }
 
 /// `fmi2CancelStep`: Not supported: steps are synchronous.

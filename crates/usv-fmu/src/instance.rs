@@ -179,7 +179,11 @@ impl<M: Model> Instance<M> {
                 _ => {}
             }
             check_value(var, x).map_err(|why| {
-                format!("{what}: invalid value for `{}` = {}: {why}", var.name, format_value(var, x))
+                format!(
+                    "{what}: invalid value for `{}` = {}: {why}",
+                    var.name,
+                    format_value(var, x)
+                )
             })?;
             checked.push((i, x));
         }
@@ -238,7 +242,10 @@ mod tests {
     #[test]
     fn life_cycle_and_refusals() {
         let mut i = I::new(Some("dt = 0.01")).unwrap();
-        assert!(i.do_step(0.0, 0.1).unwrap_err().contains("not allowed in phase Instantiated"));
+        assert!(i
+            .do_step(0.0, 0.1)
+            .unwrap_err()
+            .contains("not allowed in phase Instantiated"));
         i.set(&[VESSEL as u32], &[-5.0], false).unwrap();
         i.enter_initialization().unwrap();
         let e = i.exit_initialization().unwrap_err();
@@ -246,11 +253,25 @@ mod tests {
         assert_eq!(i.phase(), Phase::Initialization);
         i.set(&[VESSEL as u32], &[23.8], false).unwrap();
         i.exit_initialization().unwrap();
-        assert!(i.set(&[DT as u32], &[0.1], false).unwrap_err().contains("fixed parameter"));
-        assert!(i.set(&[ETA as u32], &[0.1], false).unwrap_err().contains("is an output"));
-        assert!(i.set(&[STEP_RULE as u32], &[1.0], false).unwrap_err().contains("is an Integer"));
-        assert!(i.get(&[999], false).unwrap_err().contains("no variable has value reference 999"));
-        let e = i.set(&[TAU as u32, TAU as u32 + 1], &[1.0, f64::NAN], false).unwrap_err();
+        assert!(i
+            .set(&[DT as u32], &[0.1], false)
+            .unwrap_err()
+            .contains("fixed parameter"));
+        assert!(i
+            .set(&[ETA as u32], &[0.1], false)
+            .unwrap_err()
+            .contains("is an output"));
+        assert!(i
+            .set(&[STEP_RULE as u32], &[1.0], false)
+            .unwrap_err()
+            .contains("is an Integer"));
+        assert!(i
+            .get(&[999], false)
+            .unwrap_err()
+            .contains("no variable has value reference 999"));
+        let e = i
+            .set(&[TAU as u32, TAU as u32 + 1], &[1.0, f64::NAN], false)
+            .unwrap_err();
         assert!(e.contains("`tau[1]` = NaN: must be finite"), "{e}");
         assert_eq!(i.get(&[TAU as u32], false).unwrap(), vec![0.0], "all or nothing");
         assert!(i.do_step(0.5, 0.1).unwrap_err().contains("the FMU is at t = 0.0"));
@@ -259,7 +280,11 @@ mod tests {
         i.terminate().unwrap();
         i.reset();
         assert_eq!(i.phase(), Phase::Instantiated);
-        assert_eq!(i.get(&[DT as u32], false).unwrap(), vec![0.01], "reset keeps the start values");
+        assert_eq!(
+            i.get(&[DT as u32], false).unwrap(),
+            vec![0.01],
+            "reset keeps the start values"
+        );
     }
 
     #[test]

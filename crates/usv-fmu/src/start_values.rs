@@ -84,7 +84,12 @@ mod tests {
     fn start_values_apply_all_or_nothing() {
         let t = VesselFmu::VARIABLES;
         let mut v = VesselFmu::defaults();
-        apply(t, "# a comment\ndt = 0.01\n\nsaturation.tau_max[0] = inf  # none\n", &mut v).unwrap();
+        apply(
+            t,
+            "# a comment\ndt = 0.01\n\nsaturation.tau_max[0] = inf  # none\n",
+            &mut v,
+        )
+        .unwrap();
         assert_eq!((v[DT], v[TAU_MAX]), (0.01, f64::INFINITY));
         let before = v.clone();
         for (text, says) in [
@@ -103,7 +108,10 @@ mod tests {
 
     #[test]
     fn resource_uris() {
-        assert_eq!(resource_dir("file:///tmp/a%20b/resources"), Some("/tmp/a b/resources".into()));
+        assert_eq!(
+            resource_dir("file:///tmp/a%20b/resources"),
+            Some("/tmp/a b/resources".into())
+        );
         assert_eq!(resource_dir("file://localhost/x"), Some("/x".into()));
         assert_eq!(resource_dir("file:/x/y"), Some("/x/y".into()));
         assert_eq!(resource_dir("file://server/x"), None);

@@ -255,7 +255,8 @@ impl VesselFmu {
 impl Model for VesselFmu {
     const INFO: ModelInfo = ModelInfo {
         identifier: "usv_dyn_vessel",
-        description: "3-DOF surface vessel (CyberShip II class), eqs. (4)-(5) with thrust saturation (1), RK4 (usv-dyn)",
+        description:
+            "3-DOF surface vessel (CyberShip II class), eqs. (4)-(5) with thrust saturation (1), RK4 (usv-dyn)",
     };
     const VARIABLES: &'static [Variable] = TABLE;
 
@@ -284,10 +285,16 @@ impl Model for VesselFmu {
         } else {
             CoriolisForm::Printed
         };
-        let rule = if v[STEP_RULE] == 0.0 { StepRule::Exact } else { StepRule::Split };
+        let rule = if v[STEP_RULE] == 0.0 {
+            StepRule::Exact
+        } else {
+            StepRule::Split
+        };
         let dt = v[DT];
         if !(dt.is_finite() && dt > 0.0) {
-            return Err(format!("invalid parameter `dt` = {dt:?}: must be a positive finite number"));
+            return Err(format!(
+                "invalid parameter `dt` = {dt:?}: must be a positive finite number"
+            ));
         }
         let vessel = Vessel::with_coriolis(params_from(v), coriolis).map_err(|e| e.to_string())?;
         let saturation = Saturation::new(vec3(v, TAU_MAX)).map_err(|e| e.to_string())?;
@@ -355,7 +362,10 @@ mod tests {
     fn step_rules() {
         assert_eq!(StepRule::Exact.substeps(0.01, 1e-3), Ok((10, 1e-3)));
         assert_eq!(StepRule::Split.substeps(0.01, 1e-3), Ok((10, 1e-3)));
-        assert!(StepRule::Exact.substeps(0.0105, 1e-3).unwrap_err().contains("not an integer multiple"));
+        assert!(StepRule::Exact
+            .substeps(0.0105, 1e-3)
+            .unwrap_err()
+            .contains("not an integer multiple"));
         assert_eq!(StepRule::Split.substeps(0.0105, 1e-3), Ok((11, 0.0105 / 11.0)));
         assert_eq!(StepRule::Split.substeps(1e-4, 1e-3), Ok((1, 1e-4)));
         assert!(StepRule::Exact.substeps(1e-4, 1e-3).is_err());
@@ -386,7 +396,9 @@ mod tests {
         assert!(VesselFmu::build(&mut v, 0.0).unwrap_err().contains("vessel.m"));
         let mut v = VesselFmu::defaults();
         v[TAU_MAX + 1] = 0.0;
-        assert!(VesselFmu::build(&mut v, 0.0).unwrap_err().contains("saturation.tau_max[1]"));
+        assert!(VesselFmu::build(&mut v, 0.0)
+            .unwrap_err()
+            .contains("saturation.tau_max[1]"));
         let mut v = VesselFmu::defaults();
         v[DT] = 0.0;
         assert!(VesselFmu::build(&mut v, 0.0).unwrap_err().contains("`dt`"));
