@@ -3,12 +3,13 @@ description and runs it; libcosim (OSP's engine, through libcosimpy) runs the ex
 OspSystemStructure.xml. Trajectories are compared with ``usvdyn.Plant`` stepped on the same
 inputs; bad parameters and inputs must come back as FMI error statuses with a logged message.
 
-The FMU library is built by the first test that needs it (``cargo build -p usv-fmu``, the dev
-profile, incremental) unless ``USVDYN_FMU_LIBRARY`` names one.
+The FMU library is the one the README's ``cargo test`` builds (the dev profile; the fixture asks
+cargo where it is), unless ``USVDYN_FMU_LIBRARY`` names one.
 """
 
 from __future__ import annotations
 
+import json
 import math
 import os
 import re
@@ -46,15 +47,26 @@ ERROR = 3
 
 @pytest.fixture(scope="session")
 def library() -> Path:
+    """The FMU library as the README's ``cargo test`` builds it (``usv-fmu`` is a default
+    member): ``cargo test --no-run`` is the same build, so after that command it only reports
+    where the library is; run alone it builds what ``cargo test`` would."""
     env = os.environ.get("USVDYN_FMU_LIBRARY")
     if env:
         return Path(env)
     cargo = shutil.which("cargo")
     if cargo is None:
         pytest.skip("cargo is not on the PATH: set USVDYN_FMU_LIBRARY to a built libusv_fmu.so")
-    subprocess.run([cargo, "build", "-q", "-p", "usv-fmu"], cwd=ROOT, check=True, timeout=1200)
-    target = Path(os.environ.get("CARGO_TARGET_DIR") or ROOT / "target")
-    return target / "debug" / "libusv_fmu.so"
+    r = subprocess.run(
+        [cargo, "test", "--no-run", "--message-format=json-render-diagnostics"],
+        cwd=ROOT, capture_output=True, text=True, timeout=1800,
+    )  # fmt: skip
+    assert r.returncode == 0, r.stderr[-4000:]
+    for line in r.stdout.splitlines():
+        msg = json.loads(line)
+        if msg.get("reason") == "compiler-artifact" and "cdylib" in msg["target"]["kind"]:
+            if msg["target"]["name"] == "usv_fmu":
+                return Path(next(f for f in msg["filenames"] if f.endswith(".so")))
+    raise AssertionError("cargo test --no-run built no usv_fmu cdylib")
 
 
 def stable_scenario(**changes: Any) -> usvdyn.Scenario:

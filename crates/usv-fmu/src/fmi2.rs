@@ -64,15 +64,22 @@ pub const LAST_SUCCESSFUL_TIME: c_int = 2;
 /// The model this library serves.
 type Served = VesselFmu;
 
-/// What `fmi2Instantiate` returns: an instance and its logger.
-pub struct Component {
-    instance: Instance<Served>,
+/// The master's logger, the instance name it is called with and whether info messages are on.
+struct Log {
     callbacks: Option<CallbackFunctions>,
     name: CString,
     debug: bool,
 }
 
-impl Component {
+impl Log {
+    fn new(callbacks: Option<CallbackFunctions>, name: &str, debug: bool) -> Self {
+        Log {
+            callbacks,
+            name: CString::new(name.replace('\0', " ")).unwrap_or_default(),
+            debug,
+        }
+    }
+
     fn log(&self, status: Status, message: &str) {
         let category: &CStr = match status {
             Status::Ok | Status::Pending => c"logInfo",
@@ -97,6 +104,18 @@ impl Component {
                 text.as_ptr(),
             )
         };
+    }
+}
+
+/// What `fmi2Instantiate` returns: an instance and its logger.
+pub struct Component {
+    instance: Instance<Served>,
+    log: Log,
+}
+
+impl Component {
+    fn log(&self, status: Status, message: &str) {
+        self.log.log(status, message);
     }
 
     /// `Ok` or, after logging the message, `fmi2Error`.
@@ -186,20 +205,6 @@ pub extern "C" fn fmi2GetVersion() -> *const c_char {
     c"2.0".as_ptr()
 }
 
-/// Log through `callbacks` before an instance exists (a refused `fmi2Instantiate`).
-unsafe fn log_early(callbacks: Option<CallbackFunctions>, name: &str, message: &str) {
-    let comp = Component {
-        instance: match Instance::new(None) {
-            Ok(i) => i,
-            Err(_) => return,
-        },
-        callbacks,
-        name: CString::new(name.replace('\0', " ")).unwrap_or_default(),
-        debug: false,
-    };
-    comp.log(Status::Error, message);
-}
-
 /// `fmi2Instantiate`: A new co-simulation instance, or null (with the reason logged) for another `fmuType`, a `fmuGUID` of another build, or unreadable/invalid start values in the resources.
 #[no_mangle]
 pub unsafe extern "C" fn fmi2Instantiate(
@@ -215,8 +220,9 @@ pub unsafe extern "C" fn fmi2Instantiate(
         // SAFETY: FMI contract (a valid callbacks struct, NUL-terminated strings, or null).
         let callbacks = unsafe { functions.as_ref() }.copied();
         let name = unsafe { text(instance_name) }.unwrap_or_default();
+        let log = Log::new(callbacks, &name, logging_on != 0);
         let refuse = |msg: String| {
-            unsafe { log_early(callbacks, &name, &format!("fmi2Instantiate: {msg}")) };
+            log.log(Status::Error, &format!("fmi2Instantiate: {msg}"));
             std::ptr::null_mut()
         };
         if fmu_type != CO_SIMULATION {
@@ -249,12 +255,7 @@ pub unsafe extern "C" fn fmi2Instantiate(
             Ok(i) => i,
             Err(e) => return refuse(e),
         };
-        let comp = Box::new(Component {
-            instance,
-            callbacks,
-            name: CString::new(name.replace('\0', " ")).unwrap_or_default(),
-            debug: logging_on != 0,
-        });
+        let comp = Box::new(Component { instance, log });
         Box::into_raw(comp) as *mut c_void
     });
     r.unwrap_or(std::ptr::null_mut())
@@ -279,7 +280,7 @@ pub unsafe extern "C" fn fmi2SetDebugLogging(
 ) -> c_int {
     unsafe {
         with(c, |comp| {
-            comp.debug = logging_on != 0;
+            comp.log.debug = logging_on != 0;
             Status::Ok
         })
     }
