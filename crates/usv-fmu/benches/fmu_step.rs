@@ -11,7 +11,7 @@ use usv_dyn::nalgebra::Vector3;
 use usv_dyn::prelude::*;
 use usv_fmu::fmi2::*;
 use usv_fmu::model::{guid, Model};
-use usv_fmu::vessel::{VesselFmu, ETA, TAU};
+use usv_fmu::vessel::{VesselFmu, DT as DT_VR, ETA, ETA0, TAU};
 
 const DT: f64 = 1e-3;
 const STEP: f64 = 10.0 * DT;
@@ -28,24 +28,25 @@ fn plant() -> Plant<NoDisturbance> {
 
 fn fmu() -> *mut std::ffi::c_void {
     let g = std::ffi::CString::new(guid::<VesselFmu>()).unwrap();
+    let (null, name) = (std::ptr::null(), c"bench".as_ptr());
+    let no_callbacks = std::ptr::null();
+    let c = unsafe { fmi2Instantiate(name, CO_SIMULATION, g.as_ptr(), null, no_callbacks, 0, 0) };
+    assert!(!c.is_null());
+    initialize(c);
+    c
+}
+
+/// `dt` and the initial state (at rest at the origin, as [`plant`]), then initialization.
+fn initialize(c: *mut std::ffi::c_void) {
+    let vr: Vec<u32> = std::iter::once(DT_VR as u32)
+        .chain(ETA0 as u32..ETA0 as u32 + 6)
+        .collect();
+    let v = [DT, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0];
     unsafe {
-        let c = fmi2Instantiate(
-            c"bench".as_ptr(),
-            CO_SIMULATION,
-            g.as_ptr(),
-            std::ptr::null(),
-            std::ptr::null(),
-            0,
-            0,
-        );
-        assert!(!c.is_null());
-        let vr = [24u32, 15, 16, 17, 18, 19, 20];
-        let v = [DT, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0];
         assert_eq!(fmi2SetReal(c, vr.as_ptr(), vr.len(), v.as_ptr()), 0);
         assert_eq!(fmi2SetupExperiment(c, 0, 0.0, 0.0, 0, 0.0), 0);
         assert_eq!(fmi2EnterInitializationMode(c), 0);
         assert_eq!(fmi2ExitInitializationMode(c), 0);
-        c
     }
 }
 
@@ -74,12 +75,7 @@ fn communication_step(c: &mut Criterion) {
         b.iter(|| unsafe {
             if n >= RESET_EVERY {
                 assert_eq!(fmi2Reset(inst), 0);
-                let vr = [24u32, 15, 16, 17, 18, 19, 20];
-                let v = [DT, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0];
-                assert_eq!(fmi2SetReal(inst, vr.as_ptr(), vr.len(), v.as_ptr()), 0);
-                assert_eq!(fmi2SetupExperiment(inst, 0, 0.0, 0.0, 0, 0.0), 0);
-                assert_eq!(fmi2EnterInitializationMode(inst), 0);
-                assert_eq!(fmi2ExitInitializationMode(inst), 0);
+                initialize(inst);
                 (t, n) = (0.0, 0);
             }
             fmi2SetReal(inst, in_vr.as_ptr(), 6, black_box(TAU_IN.as_ptr()));
