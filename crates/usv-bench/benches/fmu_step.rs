@@ -2,7 +2,7 @@
 //! functions as a master calls them (`fmi2SetReal` of the inputs, `fmi2DoStep`, `fmi2GetReal`
 //! of the outputs), against the same ten `Plant::step` calls in Rust. Figures in BENCHMARKS.md.
 //!
-//! `cargo bench -p usv-fmu --bench fmu_step`
+//! `cargo bench -p usv-bench --bench fmu_step`
 
 use std::hint::black_box;
 
