@@ -334,6 +334,17 @@ def test_instantiation_refuses_another_guid_and_bad_start_values(vessel_fmu: Pat
     assert any("line 1: `vessel.m` = `heavy` is not a number" in m for m in messages), messages
     fmu.freeLibrary()
     shutil.rmtree(unzip, ignore_errors=True)
+    # Without its start values the FMU runs on its built-in defaults, and says so.
+    bare = tmp_path / "bare.fmu"
+    with zipfile.ZipFile(vessel_fmu) as src, zipfile.ZipFile(bare, "w") as dst:
+        for item in src.namelist():
+            if item != "resources/start_values.txt":
+                dst.writestr(item, src.read(item))
+    s = Slave(bare)
+    try:
+        assert any(st == 1 and "built-in defaults hold" in m for st, _, m in s.messages), s.messages
+    finally:
+        s.close()
 
 
 def run_steps(s: Slave, taus: np.ndarray, t0: float = 0.0) -> np.ndarray:

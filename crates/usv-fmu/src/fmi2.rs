@@ -240,16 +240,26 @@ pub unsafe extern "C" fn fmi2Instantiate(
                 ))
             }
         }
-        let start_text = match unsafe { text(fmu_resource_location) }
-            .as_deref()
-            .and_then(start_values::resource_dir)
-        {
+        // The start values of an export. Without them the defaults (the paper's scenario) hold,
+        // which may differ from the description's start attributes: say so.
+        let location = unsafe { text(fmu_resource_location) };
+        let start_text = match location.as_deref().and_then(start_values::resource_dir) {
             Some(dir) => match std::fs::read_to_string(dir.join(start_values::FILE)) {
                 Ok(t) => Some(t),
-                Err(e) if e.kind() == std::io::ErrorKind::NotFound => None,
+                Err(e) if e.kind() == std::io::ErrorKind::NotFound => {
+                    let msg = format!("no resources/{}: the built-in defaults hold", start_values::FILE);
+                    log.log(Status::Warning, &format!("fmi2Instantiate: {msg}"));
+                    None
+                }
                 Err(e) => return refuse(format!("cannot read resources/{}: {e}", start_values::FILE)),
             },
-            None => None,
+            None => {
+                if let Some(l) = location.filter(|l| !l.is_empty()) {
+                    let msg = format!("fmuResourceLocation {l:?} is not a file: URI; the built-in defaults hold");
+                    log.log(Status::Warning, &format!("fmi2Instantiate: {msg}"));
+                }
+                None
+            }
         };
         let instance = match Instance::new(start_text.as_deref()) {
             Ok(i) => i,
