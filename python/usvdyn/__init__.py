@@ -26,6 +26,7 @@ from .errors import (
     StateError,
     UsvError,
 )
+from .fmu import export_fmu
 from .frames import to_frame
 from .plant import Plant, PlantBatch, Rollout
 from .run import ConstraintEvent, Metrics, Run
@@ -95,6 +96,7 @@ __all__ = [
     "__version__",
     "compare",
     "cpu_paths",
+    "export_fmu",
     "simulate",
     "simulate_many",
     "sweep",
