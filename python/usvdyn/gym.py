@@ -5,12 +5,25 @@ Importing this module registers ``usvdyn/Tracking-v0``::
     import gymnasium
     import usvdyn.gym  # registers the environments
 
-    env = gymnasium.make("usvdyn/Tracking-v0", scenario=usvdyn.Scenario.paper(dt=0.05))
+    env = gymnasium.make("usvdyn/Tracking-v0")                    # CyberShip II, 4 N, acts every 0.2 s
     envs = gymnasium.make_vec("usvdyn/Tracking-v0", num_envs=256, vectorization_mode="vector_entry_point")
+    paper = gymnasium.make("usvdyn/Tracking-v0", config="paper")  # the paper's vessel, limits, reference
 
 Both environments step the scenario's plant (vessel, saturation, disturbance: eqs. (4)-(5), the
-same Rust code as every simulation) along the scenario's reference, one RK4 step of
-``scenario.dt`` per action, the action held over the step.
+same Rust code as every simulation) along the scenario's time reference. The core's
+``usv_dyn::task_batch`` does all of a step, for every sub-environment, in one call.
+
+**Decision period**: an action is held for ``control_dt`` seconds while the plant integrates
+``ceil(control_dt / scenario.dt)`` RK4 substeps of equal length (at most ``scenario.dt``).
+
+**Configurations** (:func:`tracking_scenario`): ``config="cs2"`` (default) is the CyberShip II
+model of Skjetne, Smogeli and Fossen (2004) (``Vessel.skjetne2004()``, 1:70 model ship, 23.8 kg)
+with ``tau_max = (4 N, 4 N, 2.5 N m)``, the symmetric part of the colav-simulator's CS2 limits
+``X in [-4, 8] N, Y in [-4, 4] N, N in [-2.5, 2.5] N m`` (to be replaced by the CS2 actuator
+envelope, issue 20), on a circle of radius 3 m at 0.3 m/s, ``dt = 0.05`` s, ``control_dt =
+0.2`` s, 60-s episodes (300 decisions), termination bounds ``b1 = (1 m, 1 m, 0.8 rad)``.
+``config="paper"`` is :meth:`usvdyn.Scenario.paper` (the paper's vessel, ``tau_max = (300, 350,
+350)``, reference (21)-(22), ``b1``, ``dt = 1e-3``) with ``control_dt = 0.05`` s.
 
 **Action** ``a`` in ``[-1, 1]^3`` (float32): ``tau = clip(a, -1, 1) * tau_max`` (the scenario's
 ``saturation.tau_max``, which must be finite).
@@ -22,23 +35,35 @@ same Rust code as every simulation) along the scenario's reference, one RK4 step
       nu - J^T x_d',                                   velocity error (m/s, m/s, rad/s)
       J^T x_d' ]                                       reference velocity (m/s, m/s, rad/s)
 
-**Reward** ``-mean((z1 / b1)^2) - action_cost * mean(a^2)`` with ``z1 = [x - x_d, y - y_d,
-wrap(psi - psi_d)]`` and ``b1`` the bounds of the scenario's controller section (the paper's
-``[4.6, 0.57, 0.14]``).
+**Reward**, in ``[0, 1]`` on every step that does not terminate::
 
-**Termination**: when ``|z1_i| >= b1_i`` for some ``i`` (leaving the constraint set of the paper);
-off with ``terminate_on_constraint=False``. Every step outside the set also adds
-``-constraint_penalty`` to the reward (so the terminating step carries it).
-**Truncation**: after ``max_episode_steps`` steps (default ``round(duration / dt)``).
+    r = 1 - (1 - action_cost) mean(min((z1 / b1)^2, 1)) - action_cost mean(clip(a)^2)
 
-**Reset**: the scenario's initial state plus ``init_noise * N(0, 1)`` per component (default no
-noise), at ``t = 0``; with ``randomize_disturbance`` (default) each episode draws a new seed offset
-for a seeded disturbance (see :class:`usvdyn.PlantBatch`) from the environment's ``np_random``.
+with ``z1 = [x - x_d, y - y_d, wrap(psi - psi_d)]`` and ``b1`` the bounds of the scenario's
+controller section, ``0 <= action_cost <= 1`` (default 0.1). A step that terminates earns
+``-termination_penalty`` (default 0) instead. So ending an episode early never returns more than
+staying on, however badly: every step it gives up is worth at least 0.
 
-:class:`TrackingVectorEnv` runs ``num_envs`` of these on one :class:`usvdyn.PlantBatch` with no
-Python loop over sub-environments in ``step``; it autoresets in gymnasium's default
-``NEXT_STEP`` mode (the step after an episode ends resets that sub-environment and ignores its
-action), exactly as ``SyncVectorEnv`` over :class:`TrackingEnv` with the same seeds.
+**Termination** (``info["reason"]`` says why; ``""`` while running): ``"constraint"`` when some
+``|z1_i| >= b1_i`` (off with ``terminate_on_constraint=False``); ``"diverged"`` when some
+``|nu_j| > nu_limit_j`` (default 10 m/s, 10 m/s, 10 rad/s) or an observation exceeds ``1e6``;
+``"non_finite"`` when a substep would make the state NaN or infinite (the vessel stays at its last
+finite state). The environment stays usable: nothing it reaches raises.
+**Truncation**: after ``max_episode_steps`` steps (default ``round(duration / control_dt)``).
+
+**Reset**: the scenario's initial state plus ``init_noise * N(0, 1)`` per component (default
+``(0.2 m, 0.2 m, 0.1 rad, 0.05 m/s, 0.05 m/s, 0.02 rad/s)`` for ``"cs2"``, none for ``"paper"``),
+at ``t = 0``; with ``randomize_disturbance`` (default) each episode draws a new seed offset for a
+seeded disturbance. Episode ``e`` after ``reset(seed=s)`` is a pure function of ``(s, e)``
+(counter-based draws in the core), the same in the single and the vector environment.
+
+:class:`TrackingVectorEnv` runs ``num_envs`` of these with no Python loop over sub-environments in
+``step`` or ``reset``: the core resets finished ones itself, in gymnasium's ``NEXT_STEP`` mode
+(default: the step after an episode ends resets that sub-environment, ignores its action and
+returns reward 0) or ``SAME_STEP`` (the step that ends it returns the new episode's first
+observation, the last one in ``info["final_obs"]``), exactly as ``SyncVectorEnv`` over
+:class:`TrackingEnv` with the same seeds. ``reset(options={"reset_mask": mask})`` resets only the
+sub-environments selected.
 """
 
 from __future__ import annotations
@@ -50,82 +75,111 @@ import gymnasium
 import numpy as np
 import numpy.typing as npt
 from gymnasium import spaces
-from gymnasium.utils import seeding
 from gymnasium.vector import AutoresetMode, VectorEnv
 
-from ._fields import as_float, as_int, bad
-from .plant import PlantBatch
-from .scenario import Scenario, _TimeReference
+from . import _core
+from ._fields import as_bool, as_choice, as_float, as_int, bad
+from .errors import StateError
+from .scenario import (
+    BacksteppingController,
+    CircleReference,
+    Initial,
+    Saturation,
+    Scenario,
+    Vessel,
+    _TimeReference,
+)
 
-__all__ = ["TrackingEnv", "TrackingVectorEnv"]
+__all__ = ["CONFIGS", "REASONS", "TrackingEnv", "TrackingVectorEnv", "tracking_scenario"]
 
 F32 = npt.NDArray[np.float32]
 F64 = npt.NDArray[np.float64]
 
+#: The configurations of :func:`tracking_scenario`.
+CONFIGS = ("cs2", "paper")
+#: ``info["reason"]`` of a step: index = the core's end code (0: not terminated).
+REASONS = np.array(["", "constraint", "diverged", "non_finite"])
+#: CyberShip II force limits ``(X, Y, N)`` until the actuator model lands (issue 20): the
+#: symmetric part of the colav-simulator's CS2 envelope ``X in [-4, 8] N, Y +-4 N, N +-2.5 N m``.
+CS2_TAU_MAX = (4.0, 4.0, 2.5)
+#: Per configuration: decision period (s), initial-state noise.
+_DEFAULTS: dict[str, tuple[float, tuple[float, ...]]] = {
+    "cs2": (0.2, (0.2, 0.2, 0.1, 0.05, 0.05, 0.02)),
+    "paper": (0.05, (0.0,) * 6),
+}
 
-class _Tracker:
-    """Both environments' state: a :class:`PlantBatch` of ``n`` vessels with the tracking task of
-    the core (``usv_dyn::task``: action scaling, observation, reward, constraint flag)."""
+
+def tracking_scenario(config: str = "cs2") -> Scenario:
+    """The scenario of a configuration (see the module docs): ``"cs2"`` (CyberShip II of Skjetne
+    et al. 2004, CS2-sized force limits, a circle at 0.3 m/s) or ``"paper"`` (:meth:`Scenario.paper`)."""
+    config = as_choice("config", config, CONFIGS)
+    if config == "paper":
+        return Scenario.paper()
+    radius, omega = 3.0, 0.1  # 0.3 m/s; centripetal 0.03 m/s^2 needs about 1 N of the 4 N of sway
+    return Scenario(
+        name="cs2-circle",
+        duration=60.0,
+        dt=0.05,
+        vessel=Vessel.skjetne2004(),
+        saturation=Saturation(tau_max=CS2_TAU_MAX),
+        reference=CircleReference(center=(0.0, 0.0), radius=radius, omega=omega),
+        # On the circle at t = 0: (R, 0), heading tangent (counter-clockwise), moving with it.
+        initial=Initial(eta=(radius, 0.0, np.pi / 2), nu=(radius * omega, 0.0, omega)),
+        controller=BacksteppingController(b1=(1.0, 1.0, 0.8), b2=(2.0, 2.0, 2.0)),
+    )
+
+
+class _Settings:
+    """Validated arguments of both environments, and the core batch they build."""
 
     def __init__(
         self,
-        n: int,
         scenario: Scenario | None,
-        *,
+        config: str,
+        control_dt: float | None,
         max_episode_steps: int | None,
         action_cost: float,
-        constraint_penalty: float,
+        termination_penalty: float,
         terminate_on_constraint: bool,
-        init_noise: float | Sequence[float],
+        init_noise: float | Sequence[float] | None,
         randomize_disturbance: bool,
-        threads: int | None,
+        nu_limit: Sequence[float],
     ) -> None:
-        scenario = Scenario.paper() if scenario is None else scenario
-        if not isinstance(scenario, Scenario):
-            raise bad("scenario", scenario, "must be a usvdyn.Scenario")
+        config = as_choice("config", config, CONFIGS)
+        if scenario is None:
+            scenario = tracking_scenario(config)
+        elif not isinstance(scenario, Scenario):
+            raise bad("scenario", scenario, "must be a usvdyn.Scenario (or None for tracking_scenario(config))")
         if not isinstance(scenario.reference, _TimeReference):
             raise bad("reference", scenario.reference, "the tracking environment needs a reference of time only")
         self.scenario = scenario
-        steps = round(scenario.duration / scenario.dt)
-        limit = steps if max_episode_steps is None else max_episode_steps
-        self.max_steps = as_int("max_episode_steps", limit, minimum=1)
-        self.terminate = bool(terminate_on_constraint)
-        noise = np.broadcast_to(np.asarray(init_noise, dtype=np.float64), (6,)).copy()
-        if not np.all(np.isfinite(noise)) or np.any(noise < 0):
+        default_dt, default_noise = _DEFAULTS[config]
+        self.control_dt = as_float("control_dt", default_dt if control_dt is None else control_dt)
+        if not self.control_dt > 0:
+            raise bad("control_dt", control_dt, "must be > 0 (s)")
+        steps = max(1, round(scenario.duration / self.control_dt))
+        self.max_steps = as_int(
+            "max_episode_steps", steps if max_episode_steps is None else max_episode_steps, minimum=1
+        )
+        self.action_cost = as_float("action_cost", action_cost)
+        self.penalty = as_float("termination_penalty", termination_penalty)
+        self.terminate = as_bool("terminate_on_constraint", terminate_on_constraint)
+        noise = np.asarray(default_noise if init_noise is None else init_noise, dtype=np.float64)
+        if noise.shape not in ((), (6,)) or not np.all(np.isfinite(noise)) or np.any(noise < 0):
             raise bad("init_noise", init_noise, "must be one or six finite numbers >= 0")
-        self.noise = noise
-        self.randomize = bool(randomize_disturbance)
-        self.batch = PlantBatch(n, scenario, threads=threads)
-        cost, penalty = as_float("action_cost", action_cost), as_float("constraint_penalty", constraint_penalty)
-        self.batch._core.set_task(cost, penalty)
-        self.x0 = np.array([*scenario.initial.eta, *scenario.initial.nu], dtype=np.float64)
-        self.elapsed = np.zeros(n, dtype=np.int64)
+        self.noise = np.broadcast_to(noise, (6,)).copy()
+        self.randomize = as_bool("randomize_disturbance", randomize_disturbance)
+        limit = np.asarray(nu_limit, dtype=np.float64)
+        if limit.shape != (3,) or not np.all(np.isfinite(limit)) or np.any(limit <= 0):
+            raise bad("nu_limit", nu_limit, "must be three finite numbers > 0 (m/s, m/s, rad/s)")
+        self.nu_limit = limit
 
-    def reset_rows(self, index: npt.NDArray[np.intp], rngs: Sequence[np.random.Generator]) -> None:
-        """Reset the vessels ``index``, drawing from ``rngs[k]`` for vessel ``index[k]``."""
-        x = np.tile(self.x0, (len(index), 1))
-        seeds: list[int] | None = [] if self.randomize else None
-        for k, rng in enumerate(rngs):
-            if np.any(self.noise > 0):
-                x[k] += self.noise * rng.standard_normal(6)
-            if seeds is not None:
-                seeds.append(int(rng.integers(0, 2**32)))
-        mask = np.zeros(self.batch.n, dtype=np.bool_)
-        mask[index] = True
-        self.batch.reset(mask, eta=x[:, :3], nu=x[:, 3:], t0=0.0, seeds=seeds)
-        self.elapsed[index] = 0
-
-    def observe(self) -> tuple[F32, F64]:
-        """Observations ``(n, 9)`` and ``z1`` ``(n, 3)`` at the vessels' current states."""
-        return self.batch._core.task_observe()
-
-    def step(self, actions: npt.ArrayLike) -> tuple[F32, F64, npt.NDArray[np.bool_], npt.NDArray[np.bool_], F64]:
-        a = np.ascontiguousarray(np.asarray(actions, dtype=np.float64).reshape(self.batch.n, 3))
-        obs, reward, outside, z1 = self.batch._core.task_step(a, self.batch.dt)
-        self.elapsed += 1
-        terminated = outside if self.terminate else np.zeros(self.batch.n, dtype=np.bool_)
-        truncated = (self.elapsed >= self.max_steps) & ~terminated
-        return obs, reward, terminated, truncated, z1
+    def batch(self, n: int, same_step: bool) -> _core.TaskBatch:
+        return _core.TaskBatch(
+            self.scenario._to_core(), n, self.control_dt, self.max_steps, self.terminate,
+            [float(v) for v in self.noise], self.randomize, [float(v) for v in self.nu_limit],
+            self.action_cost, self.penalty, same_step,
+        )  # fmt: skip
 
 
 def _spaces() -> tuple[spaces.Box, spaces.Box]:
@@ -134,9 +188,25 @@ def _spaces() -> tuple[spaces.Box, spaces.Box]:
     return obs, act
 
 
+def _seed(name: str, seed: object) -> int:
+    return as_int(name, seed, minimum=0, maximum=2**64 - 1)
+
+
+def _check_options(options: dict[str, Any] | None, allowed: tuple[str, ...]) -> dict[str, Any]:
+    if options is None:
+        return {}
+    if not isinstance(options, dict):
+        raise bad("options", options, "must be a dict or None")
+    unknown = sorted(set(options) - set(allowed))
+    if unknown:
+        known = ", ".join(allowed) if allowed else "none"
+        raise bad(f"options[{unknown[0]!r}]", options[unknown[0]], f"is not an option (known: {known})")
+    return options
+
+
 class TrackingEnv(gymnasium.Env[Any, Any]):
     """Track the scenario's reference with ``tau`` chosen by an agent (see the module docs for
-    observation, action, reward and termination)."""
+    configurations, decision period, observation, action, reward and termination)."""
 
     metadata: dict[str, Any] = {"render_modes": []}  # noqa: RUF012 (gymnasium's convention)
 
@@ -144,52 +214,61 @@ class TrackingEnv(gymnasium.Env[Any, Any]):
         self,
         scenario: Scenario | None = None,
         *,
+        config: str = "cs2",
+        control_dt: float | None = None,
         max_episode_steps: int | None = None,
-        action_cost: float = 0.01,
-        constraint_penalty: float = 10.0,
+        action_cost: float = 0.1,
+        termination_penalty: float = 0.0,
         terminate_on_constraint: bool = True,
-        init_noise: float | Sequence[float] = 0.0,
+        init_noise: float | Sequence[float] | None = None,
         randomize_disturbance: bool = True,
+        nu_limit: Sequence[float] = (10.0, 10.0, 10.0),
         render_mode: str | None = None,
     ) -> None:
         if render_mode is not None:
             raise bad("render_mode", render_mode, "no render modes are supported (plot a usvdyn.Run instead)")
-        self._tracker = _Tracker(
-            1,
-            scenario,
-            max_episode_steps=max_episode_steps,
-            action_cost=action_cost,
-            constraint_penalty=constraint_penalty,
-            terminate_on_constraint=terminate_on_constraint,
-            init_noise=init_noise,
-            randomize_disturbance=randomize_disturbance,
-            threads=1,
-        )
-        self.scenario = self._tracker.scenario
+        s = _Settings(
+            scenario, config, control_dt, max_episode_steps, action_cost, termination_penalty,
+            terminate_on_constraint, init_noise, randomize_disturbance, nu_limit,
+        )  # fmt: skip
+        self.scenario, self.control_dt, self.max_episode_steps = s.scenario, s.control_dt, s.max_steps
+        self._core = s.batch(1, same_step=False)
         self.observation_space, self.action_space = _spaces()
-        self._ready = False
+        self._state = "new"  # new | running | done
 
     def reset(self, *, seed: int | None = None, options: dict[str, Any] | None = None) -> tuple[F32, dict[str, Any]]:
+        _check_options(options, ())
+        if seed is not None:
+            seed = _seed("seed", seed)
         super().reset(seed=seed)
-        self._tracker.reset_rows(np.array([0]), [self.np_random])
-        self._ready = True
-        obs, z1 = self._tracker.observe()
-        return obs[0], {"t": 0.0, "z1": z1[0]}
+        first = self._state == "new"
+        if seed is None and first:
+            seed = int(self.np_random.integers(0, 2**63))  # gymnasium's entropy-seeded generator
+        s = np.array([0 if seed is None else seed], dtype=np.uint64)
+        obs, z1, t = self._core.reset(np.ones(1, np.bool_), s, np.array([seed is not None]))
+        self._state = "running"
+        return obs[0], {"t": float(t[0]), "z1": z1[0], "reason": ""}
 
     def step(self, action: F32) -> tuple[F32, float, bool, bool, dict[str, Any]]:
-        if not self._ready:
-            from .errors import StateError
-
-            raise StateError("TrackingEnv.step before reset()")
-        obs, reward, terminated, truncated, z1 = self._tracker.step(action)
-        t = float(self._tracker.batch.t[0])
-        return obs[0], float(reward[0]), bool(terminated[0]), bool(truncated[0]), {"t": t, "z1": z1[0]}
+        if self._state != "running":
+            what = "before reset()" if self._state == "new" else "after the episode ended: call reset()"
+            raise StateError(f"TrackingEnv.step {what}")
+        a = np.asarray(action)
+        if a.shape != (3,):
+            raise bad("action", f"array of shape {a.shape}", "must have shape (3,)")
+        obs, z1, t, reward, term, trunc, reason, *_ = self._core.step(a.reshape(1, 3))
+        terminated, truncated = bool(term[0]), bool(trunc[0])
+        if terminated or truncated:
+            self._state = "done"
+        info = {"t": float(t[0]), "z1": z1[0], "reason": str(REASONS[reason[0]])}
+        return obs[0], float(reward[0]), terminated, truncated, info
 
 
 class TrackingVectorEnv(VectorEnv[Any, Any, Any]):
-    """``num_envs`` tracking environments on one :class:`usvdyn.PlantBatch` (``threads`` as there),
-    autoreset ``NEXT_STEP``. Sub-environment ``i`` reset with ``seed`` draws from
-    ``np_random(seed + i)``, so it equals ``SyncVectorEnv`` over :class:`TrackingEnv`."""
+    """``num_envs`` tracking environments in one core batch, autoreset in the core
+    (``autoreset_mode`` ``NEXT_STEP``, the default, or ``SAME_STEP``). Sub-environment ``i`` reset
+    with ``seed`` is seeded ``seed + i``, so it equals ``SyncVectorEnv`` over :class:`TrackingEnv`.
+    The other arguments are :class:`TrackingEnv`'s."""
 
     metadata: dict[str, Any] = {"render_modes": [], "autoreset_mode": AutoresetMode.NEXT_STEP}  # noqa: RUF012
 
@@ -198,82 +277,95 @@ class TrackingVectorEnv(VectorEnv[Any, Any, Any]):
         num_envs: int,
         scenario: Scenario | None = None,
         *,
+        config: str = "cs2",
+        control_dt: float | None = None,
         max_episode_steps: int | None = None,
-        action_cost: float = 0.01,
-        constraint_penalty: float = 10.0,
+        action_cost: float = 0.1,
+        termination_penalty: float = 0.0,
         terminate_on_constraint: bool = True,
-        init_noise: float | Sequence[float] = 0.0,
+        init_noise: float | Sequence[float] | None = None,
         randomize_disturbance: bool = True,
-        threads: int | None = None,
+        nu_limit: Sequence[float] = (10.0, 10.0, 10.0),
+        autoreset_mode: AutoresetMode | str = AutoresetMode.NEXT_STEP,
         render_mode: str | None = None,
     ) -> None:
         if render_mode is not None:
             raise bad("render_mode", render_mode, "no render modes are supported")
         self.num_envs = as_int("num_envs", num_envs, minimum=1, maximum=10_000_000)
-        self._tracker = _Tracker(
-            self.num_envs,
-            scenario,
-            max_episode_steps=max_episode_steps,
-            action_cost=action_cost,
-            constraint_penalty=constraint_penalty,
-            terminate_on_constraint=terminate_on_constraint,
-            init_noise=init_noise,
-            randomize_disturbance=randomize_disturbance,
-            threads=threads,
-        )
-        self.scenario = self._tracker.scenario
+        modes = {m.value: m for m in (AutoresetMode.NEXT_STEP, AutoresetMode.SAME_STEP)}
+        mode = autoreset_mode.value if isinstance(autoreset_mode, AutoresetMode) else autoreset_mode
+        self.autoreset_mode = modes[as_choice("autoreset_mode", mode, tuple(modes))]
+        self.metadata = {**self.metadata, "autoreset_mode": self.autoreset_mode}
+        s = _Settings(
+            scenario, config, control_dt, max_episode_steps, action_cost, termination_penalty,
+            terminate_on_constraint, init_noise, randomize_disturbance, nu_limit,
+        )  # fmt: skip
+        self.scenario, self.control_dt, self.max_episode_steps = s.scenario, s.control_dt, s.max_steps
+        self._core = s.batch(self.num_envs, same_step=self.autoreset_mode == AutoresetMode.SAME_STEP)
         self.single_observation_space, self.single_action_space = _spaces()
         self.observation_space = gymnasium.vector.utils.batch_space(self.single_observation_space, self.num_envs)
         self.action_space = gymnasium.vector.utils.batch_space(self.single_action_space, self.num_envs)
-        self._rngs: list[np.random.Generator] = []
-        self._autoreset = np.zeros(self.num_envs, dtype=np.bool_)
+        self._seeded = np.zeros(self.num_envs, dtype=np.bool_)
+        self._ready = False
+
+    def _seeds(self, seed: int | Sequence[int | None] | None) -> tuple[npt.NDArray[np.uint64], npt.NDArray[np.bool_]]:
+        """``(seeds, given)``: one seed per sub-environment and whether it restarts its stream."""
+        n = self.num_envs
+        if seed is None:
+            return np.zeros(n, dtype=np.uint64), np.zeros(n, dtype=np.bool_)
+        if isinstance(seed, (int, np.integer)) and not isinstance(seed, (bool, np.bool_)):
+            first = _seed("seed", seed)
+            if first + n - 1 >= 2**64:
+                raise bad("seed", seed, f"seed + num_envs - 1 must be < 2**64 (num_envs = {n})")
+            return np.arange(n, dtype=np.uint64) + np.uint64(first), np.ones(n, dtype=np.bool_)
+        if isinstance(seed, (str, bytes)) or not hasattr(seed, "__len__"):
+            raise bad("seed", seed, "must be None, an int or one int-or-None per sub-environment")
+        if len(seed) != n:
+            raise bad("seed", f"{len(seed)} seeds", f"must be one int or one seed per sub-environment ({n})")
+        given = np.array([s is not None for s in seed], dtype=np.bool_)
+        seeds = np.array([0 if s is None else _seed(f"seed[{i}]", s) for i, s in enumerate(seed)], dtype=np.uint64)
+        return seeds, given
 
     def reset(
         self, *, seed: int | Sequence[int | None] | None = None, options: dict[str, Any] | None = None
     ) -> tuple[F32, dict[str, Any]]:
+        opts = _check_options(options, ("reset_mask",))
         n = self.num_envs
-        if seed is None:
-            seeds: list[int | None] = [None] * n
-        elif isinstance(seed, (int, np.integer)):
-            seeds = [int(seed) + i for i in range(n)]
+        if "reset_mask" in opts:
+            mask = opts["reset_mask"]
+            if not isinstance(mask, np.ndarray) or mask.dtype != np.bool_ or mask.shape != (n,):
+                shown = f"array of dtype {mask.dtype} and shape {mask.shape}" if isinstance(mask, np.ndarray) else mask
+                raise bad("options['reset_mask']", shown, f"must be a numpy bool array of shape ({n},)")
+            if not mask.any():
+                raise bad("options['reset_mask']", "no True value", "must select at least one sub-environment")
+            if not self._ready and not mask.all():
+                raise StateError("TrackingVectorEnv.reset with a reset_mask before a full reset()")
         else:
-            seeds = list(seed)
-            if len(seeds) != n:
-                raise bad("seed", f"{len(seeds)} seeds", f"must be one int or one seed per sub-environment ({n})")
-        self._rngs = [seeding.np_random(s)[0] for s in seeds]
-        self._tracker.reset_rows(np.arange(n), self._rngs)
-        self._autoreset[:] = False
-        obs, z1 = self._tracker.observe()
-        return obs, {"t": self._tracker.batch.t, "z1": z1}
+            mask = np.ones(n, dtype=np.bool_)
+        seeds, given = self._seeds(seed)
+        # A sub-environment never seeded gets one from fresh entropy (as gymnasium's np_random).
+        fresh = mask & ~given & ~self._seeded
+        if fresh.any():
+            seeds[fresh] = np.random.SeedSequence().generate_state(int(fresh.sum()), np.uint64)
+            given = given | fresh
+        obs, z1, t = self._core.reset(mask, seeds, given & mask)
+        self._seeded |= mask
+        self._ready = True
+        return obs, {"t": t, "z1": z1, "reason": REASONS[np.zeros(n, dtype=np.intp)]}
 
     def step(self, actions: F32) -> tuple[F32, F64, npt.NDArray[np.bool_], npt.NDArray[np.bool_], dict[str, Any]]:
-        if not self._rngs:
-            from .errors import StateError
-
+        if not self._ready:
             raise StateError("TrackingVectorEnv.step before reset()")
-        tr = self._tracker
-        done = self._autoreset
-        a = np.asarray(actions, dtype=np.float64).reshape(self.num_envs, 3).copy()
-        index = np.flatnonzero(done)
-        if len(index):
-            # NEXT_STEP autoreset: these sub-environments are reset now and their actions ignored.
-            tr.reset_rows(index, [self._rngs[i] for i in index])
-            start = tr.batch.state[index]
-            a[index] = 0.0
-        obs, reward, terminated, truncated, z1 = tr.step(a)
-        if len(index):
-            # The batch stepped every vessel: put the reset ones back at their start.
-            mask = np.zeros(self.num_envs, dtype=np.bool_)
-            mask[index] = True
-            tr.batch.reset(mask, eta=start[:, :3], nu=start[:, 3:], t0=0.0)
-            tr.elapsed[index] = 0
-            obs_r, z1_r = tr.observe()
-            obs[index], z1[index] = obs_r[index], z1_r[index]
-            reward[index] = 0.0
-            terminated[index] = False
-            truncated[index] = False
-        self._autoreset = terminated | truncated
-        return obs, reward, terminated, truncated, {"t": tr.batch.t, "z1": z1}
+        obs, z1, t, reward, terminated, truncated, reason, final_obs, final_z1, final_t = self._core.step(
+            np.asarray(actions)
+        )
+        if self.autoreset_mode == AutoresetMode.NEXT_STEP:
+            return obs, reward, terminated, truncated, {"t": t, "z1": z1, "reason": REASONS[reason]}
+        done = terminated | truncated
+        final = {"t": final_t, "z1": final_z1, "reason": REASONS[reason]}
+        info: dict[str, Any] = {"t": t, "z1": z1, "reason": REASONS[reason * ~done]}
+        info.update(final_obs=final_obs, _final_obs=done, final_info=final, _final_info=done)
+        return obs, reward, terminated, truncated, info
 
 
 gymnasium.register(

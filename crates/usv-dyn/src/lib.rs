@@ -90,6 +90,7 @@ pub mod saturation;
 pub mod sim;
 pub mod spec;
 pub mod task;
+pub mod task_batch;
 pub mod trig;
 pub mod vessel;
 

@@ -27,6 +27,12 @@ pub fn counter_uniform(seed: u64, stream: u64, index: u64) -> f64 {
     unit_open(key(seed, stream, index))
 }
 
+/// 64 random bits that are a pure function of `(seed, stream, index)` (e.g. a seed to derive).
+#[inline]
+pub fn counter_u64(seed: u64, stream: u64, index: u64) -> u64 {
+    key(seed, stream, index)
+}
+
 /// A standard normal that is a pure function of `(seed, stream, index)`. Box–Muller on two
 /// hashed uniforms.
 #[inline]

@@ -7,9 +7,15 @@
 //! tau = clip(a, -1, 1) * tau_max                                   action a in [-1, 1]^3
 //! z1  = [x - x_d, y - y_d, wrap(psi - psi_d)]                      wrap into (-pi, pi]
 //! obs = [ (J^T z1)[0..2], z1[2],  nu - J^T x_d',  J^T x_d' ]       9 numbers, body frame, J = J(psi)
-//! reward = -mean((z1 / b1)^2) - c_a mean(a^2) - penalty [outside]
+//! e   = mean(min((z1 / b1)^2, 1))                                tracking error, in [0, 1]
+//! reward = 1 - (1 - c_a) e - c_a mean(clip(a)^2)                    in [0, 1], 0 <= c_a <= 1
+//! reward = -penalty                                                 on a step that terminates
 //! outside = any |z1_i| >= b1_i                                      (terminates when asked)
 //! ```
+//!
+//! Every step that does not end the episode earns at least 0 and a terminating step at most 0,
+//! so no episode that ends early returns more than staying on (however badly) would: the
+//! reward cannot teach an agent to end its episode.
 
 use nalgebra::{Vector3, Vector6};
 
@@ -43,20 +49,23 @@ pub struct TaskStep {
     pub obs: [f64; OBS_DIM],
     /// `z1 = [x - x_d, y - y_d, wrap(psi - psi_d)]` (m, m, rad), earth frame.
     pub z1: Vector3<f64>,
-    /// `-mean((z1 / b1)^2) - c_a mean(a^2)`, the action clipped to `[-1, 1]`, minus the penalty
-    /// when `outside`.
+    /// [`TrackingTask::reward`] of the step (before any termination).
     pub reward: f64,
     /// Some `|z1_i| >= b1_i`.
     pub outside: bool,
 }
 
 impl TrackingTask {
-    /// `tau_max` must be finite and positive (actions are scaled by it), `b1` positive.
+    /// `tau_max` must be finite and positive (actions are scaled by it), `b1` positive and
+    /// finite, `0 <= action_cost <= 1`, `termination_penalty >= 0` (finite).
     pub fn new(tau_max: Vector3<f64>, b1: Vector3<f64>, action_cost: f64, penalty: f64) -> Result<Self> {
         check::positive3("saturation.tau_max", &tau_max)?;
         check::positive3("controller.b1", &b1)?;
         check::non_negative("action_cost", action_cost)?;
-        check::non_negative("constraint_penalty", penalty)?;
+        if action_cost > 1.0 {
+            return Err(UsvError::invalid("action_cost", action_cost, "must be in [0, 1]"));
+        }
+        check::non_negative("termination_penalty", penalty)?;
         Ok(TrackingTask {
             tau_max,
             b1,
@@ -86,14 +95,21 @@ impl TrackingTask {
         (obs, z1)
     }
 
-    /// Reward for the action `a` (as given, before clipping) that led to the error `z1`.
+    /// Reward in `[0, 1]` for the action `a` (as given, before clipping) that led to the error
+    /// `z1`, and whether `z1` is outside the set `|z1_i| < b1_i`.
     #[inline]
     pub fn reward(&self, z1: &Vector3<f64>, a: &Vector3<f64>) -> (f64, bool) {
         let a = a.map(|v| v.clamp(-1.0, 1.0));
-        let e = z1.component_div(&self.b1);
+        let e = z1.component_div(&self.b1).map(|v| (v * v).min(1.0)).sum() / 3.0;
         let outside = (0..3).any(|i| z1[i].abs() >= self.b1[i]);
-        let r = -(e.norm_squared() / 3.0) - self.action_cost * (a.norm_squared() / 3.0);
-        (r - if outside { self.penalty } else { 0.0 }, outside)
+        let r = 1.0 - (1.0 - self.action_cost) * e - self.action_cost * (a.norm_squared() / 3.0);
+        (r, outside)
+    }
+
+    /// The reward of a step that ends the episode by termination: `-termination_penalty` (<= 0).
+    #[inline]
+    pub fn terminal_reward(&self) -> f64 {
+        -self.penalty
     }
 
     /// Observation, error, reward and the constraint flag after a step.
@@ -137,6 +153,7 @@ mod tests {
             10.0,
         )
         .unwrap();
+        assert!(TrackingTask::new(Vector3::repeat(1.0), Vector3::repeat(1.0), 1.5, 0.0).is_err());
         // Heading along +y (psi = pi/2), 1 m further along y than the reference: dead ahead (+x body).
         let x = Vector6::new(0.0, 1.0, std::f64::consts::FRAC_PI_2, 0.5, 0.0, 0.0);
         let rf = RefSample {
@@ -150,11 +167,31 @@ mod tests {
         assert_eq!(z1, Vector3::new(0.0, 1.0, 0.0));
         let (r, outside) = task.reward(&z1, &Vector3::zeros());
         assert!(outside, "|y error| = 1 >= 0.57");
-        assert!((r - (-(1.0 / 0.57f64).powi(2) / 3.0 - 10.0)).abs() < 1e-12);
+        // e = (0 + 1 + 0) / 3 (the y term saturates at 1), c_a = 0.
+        assert!((r - 2.0 / 3.0).abs() < 1e-12, "{r}");
+        assert_eq!(task.terminal_reward(), -10.0);
         assert!(task.force(&Vector3::new(2.0, -0.5, f64::NAN)).is_err());
         assert_eq!(
             task.force(&Vector3::new(2.0, -0.5, 0.0)).unwrap(),
             Vector3::new(300.0, -175.0, 0.0)
         );
+    }
+
+    #[test]
+    fn a_step_that_goes_on_never_earns_less_than_one_that_terminates() {
+        // Over a grid of errors (inside and far outside b1), actions and costs: r in [0, 1] and
+        // the terminal reward <= 0, so ending an episode early never pays.
+        for c in [0.0, 0.3, 1.0] {
+            for p in [0.0, 5.0] {
+                let task = TrackingTask::new(Vector3::new(4.0, 4.0, 2.5), Vector3::new(1.0, 0.5, 0.3), c, p).unwrap();
+                for z in [-100.0, -1.0, -0.2, 0.0, 0.4, 3.0] {
+                    for a in [-7.0, -1.0, 0.0, 0.5, 1.0] {
+                        let (r, _) = task.reward(&Vector3::new(z, -z, 0.5 * z), &Vector3::new(a, -a, a));
+                        assert!((0.0..=1.0).contains(&r), "c={c} z={z} a={a}: {r}");
+                        assert!(task.terminal_reward() <= 0.0 && task.terminal_reward() <= r);
+                    }
+                }
+            }
+        }
     }
 }

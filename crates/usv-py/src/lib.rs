@@ -19,6 +19,7 @@ use usv_dyn::UsvError;
 mod feedback;
 mod plant;
 mod reference;
+mod task;
 
 /// How often the waiting thread checks for Ctrl-C (and reports progress).
 const POLL: Duration = Duration::from_millis(50);
@@ -418,6 +419,8 @@ mod _core {
     use super::plant::{Plant, PlantBatch};
     #[pymodule_export]
     use super::reference::Reference;
+    #[pymodule_export]
+    use super::task::TaskBatch;
 
     #[pymodule_export]
     const VERSION: &str = env!("CARGO_PKG_VERSION");

@@ -10,9 +10,7 @@ use pyo3::types::PyDict;
 use usv_dyn::disturbance::AnyDisturbance;
 use usv_dyn::plant::{Plant as CorePlant, PlantModel};
 use usv_dyn::plant_batch::PlantBatch as CoreBatch;
-use usv_dyn::reference::{AnyReference, Reference as _};
 use usv_dyn::spec::ScenarioSpec;
-use usv_dyn::task::{TrackingTask, OBS_DIM};
 use usv_dyn::UsvError;
 
 use crate::{parse_spec, py_error, usv_error_to_py};
@@ -252,17 +250,7 @@ pub struct PlantBatch {
     spec: ScenarioSpec,
     ready: Vec<bool>,
     pool: Option<rayon::ThreadPool>,
-    /// The tracking task of `usvdyn.gym` and the scenario's reference, once `set_task` was called.
-    task: Option<(TrackingTask, AnyReference)>,
 }
-
-type ObsArrays<'py> = (Bound<'py, PyArray2<f32>>, Bound<'py, PyArray2<f64>>);
-type TaskArrays<'py> = (
-    Bound<'py, PyArray2<f32>>,
-    Bound<'py, PyArray1<f64>>,
-    Bound<'py, PyArray1<bool>>,
-    Bound<'py, PyArray2<f64>>,
-);
 
 /// Vessels per rayon task in a threaded step.
 const MIN_CHUNK: usize = 64;
@@ -308,7 +296,6 @@ impl PlantBatch {
             spec,
             ready: vec![false; n],
             pool,
-            task: None,
         })
     }
 
@@ -384,52 +371,6 @@ impl PlantBatch {
         Ok(self.states(py))
     }
 
-    /// Use the tracking task (`usv_dyn::task`) with the scenario's reference.
-    fn set_task(&mut self, py: Python<'_>, action_cost: f64, constraint_penalty: f64) -> PyResult<()> {
-        let (b1, _) = self.spec.monitor_bounds();
-        let task = TrackingTask::new(self.spec.saturation.tau_max.into(), b1, action_cost, constraint_penalty)
-            .map_err(|e| usv_error_to_py(py, e))?;
-        let reference = self.spec.reference().map_err(|e| usv_error_to_py(py, e))?;
-        self.task = Some((task, reference));
-        Ok(())
-    }
-
-    /// Observations `(n, 9)` (float32) and `z1` `(n, 3)` at the current states.
-    fn task_observe<'py>(&self, py: Python<'py>) -> PyResult<ObsArrays<'py>> {
-        let (obs, z1, _, _) = self.task_arrays(py, None)?;
-        Ok((obs, z1))
-    }
-
-    /// One step of the task: actions `(n, 3)` -> `(obs, reward, outside, z1)`.
-    fn task_step<'py>(
-        &mut self,
-        py: Python<'py>,
-        actions: PyReadonlyArray2<'py, f64>,
-        dt: f64,
-    ) -> PyResult<TaskArrays<'py>> {
-        let (task, _) = *self.task_ref(py)?;
-        let acts = self.rows_for_step(py, &actions, "action", "the environment's step")?;
-        let n = acts.len();
-        let mut taus = Vec::with_capacity(n);
-        for (i, act) in acts.iter().enumerate() {
-            let tau = task.force(act).map_err(|e| {
-                let e = match e {
-                    UsvError::InvalidParameter { name, value, reason } if n > 1 => UsvError::InvalidParameter {
-                        name: name.replacen("action[", &format!("action[{i}, "), 1),
-                        value,
-                        reason,
-                    },
-                    other => other,
-                };
-                usv_error_to_py(py, e)
-            })?;
-            taus.push(tau);
-        }
-        self.advance(py, &taus, dt)?;
-        let (obs, z1, reward, outside) = self.task_arrays(py, Some(&acts))?;
-        Ok((obs, reward, outside, z1))
-    }
-
     #[getter]
     fn state<'py>(&self, py: Python<'py>) -> Bound<'py, PyArray2<f64>> {
         self.states(py)
@@ -457,13 +398,6 @@ impl PlantBatch {
         Array1::from_vec(self.ready.clone()).into_pyarray(py)
     }
 }
-
-type TaskAll<'py> = (
-    Bound<'py, PyArray2<f32>>,
-    Bound<'py, PyArray2<f64>>,
-    Bound<'py, PyArray1<f64>>,
-    Bound<'py, PyArray1<bool>>,
-);
 
 impl PlantBatch {
     /// The `(n, 3)` rows of `a` (named `field`) for a step of every vessel, once each was reset.
@@ -498,46 +432,6 @@ impl PlantBatch {
             None => inner.step(taus, dt),
         })
         .map_err(|e| usv_error_to_py(py, e))
-    }
-
-    /// Observations, `z1` and, for the actions `acts` that led here, rewards and constraint
-    /// flags (zeros and `false` without actions).
-    fn task_arrays<'py>(&self, py: Python<'py>, acts: Option<&[Vector3<f64>]>) -> PyResult<TaskAll<'py>> {
-        let (task, reference) = self.task_ref(py)?;
-        let n = self.inner.len();
-        let mut obs = Array2::<f32>::zeros((n, OBS_DIM));
-        let mut z1 = Array2::<f64>::zeros((n, 3));
-        let mut reward = vec![0.0; n];
-        let mut outside = vec![false; n];
-        for (i, p) in self.inner.plants().iter().enumerate() {
-            let rf = reference.sample(p.t());
-            let (o, z) = match acts {
-                Some(acts) => {
-                    let s = task.evaluate(p.state(), &rf, &acts[i]);
-                    (reward[i], outside[i]) = (s.reward, s.outside);
-                    (s.obs, s.z1)
-                }
-                None => task.observe(p.state(), &rf),
-            };
-            for j in 0..OBS_DIM {
-                obs[(i, j)] = o[j] as f32;
-            }
-            for j in 0..3 {
-                z1[(i, j)] = z[j];
-            }
-        }
-        Ok((
-            obs.into_pyarray(py),
-            z1.into_pyarray(py),
-            Array1::from_vec(reward).into_pyarray(py),
-            Array1::from_vec(outside).into_pyarray(py),
-        ))
-    }
-
-    fn task_ref(&self, py: Python<'_>) -> PyResult<&(TrackingTask, AnyReference)> {
-        self.task
-            .as_ref()
-            .ok_or_else(|| py_error(py, "StateError", ("set_task() was not called".to_string(),)))
     }
 
     fn states<'py>(&self, py: Python<'py>) -> Bound<'py, PyArray2<f64>> {

@@ -1,0 +1,427 @@
+//! Many episodes of the tracking task ([`crate::task`]) stepped together, with the bookkeeping a
+//! vectorised RL environment needs: the decision period, the ends of episodes and the resets.
+//! The Python package's `usvdyn.gym` and `usvdyn.sb3` environments are thin layers over it.
+//!
+//! One [`TaskBatch::step`] holds each sub-environment's action for the decision period
+//! `control_dt` while its [`Plant`] integrates `substeps` RK4 steps of `control_dt / substeps`
+//! (the smallest count with a step no longer than the scenario's `dt`), then for each one:
+//!
+//! ```text
+//! reason = non_finite  if a substep was refused (the state would stop being finite; the
+//!                      vessel is kept at its last finite state)
+//!        | diverged    if after a substep some |nu_j| > nu_limit_j (the vessel is kept at that
+//!                      state) or at the end some |obs_k| > OBS_LIMIT (obs are clipped to it)
+//!        | constraint  if some |z1_i| >= b1_i and terminate_on_constraint
+//! terminated = reason != none,   reward = task reward (in [0, 1]), or -penalty if terminated
+//! truncated  = !terminated and elapsed >= max_steps
+//! ```
+//!
+//! A finished sub-environment is reset in this crate (autoreset): at the next step, whose action
+//! it ignores ([`Autoreset::NextStep`], gymnasium's default), or in the same step, its last
+//! observation kept aside ([`Autoreset::SameStep`]). So the batch never fails for a state it
+//! reached; only bad input (a non-finite action) is refused.
+//!
+//! Resets draw from counter-based random numbers ([`crate::random`]): episode `e` of the
+//! sub-environment seeded `s` starts at `x0 + init_noise * N(0, 1)` with the normals
+//! `counter_normal(s, INIT, 6 e + j)`, and its disturbance seed offset is
+//! `counter_u64(s, DISTURBANCE, e)`. An episode depends on `(s, e)` only, not on the batch.
+
+use nalgebra::{Vector3, Vector6};
+
+use crate::disturbance::AnyDisturbance;
+use crate::error::{check, Result, UsvError};
+use crate::plant::{Plant, PlantSnapshot, MAX_T};
+use crate::random::{counter_normal, counter_u64};
+use crate::reference::{AnyReference, Reference as _};
+use crate::spec::{DisturbanceSpec, ScenarioSpec};
+use crate::task::{TrackingTask, OBS_DIM};
+
+/// Largest `|obs_k|` of a running episode: beyond it the episode ends as diverged (an `f32`
+/// observation stays finite and meaningful).
+pub const OBS_LIMIT: f64 = 1.0e6;
+/// Most RK4 substeps per decision period.
+pub const MAX_SUBSTEPS: u64 = 100_000;
+
+/// Random stream of the initial-state noise.
+const STREAM_INIT: u64 = 0x1;
+/// Random stream of the disturbance seed offsets.
+const STREAM_DISTURBANCE: u64 = 0x2;
+
+/// When a finished sub-environment is reset (gymnasium's `AutoresetMode`).
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Autoreset {
+    /// At the next step, which ignores its action and returns the first observation, reward 0.
+    NextStep,
+    /// In the step that ended it: the returned observation is the new episode's first, the last
+    /// one of the finished episode is in the step's `final_*` outputs.
+    SameStep,
+}
+
+/// Why an episode ended by termination (`None`: it did not).
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+#[repr(u8)]
+pub enum EndReason {
+    /// Not terminated.
+    None = 0,
+    /// Some `|z1_i| >= b1_i` (with `terminate_on_constraint`).
+    Constraint = 1,
+    /// Some `|nu_j| > nu_limit_j` or `|obs_k| > OBS_LIMIT`.
+    Diverged = 2,
+    /// A substep was refused: the state would have stopped being finite.
+    NonFinite = 3,
+}
+
+/// The episode settings of a [`TaskBatch`].
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct EpisodeOptions {
+    /// Decision period (s): each action is held this long.
+    pub control_dt: f64,
+    /// Steps after which an episode is truncated (>= 1).
+    pub max_steps: u64,
+    /// End the episode when `z1` leaves `|z1_i| < b1_i`.
+    pub terminate_on_constraint: bool,
+    /// Standard deviations of the initial-state noise, `[x, y, psi, u, v, r]` (>= 0).
+    pub init_noise: Vector6<f64>,
+    /// Draw a new disturbance realisation (seed offset) each episode.
+    pub randomize_disturbance: bool,
+    /// `|u|, |v|` (m/s), `|r|` (rad/s) above which an episode ends as diverged (> 0).
+    pub nu_limit: Vector3<f64>,
+    /// When finished sub-environments are reset.
+    pub autoreset: Autoreset,
+}
+
+/// A sub-environment's bookkeeping.
+#[derive(Debug, Clone, Copy, Default)]
+struct Episode {
+    seed: u64,
+    /// Episodes started since `seed` was set (the next reset draws episode `count`).
+    count: u64,
+    elapsed: u64,
+    /// Finished, to be reset at the next step ([`Autoreset::NextStep`]).
+    pending: bool,
+    ready: bool,
+}
+
+/// What one sub-environment's step gave: written into the caller's buffers.
+#[derive(Debug)]
+pub struct StepBuffers<'a> {
+    /// `(n, OBS_DIM)` observations (after an autoreset in [`Autoreset::SameStep`]: the new one).
+    pub obs: &'a mut [f32],
+    /// `(n, 3)` `z1` at those observations.
+    pub z1: &'a mut [f64],
+    /// `(n,)` time (s) of the observations.
+    pub t: &'a mut [f64],
+    /// `(n,)` rewards.
+    pub reward: &'a mut [f64],
+    /// `(n,)` terminated flags.
+    pub terminated: &'a mut [bool],
+    /// `(n,)` truncated flags.
+    pub truncated: &'a mut [bool],
+    /// `(n,)` [`EndReason`] codes.
+    pub reason: &'a mut [u8],
+    /// `(n, OBS_DIM)`: the last observation of an episode that ended in this step
+    /// ([`Autoreset::SameStep`] only; untouched otherwise).
+    pub final_obs: &'a mut [f32],
+    /// `(n, 3)`: `z1` at `final_obs`.
+    pub final_z1: &'a mut [f64],
+    /// `(n,)`: time at `final_obs`.
+    pub final_t: &'a mut [f64],
+}
+
+impl StepBuffers<'_> {
+    /// Every buffer has its length for `n` sub-environments.
+    fn check(&self, n: usize) -> Result<()> {
+        let lens = [
+            ("obs", self.obs.len(), n * OBS_DIM),
+            ("z1", self.z1.len(), 3 * n),
+            ("t", self.t.len(), n),
+            ("reward", self.reward.len(), n),
+            ("terminated", self.terminated.len(), n),
+            ("truncated", self.truncated.len(), n),
+            ("reason", self.reason.len(), n),
+            ("final_obs", self.final_obs.len(), n * OBS_DIM),
+            ("final_z1", self.final_z1.len(), 3 * n),
+            ("final_t", self.final_t.len(), n),
+        ];
+        match lens.iter().find(|(_, got, want)| got != want) {
+            Some((name, got, want)) => Err(UsvError::invalid(
+                *name,
+                format!("{got} numbers"),
+                format!("must have {want}"),
+            )),
+            None => Ok(()),
+        }
+    }
+}
+
+/// `n` tracking episodes on the plant of one scenario.
+#[derive(Debug, Clone)]
+pub struct TaskBatch {
+    task: TrackingTask,
+    reference: AnyReference,
+    disturbance: DisturbanceSpec,
+    opts: EpisodeOptions,
+    substeps: u64,
+    h: f64,
+    x0: Vector6<f64>,
+    plants: Vec<Plant<AnyDisturbance>>,
+    episodes: Vec<Episode>,
+    taus: Vec<Vector3<f64>>,
+    /// Per sub-environment, a state to go back to after the substeps: set for a vessel reset at
+    /// this step (it does not move) or one whose substep was refused (its last finite state).
+    hold: Vec<Option<(PlantSnapshot, EndReason)>>,
+}
+
+impl TaskBatch {
+    /// `n` sub-environments on `spec`'s plant and time reference, with the task `task`; each
+    /// needs a [`TaskBatch::reset`] before its first step.
+    pub fn new(spec: &ScenarioSpec, n: usize, task: TrackingTask, opts: EpisodeOptions) -> Result<Self> {
+        if n == 0 {
+            return Err(UsvError::invalid("num_envs", 0, "must be >= 1"));
+        }
+        check::positive("control_dt", opts.control_dt)?;
+        check::positive("dt", spec.dt)?;
+        let substeps = (opts.control_dt / spec.dt * (1.0 - 1e-12)).ceil().max(1.0);
+        if substeps > MAX_SUBSTEPS as f64 {
+            return Err(UsvError::invalid(
+                "control_dt",
+                opts.control_dt,
+                format!(
+                    "needs {substeps:e} substeps of dt = {}; at most {MAX_SUBSTEPS}",
+                    spec.dt
+                ),
+            ));
+        }
+        if opts.max_steps == 0 {
+            return Err(UsvError::invalid("max_episode_steps", 0, "must be >= 1"));
+        }
+        if opts.max_steps as f64 * opts.control_dt > MAX_T {
+            return Err(UsvError::invalid(
+                "max_episode_steps",
+                opts.max_steps,
+                format!("an episode of max_episode_steps * control_dt must not pass {MAX_T:e} s"),
+            ));
+        }
+        for j in 0..6 {
+            check::non_negative(&format!("init_noise[{j}]"), opts.init_noise[j])?;
+        }
+        check::positive3("nu_limit", &opts.nu_limit)?;
+        let reference = spec.reference()?;
+        let model = spec.plant_model(0)?;
+        let (eta, nu) = (Vector3::from(spec.initial.eta), Vector3::from(spec.initial.nu));
+        let plant = Plant::new(model, eta, nu, 0.0)?;
+        Ok(TaskBatch {
+            task,
+            reference,
+            disturbance: spec.disturbance,
+            opts,
+            substeps: substeps as u64,
+            h: opts.control_dt / substeps,
+            x0: Vector6::new(eta[0], eta[1], eta[2], nu[0], nu[1], nu[2]),
+            plants: vec![plant; n],
+            episodes: vec![Episode::default(); n],
+            taus: vec![Vector3::zeros(); n],
+            hold: vec![None; n],
+        })
+    }
+
+    /// Number of sub-environments.
+    pub fn len(&self) -> usize {
+        self.plants.len()
+    }
+
+    /// Never true (a batch has at least one sub-environment).
+    pub fn is_empty(&self) -> bool {
+        self.plants.is_empty()
+    }
+
+    /// RK4 substeps per decision period and their length (s).
+    pub fn substeps(&self) -> (u64, f64) {
+        (self.substeps, self.h)
+    }
+
+    /// The settings.
+    pub fn options(&self) -> &EpisodeOptions {
+        &self.opts
+    }
+
+    /// The sub-environments' plants.
+    pub fn plants(&self) -> &[Plant<AnyDisturbance>] {
+        &self.plants
+    }
+
+    /// Steps of the running episode of each sub-environment.
+    pub fn elapsed(&self) -> impl Iterator<Item = u64> + '_ {
+        self.episodes.iter().map(|e| e.elapsed)
+    }
+
+    /// Start a new episode of sub-environment `i` (`i < len()`): with `seed`, its stream is
+    /// restarted at `seed` (episode 0); without, it draws its next episode.
+    pub fn reset(&mut self, i: usize, seed: Option<u64>) -> Result<()> {
+        let n = self.plants.len();
+        if i >= n {
+            return Err(UsvError::invalid("index", i, format!("must be < num_envs = {n}")));
+        }
+        let ep = &mut self.episodes[i];
+        if let Some(s) = seed {
+            (ep.seed, ep.count) = (s, 0);
+        }
+        let (s, e) = (ep.seed, ep.count);
+        let mut x = self.x0;
+        for j in 0..6 {
+            if self.opts.init_noise[j] > 0.0 {
+                x[j] += self.opts.init_noise[j] * counter_normal(s, STREAM_INIT, 6 * e + j as u64);
+            }
+        }
+        let p = &mut self.plants[i];
+        if self.opts.randomize_disturbance && self.disturbance != DisturbanceSpec::None {
+            p.model_mut().disturbance = self
+                .disturbance
+                .reseeded(counter_u64(s, STREAM_DISTURBANCE, e))
+                .build()?;
+        }
+        p.reset(
+            x.fixed_rows::<3>(0).into_owned(),
+            x.fixed_rows::<3>(3).into_owned(),
+            0.0,
+        )?;
+        *ep = Episode {
+            seed: s,
+            count: e + 1,
+            elapsed: 0,
+            pending: false,
+            ready: true,
+        };
+        Ok(())
+    }
+
+    /// Observation and `z1` of sub-environment `i` now (`obs` has `OBS_DIM` numbers).
+    pub fn observe(&self, i: usize, obs: &mut [f32], z1: &mut [f64]) {
+        let p = &self.plants[i];
+        let (o, z) = self.task.observe(p.state(), &self.reference.sample(p.t()));
+        for (dst, src) in obs.iter_mut().zip(o) {
+            *dst = src as f32;
+        }
+        z1.copy_from_slice(z.as_slice());
+    }
+
+    /// One decision period of every sub-environment under `actions[i]` (in `[-1, 1]^3`, clipped;
+    /// each must be finite), with autoreset. Refused, with nothing changed, when an action is
+    /// not finite or a sub-environment was never reset.
+    pub fn step(&mut self, actions: &[Vector3<f64>], mut out: StepBuffers<'_>) -> Result<()> {
+        let n = self.plants.len();
+        if actions.len() != n {
+            return Err(UsvError::invalid(
+                "actions",
+                format!("{} rows", actions.len()),
+                format!("must have one row per sub-environment ({n})"),
+            ));
+        }
+        out.check(n)?;
+        if let Some(i) = self.episodes.iter().position(|e| !e.ready) {
+            return Err(UsvError::invalid(
+                "actions",
+                format!("a step of sub-environment {i}"),
+                "every sub-environment must be reset before its first step",
+            ));
+        }
+        for (i, a) in actions.iter().enumerate() {
+            self.taus[i] = self.task.force(a).map_err(|e| match e {
+                UsvError::InvalidParameter { name, value, reason } if n > 1 => UsvError::InvalidParameter {
+                    name: name.replacen("action[", &format!("action[{i}, "), 1),
+                    value,
+                    reason,
+                },
+                other => other,
+            })?;
+        }
+        // NEXT_STEP: the finished ones start over now and stand still during this step.
+        for i in 0..n {
+            if self.episodes[i].pending {
+                self.reset(i, None)?;
+                self.hold[i] = Some((self.plants[i].snapshot(), EndReason::None));
+            }
+        }
+        let (h, hold, limit) = (self.h, &mut self.hold, self.opts.nu_limit);
+        for _ in 0..self.substeps {
+            // Groups of vessels in SIMD lanes where the CPU has them (plant_lanes); a refused
+            // substep keeps the vessel's last finite state for the end of the period.
+            crate::plant_lanes::step_all(&mut self.plants, &self.taus, h, |i, p, tau| {
+                if p.step(tau, h).is_err() && hold[i].is_none() {
+                    hold[i] = Some((p.snapshot(), EndReason::NonFinite));
+                }
+                None
+            });
+            // A vessel past `nu_limit` is kept where it first was, before it runs away further.
+            for (p, held) in self.plants.iter().zip(hold.iter_mut()) {
+                if held.is_none() && (0..3).any(|j| p.state()[3 + j].abs() > limit[j]) {
+                    *held = Some((p.snapshot(), EndReason::Diverged));
+                }
+            }
+        }
+        for (i, a) in actions.iter().enumerate() {
+            self.finish(i, a, &mut out)?;
+        }
+        Ok(())
+    }
+
+    /// The end of sub-environment `i`'s step: outcome, reward, flags, autoreset.
+    fn finish(&mut self, i: usize, action: &Vector3<f64>, out: &mut StepBuffers<'_>) -> Result<()> {
+        let (o, z) = (i * OBS_DIM..(i + 1) * OBS_DIM, 3 * i..3 * i + 3);
+        let held = self.hold[i].take();
+        if let Some((snap, reason)) = held {
+            self.plants[i].restore(&snap);
+            if reason == EndReason::None {
+                // Reset at this step: the first observation, reward 0.
+                self.observe(i, &mut out.obs[o], &mut out.z1[z]);
+                (
+                    out.t[i],
+                    out.reward[i],
+                    out.terminated[i],
+                    out.truncated[i],
+                    out.reason[i],
+                ) = (self.plants[i].t(), 0.0, false, false, 0);
+                return Ok(());
+            }
+        }
+        let ep = &mut self.episodes[i];
+        ep.elapsed += 1;
+        let p = &self.plants[i];
+        let (obs, z1) = self.task.observe(p.state(), &self.reference.sample(p.t()));
+        let (r, outside) = self.task.reward(&z1, action);
+        let nu = p.nu();
+        let reason = if let Some((_, reason)) = held {
+            reason
+        } else if (0..3).any(|j| nu[j].abs() > self.opts.nu_limit[j]) || obs.iter().any(|v| v.abs() > OBS_LIMIT) {
+            EndReason::Diverged
+        } else if outside && self.opts.terminate_on_constraint {
+            EndReason::Constraint
+        } else {
+            EndReason::None
+        };
+        let terminated = reason != EndReason::None;
+        let truncated = !terminated && ep.elapsed >= self.opts.max_steps;
+        // Clipped: only an episode that ends (diverged, non_finite) can reach the clip.
+        for (dst, src) in out.obs[o.clone()].iter_mut().zip(obs) {
+            *dst = src.clamp(-OBS_LIMIT, OBS_LIMIT) as f32;
+        }
+        out.z1[z.clone()].copy_from_slice(z1.as_slice());
+        out.t[i] = p.t();
+        out.reward[i] = if terminated { self.task.terminal_reward() } else { r };
+        (out.terminated[i], out.truncated[i], out.reason[i]) = (terminated, truncated, reason as u8);
+        if terminated || truncated {
+            match self.opts.autoreset {
+                Autoreset::NextStep => ep.pending = true,
+                Autoreset::SameStep => {
+                    out.final_obs[o.clone()].copy_from_slice(&out.obs[o.clone()]);
+                    out.final_z1[z.clone()].copy_from_slice(&out.z1[z.clone()]);
+                    out.final_t[i] = out.t[i];
+                    self.reset(i, None)?;
+                    self.observe(i, &mut out.obs[o], &mut out.z1[z]);
+                    out.t[i] = self.plants[i].t();
+                }
+            }
+        }
+        Ok(())
+    }
+}

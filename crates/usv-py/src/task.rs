@@ -1,0 +1,237 @@
+//! `TaskBatch`: the core's batch of tracking episodes with autoreset (`usv_dyn::task_batch`),
+//! what `usvdyn.gym` and `usvdyn.sb3` step. One call per step of the whole batch; the GIL is
+//! released while the core integrates.
+
+use nalgebra::{Vector3, Vector6};
+use numpy::ndarray::{Array1, Array2};
+use numpy::{IntoPyArray, PyArray1, PyArray2, PyReadonlyArray1, PyReadonlyArray2};
+use pyo3::prelude::*;
+use usv_dyn::task::{TrackingTask, OBS_DIM};
+use usv_dyn::task_batch::{Autoreset, EpisodeOptions, StepBuffers, TaskBatch as CoreTaskBatch};
+
+use crate::plant::invalid;
+use crate::{parse_spec, usv_error_to_py};
+
+type F32Rows<'py> = Bound<'py, PyArray2<f32>>;
+type F64Rows<'py> = Bound<'py, PyArray2<f64>>;
+type F64Col<'py> = Bound<'py, PyArray1<f64>>;
+type BoolCol<'py> = Bound<'py, PyArray1<bool>>;
+/// `(obs, z1, t)`.
+type Observed<'py> = (F32Rows<'py>, F64Rows<'py>, F64Col<'py>);
+/// `(obs, z1, t, reward, terminated, truncated, reason, final_obs, final_z1, final_t)`.
+type Stepped<'py> = (
+    F32Rows<'py>,
+    F64Rows<'py>,
+    F64Col<'py>,
+    F64Col<'py>,
+    BoolCol<'py>,
+    BoolCol<'py>,
+    Bound<'py, PyArray1<u8>>,
+    F32Rows<'py>,
+    F64Rows<'py>,
+    F64Col<'py>,
+);
+
+/// `n` tracking episodes (`usvdyn.gym` wraps it).
+#[pyclass(module = "usvdyn._core", name = "TaskBatch")]
+pub struct TaskBatch {
+    inner: CoreTaskBatch,
+}
+
+#[pymethods]
+impl TaskBatch {
+    #[new]
+    #[allow(clippy::too_many_arguments)]
+    #[pyo3(signature = (spec, n, control_dt, max_steps, terminate_on_constraint, init_noise, randomize_disturbance, nu_limit, action_cost, termination_penalty, same_step))]
+    fn new(
+        py: Python<'_>,
+        spec: &Bound<'_, PyAny>,
+        n: usize,
+        control_dt: f64,
+        max_steps: u64,
+        terminate_on_constraint: bool,
+        init_noise: [f64; 6],
+        randomize_disturbance: bool,
+        nu_limit: [f64; 3],
+        action_cost: f64,
+        termination_penalty: f64,
+        same_step: bool,
+    ) -> PyResult<Self> {
+        let spec = parse_spec(py, spec, "scenario")?;
+        let (b1, _) = spec.monitor_bounds();
+        let task = TrackingTask::new(spec.saturation.tau_max.into(), b1, action_cost, termination_penalty)
+            .map_err(|e| usv_error_to_py(py, e))?;
+        let opts = EpisodeOptions {
+            control_dt,
+            max_steps,
+            terminate_on_constraint,
+            init_noise: Vector6::from(init_noise),
+            randomize_disturbance,
+            nu_limit: Vector3::from(nu_limit),
+            autoreset: if same_step {
+                Autoreset::SameStep
+            } else {
+                Autoreset::NextStep
+            },
+        };
+        let inner = CoreTaskBatch::new(&spec, n, task, opts).map_err(|e| usv_error_to_py(py, e))?;
+        Ok(TaskBatch { inner })
+    }
+
+    /// Reset the sub-environments where `mask` (bool, `(n,)`) is set; where `seeded` is set too,
+    /// restart its random stream at `seeds[i]`. Returns `(obs, z1, t)` of every sub-environment.
+    fn reset<'py>(
+        &mut self,
+        py: Python<'py>,
+        mask: PyReadonlyArray1<'py, bool>,
+        seeds: PyReadonlyArray1<'py, u64>,
+        seeded: PyReadonlyArray1<'py, bool>,
+    ) -> PyResult<Observed<'py>> {
+        let n = self.inner.len();
+        let (mask, seeds, seeded) = (mask.as_array(), seeds.as_array(), seeded.as_array());
+        if mask.len() != n || seeds.len() != n || seeded.len() != n {
+            return Err(invalid(
+                py,
+                "reset_mask",
+                &format!("arrays of length {}, {}, {}", mask.len(), seeds.len(), seeded.len()),
+                &format!("mask, seeds and seeded must have length num_envs = {n}"),
+            ));
+        }
+        for i in 0..n {
+            if mask[i] {
+                let seed = seeded[i].then_some(seeds[i]);
+                self.inner.reset(i, seed).map_err(|e| usv_error_to_py(py, e))?;
+            }
+        }
+        let mut obs = Array2::<f32>::zeros((n, OBS_DIM));
+        let mut z1 = Array2::<f64>::zeros((n, 3));
+        for i in 0..n {
+            let (o, z) = (obs.row_mut(i), z1.row_mut(i));
+            if let (Some(o), Some(z)) = (o.into_slice(), z.into_slice()) {
+                self.inner.observe(i, o, z);
+            }
+        }
+        Ok((obs.into_pyarray(py), z1.into_pyarray(py), self.times(py)))
+    }
+
+    /// One decision period of every sub-environment under `actions` (`(n, 3)`, float32 or
+    /// float64), with autoreset.
+    fn step<'py>(&mut self, py: Python<'py>, actions: &Bound<'py, PyAny>) -> PyResult<Stepped<'py>> {
+        let n = self.inner.len();
+        let acts = action_rows(py, actions, n)?;
+        let mut obs = vec![0f32; n * OBS_DIM];
+        let mut z1 = vec![0f64; 3 * n];
+        let mut t = vec![0f64; n];
+        let mut reward = vec![0f64; n];
+        let mut terminated = vec![false; n];
+        let mut truncated = vec![false; n];
+        let mut reason = vec![0u8; n];
+        let mut final_obs = vec![0f32; n * OBS_DIM];
+        let mut final_z1 = vec![0f64; 3 * n];
+        let mut final_t = vec![0f64; n];
+        let inner = &mut self.inner;
+        py.detach(|| {
+            inner.step(
+                &acts,
+                StepBuffers {
+                    obs: &mut obs,
+                    z1: &mut z1,
+                    t: &mut t,
+                    reward: &mut reward,
+                    terminated: &mut terminated,
+                    truncated: &mut truncated,
+                    reason: &mut reason,
+                    final_obs: &mut final_obs,
+                    final_z1: &mut final_z1,
+                    final_t: &mut final_t,
+                },
+            )
+        })
+        .map_err(|e| usv_error_to_py(py, e))?;
+        Ok((
+            rows(py, obs, OBS_DIM)?,
+            rows(py, z1, 3)?,
+            Array1::from_vec(t).into_pyarray(py),
+            Array1::from_vec(reward).into_pyarray(py),
+            Array1::from_vec(terminated).into_pyarray(py),
+            Array1::from_vec(truncated).into_pyarray(py),
+            Array1::from_vec(reason).into_pyarray(py),
+            rows(py, final_obs, OBS_DIM)?,
+            rows(py, final_z1, 3)?,
+            Array1::from_vec(final_t).into_pyarray(py),
+        ))
+    }
+
+    /// `(count, length (s))` of the RK4 substeps of one decision period.
+    #[getter]
+    fn substeps(&self) -> (u64, f64) {
+        self.inner.substeps()
+    }
+    /// `(n, 6)`: `[x, y, psi, u, v, r]` of each sub-environment.
+    #[getter]
+    fn state<'py>(&self, py: Python<'py>) -> PyResult<F64Rows<'py>> {
+        let v: Vec<f64> = self
+            .inner
+            .plants()
+            .iter()
+            .flat_map(|p| p.state().as_slice().to_vec())
+            .collect();
+        rows(py, v, 6)
+    }
+    /// `(n,)`: steps of each running episode.
+    #[getter]
+    fn elapsed<'py>(&self, py: Python<'py>) -> Bound<'py, PyArray1<u64>> {
+        Array1::from_iter(self.inner.elapsed()).into_pyarray(py)
+    }
+}
+
+impl TaskBatch {
+    fn times<'py>(&self, py: Python<'py>) -> F64Col<'py> {
+        Array1::from_iter(self.inner.plants().iter().map(|p| p.t())).into_pyarray(py)
+    }
+}
+
+/// The `(n, 3)` rows of a float32 or float64 array.
+fn action_rows(py: Python<'_>, a: &Bound<'_, PyAny>, n: usize) -> PyResult<Vec<Vector3<f64>>> {
+    let shape_error = |shape: (usize, usize)| {
+        invalid(
+            py,
+            "actions",
+            &format!("array of shape {shape:?}"),
+            &format!("must have shape ({n}, 3)"),
+        )
+    };
+    if let Ok(a) = a.extract::<PyReadonlyArray2<'_, f32>>() {
+        let a = a.as_array();
+        if a.dim() != (n, 3) {
+            return Err(shape_error(a.dim()));
+        }
+        return Ok(a
+            .rows()
+            .into_iter()
+            .map(|r| Vector3::new(r[0].into(), r[1].into(), r[2].into()))
+            .collect());
+    }
+    match a.extract::<PyReadonlyArray2<'_, f64>>() {
+        Ok(a) => {
+            let a = a.as_array();
+            if a.dim() != (n, 3) {
+                return Err(shape_error(a.dim()));
+            }
+            Ok(a.rows().into_iter().map(|r| Vector3::new(r[0], r[1], r[2])).collect())
+        }
+        Err(_) => Err(invalid(
+            py,
+            "actions",
+            &crate::plant::short_repr(a),
+            "must be a float32 or float64 array of shape (n, 3)",
+        )),
+    }
+}
+
+fn rows<T: numpy::Element>(py: Python<'_>, v: Vec<T>, width: usize) -> PyResult<Bound<'_, PyArray2<T>>> {
+    let n = v.len() / width;
+    Array2::from_shape_vec((n, width), v)
+        .map(|a| a.into_pyarray(py))
+        .map_err(|e| pyo3::exceptions::PyRuntimeError::new_err(format!("array shape: {e}")))
+}
