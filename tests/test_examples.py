@@ -27,7 +27,7 @@ def rows(path: Path) -> list[dict[str, str]]:
 
 
 def test_every_example_is_tested() -> None:
-    tested = {"monte_carlo.py", "sweep_heatmap.py", "animation.py"}
+    tested = {"monte_carlo.py", "sweep_heatmap.py", "animation.py", "ppo_tracking.py"}
     assert {p.name for p in EXAMPLES.glob("*.py")} == tested
 
 
@@ -56,3 +56,13 @@ def test_animation(tmp_path: Path, name: str) -> None:
     assert "11 frames" in out
     with Image.open(tmp_path / name) as im:
         assert im.n_frames == 11
+
+
+def test_ppo_tracking(tmp_path: Path) -> None:
+    pytest.importorskip("stable_baselines3")  # extra [sb3]: it brings torch
+    out = run("ppo_tracking.py", "--steps", "4096", "--envs", "8", "--eval", "2", "--out", "ppo", cwd=tmp_path)
+    assert "evaluation over 2 seeded episodes" in out and "BLF law" in out
+    table = rows(tmp_path / "ppo" / "ppo_learning.csv")
+    assert table and {"timesteps", "mean_return"} <= set(table[0])
+    with Image.open(tmp_path / "ppo" / "ppo_learning.png") as im:
+        assert im.format == "PNG"

@@ -15,6 +15,7 @@ __all__ = [
     "Plant",
     "PlantBatch",
     "RefSample",
+    "TaskBatch",
     "Reference",
     "_bench_rust_batch",
     "_panic_for_test",
@@ -25,6 +26,7 @@ __all__ = [
     "simulate",
     "simulate_many",
     "simulate_with",
+    "task_reward",
     "validate",
     "vessel_preset",
 ]
@@ -86,15 +88,44 @@ class Plant:
     @property
     def disturbance(self) -> _F: ...
 
+_F32 = npt.NDArray[np.float32]
+_B = npt.NDArray[np.bool_]
+
+@final
+class TaskBatch:
+    def __new__(
+        cls,
+        spec: Any,
+        n: int,
+        control_dt: float,
+        max_steps: int,
+        terminate_on_constraint: bool,
+        init_noise: list[float],
+        randomize_disturbance: bool,
+        nu_limit: list[float],
+        action_cost: float,
+        termination_penalty: float,
+        same_step: bool,
+    ) -> TaskBatch: ...
+    def reset(self, mask: _B, seeds: npt.NDArray[np.uint64], seeded: _B) -> tuple[_F32, _F, _F]: ...
+    def step(
+        self, actions: npt.NDArray[Any]
+    ) -> tuple[_F32, _F, _F, _F, _B, _B, npt.NDArray[np.uint8], _F32, _F, _F]: ...
+    @property
+    def substeps(self) -> tuple[int, float]: ...
+    @property
+    def state(self) -> _F: ...
+    @property
+    def elapsed(self) -> npt.NDArray[np.uint64]: ...
+
+def task_reward(spec: Any, z1: _F, actions: _F, action_cost: float) -> tuple[_F, _B]: ...
+
 @final
 class PlantBatch:
     def __new__(cls, spec: Any, seeds: list[int], threads: int = 1) -> PlantBatch: ...
     def __len__(self) -> int: ...
     def reset(self, index: list[int], eta: _F, nu: _F, t0: _F, seeds: list[int] | None = None) -> None: ...
     def step(self, taus: _F, dt: float) -> _F: ...
-    def set_task(self, action_cost: float, constraint_penalty: float) -> None: ...
-    def task_observe(self) -> tuple[npt.NDArray[np.float32], _F]: ...
-    def task_step(self, actions: _F, dt: float) -> tuple[npt.NDArray[np.float32], _F, npt.NDArray[np.bool_], _F]: ...
     @property
     def state(self) -> _F: ...
     @property

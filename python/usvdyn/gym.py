@@ -90,7 +90,7 @@ from .scenario import (
     _TimeReference,
 )
 
-__all__ = ["CONFIGS", "REASONS", "TrackingEnv", "TrackingVectorEnv", "tracking_scenario"]
+__all__ = ["CONFIGS", "REASONS", "TrackingEnv", "TrackingVectorEnv", "tracking_reward", "tracking_scenario"]
 
 F32 = npt.NDArray[np.float32]
 F64 = npt.NDArray[np.float64]
@@ -127,6 +127,23 @@ def tracking_scenario(config: str = "cs2") -> Scenario:
         initial=Initial(eta=(radius, 0.0, np.pi / 2), nu=(radius * omega, 0.0, omega)),
         controller=BacksteppingController(b1=(1.0, 1.0, 0.8), b2=(2.0, 2.0, 2.0)),
     )
+
+
+def tracking_reward(
+    scenario: Scenario, z1: npt.ArrayLike, actions: npt.ArrayLike, action_cost: float = 0.1
+) -> tuple[F64, npt.NDArray[np.bool_]]:
+    """The environments' per-step reward (module docs; the core's own function) and the flag
+    ``any |z1_i| >= b1_i`` for rows of ``z1`` (m, m, rad) and actions ``a = tau / tau_max``
+    (``(k, 3)`` each), with the scenario's ``b1`` and ``tau_max``: to score any controller's run
+    (e.g. the BLF law's) on the same scale as an agent."""
+    if not isinstance(scenario, Scenario):
+        raise bad("scenario", scenario, "must be a usvdyn.Scenario")
+    z = np.ascontiguousarray(z1, dtype=np.float64)
+    a = np.ascontiguousarray(actions, dtype=np.float64)
+    for name, v in (("z1", z), ("actions", a)):
+        if v.ndim != 2 or v.shape[1] != 3:
+            raise bad(name, f"array of shape {v.shape}", "must have shape (k, 3)")
+    return _core.task_reward(scenario._to_core(), z, a, as_float("action_cost", action_cost))
 
 
 class _Settings:
@@ -263,6 +280,11 @@ class TrackingEnv(gymnasium.Env[Any, Any]):
         info = {"t": float(t[0]), "z1": z1[0], "reason": str(REASONS[reason[0]])}
         return obs[0], float(reward[0]), terminated, truncated, info
 
+    @property
+    def state(self) -> F64:
+        """The plant's ``[x, y, psi, u, v, r]`` now (a copy)."""
+        return self._core.state[0]
+
 
 class TrackingVectorEnv(VectorEnv[Any, Any, Any]):
     """``num_envs`` tracking environments in one core batch, autoreset in the core
@@ -307,6 +329,11 @@ class TrackingVectorEnv(VectorEnv[Any, Any, Any]):
         self.action_space = gymnasium.vector.utils.batch_space(self.single_action_space, self.num_envs)
         self._seeded = np.zeros(self.num_envs, dtype=np.bool_)
         self._ready = False
+
+    @property
+    def state(self) -> F64:
+        """``(num_envs, 6)``: each plant's ``[x, y, psi, u, v, r]`` now (a copy)."""
+        return self._core.state
 
     def _seeds(self, seed: int | Sequence[int | None] | None) -> tuple[npt.NDArray[np.uint64], npt.NDArray[np.bool_]]:
         """``(seeds, given)``: one seed per sub-environment and whether it restarts its stream."""

@@ -420,7 +420,7 @@ mod _core {
     #[pymodule_export]
     use super::reference::Reference;
     #[pymodule_export]
-    use super::task::TaskBatch;
+    use super::task::{task_reward, TaskBatch};
 
     #[pymodule_export]
     const VERSION: &str = env!("CARGO_PKG_VERSION");

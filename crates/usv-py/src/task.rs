@@ -185,6 +185,38 @@ impl TaskBatch {
     }
 }
 
+/// The task's reward and constraint flag for rows of `z1` and actions (`(k, 3)` each), with the
+/// scenario's `tau_max` and `b1`: to score any controller's run on the environments' scale.
+#[pyfunction]
+pub fn task_reward<'py>(
+    py: Python<'py>,
+    spec: &Bound<'py, PyAny>,
+    z1: PyReadonlyArray2<'py, f64>,
+    actions: PyReadonlyArray2<'py, f64>,
+    action_cost: f64,
+) -> PyResult<(F64Col<'py>, BoolCol<'py>)> {
+    let spec = parse_spec(py, spec, "scenario")?;
+    let (b1, _) = spec.monitor_bounds();
+    let task =
+        TrackingTask::new(spec.saturation.tau_max.into(), b1, action_cost, 0.0).map_err(|e| usv_error_to_py(py, e))?;
+    let (z1, a) = (z1.as_array(), actions.as_array());
+    if z1.ncols() != 3 || a.dim() != z1.dim() {
+        return Err(invalid(
+            py,
+            "actions",
+            &format!("arrays of shapes {:?} and {:?}", z1.dim(), a.dim()),
+            "z1 and actions must both have shape (k, 3)",
+        ));
+    }
+    let (mut reward, mut outside) = (Vec::with_capacity(z1.nrows()), Vec::with_capacity(z1.nrows()));
+    for (z, a) in z1.rows().into_iter().zip(a.rows()) {
+        let (r, o) = task.reward(&Vector3::new(z[0], z[1], z[2]), &Vector3::new(a[0], a[1], a[2]));
+        reward.push(r);
+        outside.push(o);
+    }
+    Ok((Array1::from_vec(reward).into_pyarray(py), Array1::from_vec(outside).into_pyarray(py)))
+}
+
 impl TaskBatch {
     fn times<'py>(&self, py: Python<'py>) -> F64Col<'py> {
         Array1::from_iter(self.inner.plants().iter().map(|p| p.t())).into_pyarray(py)

@@ -16,5 +16,6 @@ mod plant;
 mod properties;
 mod same_answer;
 mod sea;
+mod task_batch;
 mod vessel;
 mod waypoints;

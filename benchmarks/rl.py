@@ -1,0 +1,114 @@
+"""RL throughput in the hard regime: many sub-environments, random actions, short episodes.
+
+Side by side in one process (ratios are what this machine can compare; the absolute rates move
+with the load of a shared machine):
+
+1. ``usvdyn.gym.TrackingVectorEnv`` (one core batch, autoreset in Rust) against gymnasium's
+   ``SyncVectorEnv`` over ``TrackingEnv``, on the default task (CyberShip II, 4 substeps of 0.05 s
+   per 0.2-s decision), random actions drawn beforehand, in two regimes: the default termination
+   (random actions leave ``b1`` after ~30 steps) and ``terminate_on_constraint=False`` with
+   ``max_episode_steps=50`` (every episode 50 steps).
+2. With stable-baselines3 installed: PPO's rollout collection (``collect_rollouts``: policy
+   forward pass + env steps) through ``usvdyn.sb3.TrackingVecEnv`` against SB3's ``DummyVecEnv``
+   over ``TrackingEnv``.
+
+    python benchmarks/rl.py                  # --envs 1024 --steps 400 --repeat 3
+"""
+
+from __future__ import annotations
+
+import argparse
+import time
+from collections.abc import Callable
+
+import numpy as np
+from gymnasium.vector import SyncVectorEnv
+
+from usvdyn.gym import TrackingEnv, TrackingVectorEnv
+
+
+def best(f: Callable[[], float], repeat: int) -> float:
+    return min(f() for _ in range(repeat))
+
+
+def gym_rate(make: Callable[[], object], n: int, steps: int, repeat: int) -> tuple[float, float]:
+    """(env-steps/s, mean episode length) over ``steps`` steps of random actions."""
+    rng = np.random.default_rng(0)
+    actions = rng.uniform(-1, 1, (steps, n, 3)).astype(np.float32)
+    env = make()
+    ends = [0]
+
+    def once() -> float:
+        env.reset(seed=0)  # type: ignore[attr-defined]
+        ends[0] = 0
+        t0 = time.perf_counter()
+        for a in actions:
+            _, _, term, trunc, _ = env.step(a)  # type: ignore[attr-defined]
+            ends[0] += int(np.count_nonzero(term | trunc))
+        return time.perf_counter() - t0
+
+    s = best(once, repeat)
+    return n * steps / s, n * steps / max(ends[0], 1)
+
+
+def rollout_rate(vec_env: object, n_steps: int, repeat: int) -> float:
+    """env-steps/s of PPO's ``collect_rollouts`` (policy forward pass included)."""
+    from stable_baselines3 import PPO
+
+    model = PPO("MlpPolicy", vec_env, n_steps=n_steps, batch_size=64, seed=0, device="cpu")
+    _, callback = model._setup_learn(total_timesteps=10**9)
+    callback.on_training_start(locals(), globals())
+
+    def once() -> float:
+        t0 = time.perf_counter()
+        model.collect_rollouts(model.env, callback, model.rollout_buffer, n_rollout_steps=n_steps)
+        return time.perf_counter() - t0
+
+    return model.n_envs * n_steps / best(once, repeat)
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--envs", type=int, default=1024)
+    ap.add_argument("--steps", type=int, default=400, help="steps of the vector env per measurement")
+    ap.add_argument("--sync-steps", type=int, default=20, help="steps of SyncVectorEnv (it is slow)")
+    ap.add_argument("--repeat", type=int, default=3, help="best of")
+    ap.add_argument("--sb3-envs", type=int, default=16)
+    ap.add_argument("--no-sb3", action="store_true")
+    args = ap.parse_args()
+    n = args.envs
+    regimes = {
+        "default termination": {},
+        "every episode 50 steps": {"terminate_on_constraint": False, "max_episode_steps": 50},
+    }
+    print(f"{n} sub-environments, random actions, best of {args.repeat}")
+    print(f"{'regime':26s} {'mean episode':>12s} {'vector env/s':>13s} {'SyncVectorEnv/s':>16s} {'ratio':>7s}")
+    for name, kw in regimes.items():
+        fast, length = gym_rate(lambda kw=kw: TrackingVectorEnv(n, **kw), n, args.steps, args.repeat)  # type: ignore[misc]
+        slow, _ = gym_rate(
+            lambda kw=kw: SyncVectorEnv([lambda: TrackingEnv(**kw) for _ in range(n)]),  # type: ignore[misc]
+            n,
+            args.sync_steps,
+            args.repeat,
+        )
+        print(f"{name:26s} {length:10.1f} st {fast:13.3g} {slow:16.3g} {fast / slow:6.0f}x")
+    if args.no_sb3:
+        return
+    try:
+        import torch
+        from stable_baselines3.common.vec_env import DummyVecEnv
+
+        from usvdyn.sb3 import TrackingVecEnv
+    except ImportError:
+        print("stable-baselines3 not installed: no rollout comparison")
+        return
+    torch.set_num_threads(1)
+    k = args.sb3_envs
+    ours = rollout_rate(TrackingVecEnv(k), 256, args.repeat)
+    dummy = rollout_rate(DummyVecEnv([lambda: TrackingEnv() for _ in range(k)]), 256, args.repeat)
+    print(f"SB3 PPO collect_rollouts, {k} envs x 256 steps, torch 1 thread:")
+    print(f"  usvdyn.sb3.TrackingVecEnv {ours:9.3g} env-steps/s, DummyVecEnv {dummy:9.3g}: {ours / dummy:.1f}x")
+
+
+if __name__ == "__main__":
+    main()
