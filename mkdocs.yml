@@ -58,6 +58,7 @@ nav:
       - Monte Carlo, sweeps and Dask: guide/many-runs.md
       - Waypoints and line-of-sight: guide/waypoints.md
       - Your own controller, stepping, RL: guide/open-loop.md
+      - Reinforcement learning: guide/rl.md
       - The Rust crate: guide/rust.md
       - Choices the paper leaves open: guide/choices.md
       - Development loop: guide/development.md
@@ -67,5 +68,6 @@ nav:
       - Results: api/run.md
       - Figures: api/plot.md
       - Plant and batches: api/plant.md
+      - RL environments: api/gym.md
       - Errors: api/errors.md
   - About these docs: about.md

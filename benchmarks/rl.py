@@ -4,7 +4,7 @@ Side by side in one process (ratios are what this machine can compare; the absol
 with the load of a shared machine):
 
 1. ``usvdyn.gym.TrackingVectorEnv`` (one core batch, autoreset in Rust) against gymnasium's
-   ``SyncVectorEnv`` over ``TrackingEnv``, on the default task (CyberShip II, 4 substeps of 0.05 s
+   ``SyncVectorEnv`` over ``TrackingEnv``, on the default task (CyberShip II, 2 RK4 substeps of 0.1 s
    per 0.2-s decision), random actions drawn beforehand, in two regimes: the default termination
    (random actions leave ``b1`` after ~30 steps) and ``terminate_on_constraint=False`` with
    ``max_episode_steps=50`` (every episode 50 steps).

@@ -10,8 +10,8 @@ Writes ``OUT/ppo_learning.csv`` (timesteps, mean return of the episodes that end
 row) and ``OUT/ppo_learning.png`` (that curve against the mean return of the zero action and of
 the BLF law on the same evaluation episodes), and prints the evaluation table.
 
-The BLF law (corrected eps/delta sign, evaluated continuously at the task's ``dt``: no decision
-period, an upper reference rather than a rival) runs closed loop from each evaluation episode's
+The BLF law (corrected eps/delta sign, evaluated continuously, integrated at ``dt = 0.01``: no
+decision period, a reference rather than a rival) runs closed loop from each evaluation episode's
 initial state; its run is scored with :func:`usvdyn.gym.tracking_reward` at the decision instants,
 ending where the agent's episode would (``|z1_i| >= b1_i``).
 
@@ -23,6 +23,7 @@ from __future__ import annotations
 import argparse
 import csv
 import dataclasses
+import itertools
 import os
 import time
 from pathlib import Path
@@ -71,12 +72,10 @@ def blf_return(env: TrackingEnv, x0: np.ndarray) -> float:
     """The BLF law's closed-loop run from ``x0``, scored as the agent's episode would be."""
     s = env.scenario
     law = dataclasses.replace(s.controller, eps_delta_sign="corrected")
-    every = round(env.control_dt / s.dt)
-    run = usvdyn.simulate(
-        dataclasses.replace(
-            s, controller=law, record_every=every, initial=usvdyn.Initial(eta=tuple(x0[:3]), nu=tuple(x0[3:]))
-        )
-    )
+    dt = 0.01  # the law's own integration step (its gains are stiff for the task's dt = 0.1)
+    every = round(env.control_dt / dt)
+    initial = usvdyn.Initial(eta=tuple(x0[:3]), nu=tuple(x0[3:]))
+    run = usvdyn.simulate(dataclasses.replace(s, controller=law, dt=dt, record_every=every, initial=initial))
     k = env.max_episode_steps
     z1, a = run.z1[1 : k + 1], run.tau_sat[1 : k + 1] / np.array(s.saturation.tau_max)
     r, outside = tracking_reward(s, z1, a)
@@ -118,7 +117,7 @@ def main() -> None:
     rets = np.array([p[1] for p in cb.points])
     edges = np.linspace(0, args.steps, 41)
     rows = []
-    for lo, hi in zip(edges[:-1], edges[1:], strict=True):
+    for lo, hi in itertools.pairwise(edges):
         sel = (steps > lo) & (steps <= hi)
         if sel.any():
             rows.append((int(hi), float(rets[sel].mean())))
@@ -138,8 +137,10 @@ def main() -> None:
     fig.tight_layout()
     fig.savefig(out / "ppo_learning.png", dpi=110)
 
-    print(f"PPO {args.steps} timesteps in {train_s:.0f} s ({args.steps / train_s:.0f} steps/s, {os.cpu_count()} cores)")
-    print(f"episodes during training: {len(rets)}; first 10 mean {rets[:10].mean():.1f}, last 10 mean {rets[-10:].mean():.1f}")
+    rate = args.steps / train_s
+    print(f"PPO {args.steps} timesteps in {train_s:.0f} s ({rate:.0f} steps/s, {os.cpu_count()} cores)")
+    first, last = rets[:10].mean(), rets[-10:].mean()
+    print(f"episodes during training: {len(rets)}; first 10 mean {first:.1f}, last 10 mean {last:.1f}")
     print(f"evaluation over {args.eval} seeded episodes (mean return, max 300):")
     for name, v in (("zero action", zero), ("PPO", ppo), ("BLF law", blf)):
         print(f"  {name:12s} {np.mean(v):7.1f}  (min {np.min(v):.1f}, max {np.max(v):.1f})")

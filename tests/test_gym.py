@@ -12,9 +12,10 @@ import pytest
 
 gymnasium = pytest.importorskip("gymnasium")
 
+from gymnasium.vector import AutoresetMode, SyncVectorEnv  # noqa: E402
+
 import usvdyn  # noqa: E402
 import usvdyn.gym  # noqa: E402
-from gymnasium.vector import AutoresetMode, SyncVectorEnv  # noqa: E402
 from usvdyn.gym import REASONS, TrackingEnv, TrackingVectorEnv, tracking_scenario  # noqa: E402
 
 CS2 = tracking_scenario("cs2")
@@ -49,7 +50,7 @@ def test_the_default_is_cyberShip_ii_with_cs2_limits_and_the_paper_is_one_option
     env = TrackingEnv()
     assert env.scenario.vessel == usvdyn.Vessel.skjetne2004()
     assert env.scenario.saturation.tau_max == (4.0, 4.0, 2.5)
-    assert env.control_dt == 0.2 and env._core.substeps == (4, 0.05)
+    assert env.control_dt == 0.2 and env._core.substeps == (2, 0.1)
     assert env.max_episode_steps == 300
     # Damped on every axis (the paper's printed set is anti-damped in sway and yaw).
     assert min(usvdyn.Vessel.skjetne2004().dissipativity()["min_diag"]) > 0
@@ -157,7 +158,7 @@ def test_the_paper_vessel_at_a_coarse_step_ends_episodes_instead_of_raising() ->
     rng = np.random.default_rng(1)
     reasons: set[str] = set()
     for _ in range(400):
-        obs, r, term, trunc, info = vec.step(rng.uniform(-1, 1, (32, 3)).astype(np.float32))
+        obs, r, term, _, info = vec.step(rng.uniform(-1, 1, (32, 3)).astype(np.float32))
         assert np.all(np.isfinite(obs)) and np.all(np.isfinite(r))
         reasons |= set(info["reason"][term])
     assert reasons and reasons <= {"diverged", "non_finite"}, reasons
@@ -190,7 +191,7 @@ def test_a_million_random_steps_over_the_configurations_users_pick_never_raise()
         vec.reset(seed=7)
         rng = np.random.default_rng(0)
         for _ in range(steps):
-            obs, r, term, trunc, info = vec.step(rng.uniform(-1, 1, (n, 3)).astype(np.float32))
+            obs, r, term, _, info = vec.step(rng.uniform(-1, 1, (n, 3)).astype(np.float32))
             assert np.all(np.isfinite(obs)) and np.all(np.isfinite(r))
             for reason in info["reason"][term]:
                 ended[reason] += 1

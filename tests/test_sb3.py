@@ -10,9 +10,10 @@ import pytest
 pytest.importorskip("gymnasium")
 sb3 = pytest.importorskip("stable_baselines3")
 
-import usvdyn  # noqa: E402
 from stable_baselines3.common.env_checker import check_env  # noqa: E402
 from stable_baselines3.common.vec_env import DummyVecEnv, VecMonitor  # noqa: E402
+
+import usvdyn  # noqa: E402
 from usvdyn.gym import TrackingEnv  # noqa: E402
 from usvdyn.sb3 import TrackingVecEnv  # noqa: E402
 

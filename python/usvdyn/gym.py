@@ -20,8 +20,10 @@ same Rust code as every simulation) along the scenario's time reference. The cor
 model of Skjetne, Smogeli and Fossen (2004) (``Vessel.skjetne2004()``, 1:70 model ship, 23.8 kg)
 with ``tau_max = (4 N, 4 N, 2.5 N m)``, the symmetric part of the colav-simulator's CS2 limits
 ``X in [-4, 8] N, Y in [-4, 4] N, N in [-2.5, 2.5] N m`` (to be replaced by the CS2 actuator
-envelope, issue 20), on a circle of radius 3 m at 0.3 m/s, ``dt = 0.05`` s, ``control_dt =
-0.2`` s, 60-s episodes (300 decisions), termination bounds ``b1 = (1 m, 1 m, 0.8 rad)``.
+envelope, issue 20), on a circle of radius 3 m at 0.3 m/s, ``control_dt = 0.2`` s integrated in two RK4 substeps
+(``dt = 0.1`` s: over a 60-s episode of random actions it stays within 0.11 mm and 1.3e-5 rad of
+a 1-ms integration), 60-s episodes (300 decisions), termination bounds ``b1 = (1 m, 1 m, 0.8
+rad)``.
 ``config="paper"`` is :meth:`usvdyn.Scenario.paper` (the paper's vessel, ``tau_max = (300, 350,
 350)``, reference (21)-(22), ``b1``, ``dt = 1e-3``) with ``control_dt = 0.05`` s.
 
@@ -119,7 +121,7 @@ def tracking_scenario(config: str = "cs2") -> Scenario:
     return Scenario(
         name="cs2-circle",
         duration=60.0,
-        dt=0.05,
+        dt=0.1,  # RK4 within 0.11 mm of dt = 1e-3 over 60 s of random actions (module docs)
         vessel=Vessel.skjetne2004(),
         saturation=Saturation(tau_max=CS2_TAU_MAX),
         reference=CircleReference(center=(0.0, 0.0), radius=radius, omega=omega),
@@ -283,7 +285,8 @@ class TrackingEnv(gymnasium.Env[Any, Any]):
     @property
     def state(self) -> F64:
         """The plant's ``[x, y, psi, u, v, r]`` now (a copy)."""
-        return self._core.state[0]
+        state: F64 = self._core.state[0]
+        return state
 
 
 class TrackingVectorEnv(VectorEnv[Any, Any, Any]):
@@ -340,17 +343,20 @@ class TrackingVectorEnv(VectorEnv[Any, Any, Any]):
         n = self.num_envs
         if seed is None:
             return np.zeros(n, dtype=np.uint64), np.zeros(n, dtype=np.bool_)
-        if isinstance(seed, (int, np.integer)) and not isinstance(seed, (bool, np.bool_)):
+        if isinstance(seed, (bool, np.bool_)):
+            raise bad("seed", seed, "must be None, an int or one int-or-None per sub-environment")
+        if isinstance(seed, (int, np.integer)):
             first = _seed("seed", seed)
             if first + n - 1 >= 2**64:
                 raise bad("seed", seed, f"seed + num_envs - 1 must be < 2**64 (num_envs = {n})")
             return np.arange(n, dtype=np.uint64) + np.uint64(first), np.ones(n, dtype=np.bool_)
         if isinstance(seed, (str, bytes)) or not hasattr(seed, "__len__"):
             raise bad("seed", seed, "must be None, an int or one int-or-None per sub-environment")
-        if len(seed) != n:
-            raise bad("seed", f"{len(seed)} seeds", f"must be one int or one seed per sub-environment ({n})")
-        given = np.array([s is not None for s in seed], dtype=np.bool_)
-        seeds = np.array([0 if s is None else _seed(f"seed[{i}]", s) for i, s in enumerate(seed)], dtype=np.uint64)
+        listed: list[Any] = list(seed)
+        if len(listed) != n:
+            raise bad("seed", f"{len(listed)} seeds", f"must be one int or one seed per sub-environment ({n})")
+        given = np.array([s is not None for s in listed], dtype=np.bool_)
+        seeds = np.array([0 if s is None else _seed(f"seed[{i}]", s) for i, s in enumerate(listed)], dtype=np.uint64)
         return seeds, given
 
     def reset(

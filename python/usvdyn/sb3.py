@@ -37,7 +37,7 @@ from .scenario import Scenario
 __all__ = ["TrackingVecEnv"]
 
 
-class TrackingVecEnv(VecEnv):  # type: ignore[misc]  # SB3 is untyped to mypy where not installed
+class TrackingVecEnv(VecEnv):  # type: ignore[misc,unused-ignore]  # VecEnv is Any where SB3 is absent
     """``num_envs`` tracking environments for stable-baselines3; the keyword arguments are
     :class:`usvdyn.gym.TrackingEnv`'s (``config``, ``control_dt``, ``action_cost``, ...)."""
 
@@ -63,7 +63,9 @@ class TrackingVecEnv(VecEnv):  # type: ignore[misc]  # SB3 is untyped to mypy wh
     def step_async(self, actions: npt.NDArray[Any]) -> None:
         self._actions = np.asarray(actions)
 
-    def step_wait(self) -> tuple[npt.NDArray[np.float32], npt.NDArray[np.float32], npt.NDArray[np.bool_], list[dict[str, Any]]]:
+    def step_wait(
+        self,
+    ) -> tuple[npt.NDArray[np.float32], npt.NDArray[np.float32], npt.NDArray[np.bool_], list[dict[str, Any]]]:
         if self._actions is None:
             from .errors import StateError
 
@@ -86,14 +88,14 @@ class TrackingVecEnv(VecEnv):  # type: ignore[misc]  # SB3 is untyped to mypy wh
     def close(self) -> None:
         """Nothing to release (the core batch is freed with the object)."""
 
-    def _indices(self, indices: None | int | Iterable[int]) -> list[int]:
+    def _indices(self, indices: int | Iterable[int] | None) -> list[int]:
         if indices is None:
             return list(range(self.num_envs))
         if isinstance(indices, (int, np.integer)):
             return [int(indices)]
         return [int(i) for i in indices]
 
-    def get_attr(self, attr_name: str, indices: None | int | Iterable[int] = None) -> list[Any]:
+    def get_attr(self, attr_name: str, indices: int | Iterable[int] | None = None) -> list[Any]:
         """The attribute of the (identical) sub-environments: ``render_mode``, ``scenario``,
         ``control_dt``, ``max_episode_steps``, ``observation_space``, ``action_space``."""
         shared = {
@@ -108,13 +110,13 @@ class TrackingVecEnv(VecEnv):  # type: ignore[misc]  # SB3 is untyped to mypy wh
             raise AttributeError(f"TrackingVecEnv sub-environments have no attribute {attr_name!r}")
         return [shared[attr_name] for _ in self._indices(indices)]
 
-    def set_attr(self, attr_name: str, value: Any, indices: None | int | Iterable[int] = None) -> None:
+    def set_attr(self, attr_name: str, value: Any, indices: int | Iterable[int] | None = None) -> None:
         raise bad("attr_name", attr_name, "the sub-environments share one core batch: build a new TrackingVecEnv")
 
     def env_method(
-        self, method_name: str, *method_args: Any, indices: None | int | Iterable[int] = None, **method_kwargs: Any
+        self, method_name: str, *method_args: Any, indices: int | Iterable[int] | None = None, **method_kwargs: Any
     ) -> list[Any]:
         raise bad("method_name", method_name, "the sub-environments share one core batch and have no methods")
 
-    def env_is_wrapped(self, wrapper_class: type[Any], indices: None | int | Iterable[int] = None) -> list[bool]:
+    def env_is_wrapped(self, wrapper_class: type[Any], indices: int | Iterable[int] | None = None) -> list[bool]:
         return [False for _ in self._indices(indices)]
