@@ -92,8 +92,9 @@ def vector_env(n: int, steps: int, repeat: int) -> tuple[float, float]:
     from usvdyn.gym import TrackingEnv, TrackingVectorEnv
 
     sc = usvdyn.Scenario.paper(dt=0.05, duration=1e4, vessel=usvdyn.Vessel.skjetne2004())
-    sync = gymnasium.vector.SyncVectorEnv([lambda: TrackingEnv(sc, terminate_on_constraint=False) for _ in range(n)])
-    vec = TrackingVectorEnv(n, sc, terminate_on_constraint=False, threads=1)
+    kw: dict[str, Any] = {"terminate_on_constraint": False, "control_dt": sc.dt}  # one RK4 step per action
+    sync = gymnasium.vector.SyncVectorEnv([lambda: TrackingEnv(sc, **kw) for _ in range(n)])
+    vec = TrackingVectorEnv(n, sc, **kw)
     a = np.zeros((n, 3), dtype=np.float32)
 
     def run(env: Any, k: int) -> Callable[[], None]:

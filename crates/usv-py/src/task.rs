@@ -214,7 +214,10 @@ pub fn task_reward<'py>(
         reward.push(r);
         outside.push(o);
     }
-    Ok((Array1::from_vec(reward).into_pyarray(py), Array1::from_vec(outside).into_pyarray(py)))
+    Ok((
+        Array1::from_vec(reward).into_pyarray(py),
+        Array1::from_vec(outside).into_pyarray(py),
+    ))
 }
 
 impl TaskBatch {

@@ -89,20 +89,27 @@ fn a_sub_environment_is_the_same_alone_and_in_a_batch_in_both_autoreset_modes() 
         let n = 5;
         let mut many = batch(&spec, n, options(mode, true));
         let mut alone: Vec<TaskBatch> = (0..n).map(|_| batch(&spec, 1, options(mode, true))).collect();
-        for i in 0..n {
+        for (i, one) in alone.iter_mut().enumerate() {
             many.reset(i, Some(100 + i as u64)).unwrap();
-            alone[i].reset(0, Some(100 + i as u64)).unwrap();
+            one.reset(0, Some(100 + i as u64)).unwrap();
         }
         let (mut out, mut one) = (Out::new(n), Out::new(1));
         let mut ended = 0;
         for k in 0..120 {
             let acts: Vec<Vector3<f64>> = (0..n).map(|i| action(k, i)).collect();
             many.step(&acts, out.buffers()).unwrap();
-            for i in 0..n {
-                alone[i].step(&acts[i..=i], one.buffers()).unwrap();
-                assert_eq!(&out.obs[i * OBS_DIM..(i + 1) * OBS_DIM], &one.obs[..], "{mode:?} step {k} env {i}");
+            for (i, env) in alone.iter_mut().enumerate() {
+                env.step(&acts[i..=i], one.buffers()).unwrap();
+                assert_eq!(
+                    &out.obs[i * OBS_DIM..(i + 1) * OBS_DIM],
+                    &one.obs[..],
+                    "{mode:?} step {k} env {i}"
+                );
                 assert_eq!(out.reward[i].to_bits(), one.reward[0].to_bits());
-                assert_eq!((out.terminated[i], out.truncated[i]), (one.terminated[0], one.truncated[0]));
+                assert_eq!(
+                    (out.terminated[i], out.truncated[i]),
+                    (one.terminated[0], one.truncated[0])
+                );
                 if mode == Autoreset::SameStep && (one.terminated[0] || one.truncated[0]) {
                     assert_eq!(&out.final_obs[i * OBS_DIM..(i + 1) * OBS_DIM], &one.final_obs[..]);
                 }
@@ -131,7 +138,10 @@ fn next_step_resets_after_the_end_and_same_step_in_it() {
     assert_eq!(b.t[0], 0.0, "and returns the new episode's first");
     // NEXT_STEP: the next step resets, ignores the action and returns reward 0.
     next.step(&[Vector3::repeat(1.0)], a.buffers()).unwrap();
-    assert_eq!((a.t[0], a.reward[0], a.terminated[0], a.truncated[0]), (0.0, 0.0, false, false));
+    assert_eq!(
+        (a.t[0], a.reward[0], a.terminated[0], a.truncated[0]),
+        (0.0, 0.0, false, false)
+    );
     assert_eq!(a.obs, b.obs, "both start episode 1 of seed 3 at the same state");
     assert_eq!(next.elapsed().next(), Some(0));
 }
@@ -160,8 +170,15 @@ fn an_unstable_plant_ends_episodes_as_diverged_or_non_finite_and_never_fails() {
             assert_eq!(out.terminated[i], out.reason[i] != EndReason::None as u8);
         }
     }
-    assert!(reasons[EndReason::Diverged as usize] + reasons[EndReason::NonFinite as usize] > 0, "{reasons:?}");
-    assert_eq!(reasons[EndReason::Constraint as usize], 0, "constraint termination is off");
+    assert!(
+        reasons[EndReason::Diverged as usize] + reasons[EndReason::NonFinite as usize] > 0,
+        "{reasons:?}"
+    );
+    assert_eq!(
+        reasons[EndReason::Constraint as usize],
+        0,
+        "constraint termination is off"
+    );
 }
 
 #[test]
@@ -174,18 +191,47 @@ fn bad_input_is_refused_with_nothing_changed() {
     b.reset(0, Some(1)).unwrap();
     b.reset(1, Some(2)).unwrap();
     let before: Vec<_> = b.plants().iter().map(|p| *p.state()).collect();
-    let err = b.step(&[Vector3::zeros(), Vector3::new(0.0, f64::NAN, 0.0)], out.buffers()).unwrap_err();
+    let err = b
+        .step(&[Vector3::zeros(), Vector3::new(0.0, f64::NAN, 0.0)], out.buffers())
+        .unwrap_err();
     assert!(err.to_string().contains("action[1, 1]"), "{err}");
-    assert!(b.step(&zero[..1], out.buffers()).is_err(), "one row per sub-environment");
+    assert!(
+        b.step(&zero[..1], out.buffers()).is_err(),
+        "one row per sub-environment"
+    );
     let after: Vec<_> = b.plants().iter().map(|p| *p.state()).collect();
     assert_eq!(before, after);
     assert!(b.reset(2, None).is_err());
     let task = TrackingTask::new(Vector3::repeat(1.0), Vector3::repeat(1.0), 0.1, 0.0).unwrap();
     for (opts, field) in [
-        (EpisodeOptions { control_dt: 0.0, ..options(Autoreset::NextStep, true) }, "control_dt"),
-        (EpisodeOptions { control_dt: 1e9, ..options(Autoreset::NextStep, true) }, "control_dt"),
-        (EpisodeOptions { max_steps: 0, ..options(Autoreset::NextStep, true) }, "max_episode_steps"),
-        (EpisodeOptions { nu_limit: Vector3::new(1.0, -1.0, 1.0), ..options(Autoreset::NextStep, true) }, "nu_limit"),
+        (
+            EpisodeOptions {
+                control_dt: 0.0,
+                ..options(Autoreset::NextStep, true)
+            },
+            "control_dt",
+        ),
+        (
+            EpisodeOptions {
+                control_dt: 1e9,
+                ..options(Autoreset::NextStep, true)
+            },
+            "control_dt",
+        ),
+        (
+            EpisodeOptions {
+                max_steps: 0,
+                ..options(Autoreset::NextStep, true)
+            },
+            "max_episode_steps",
+        ),
+        (
+            EpisodeOptions {
+                nu_limit: Vector3::new(1.0, -1.0, 1.0),
+                ..options(Autoreset::NextStep, true)
+            },
+            "nu_limit",
+        ),
     ] {
         let e = TaskBatch::new(&spec, 1, task, opts).unwrap_err();
         assert!(e.to_string().contains(field), "{e}");
