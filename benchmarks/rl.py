@@ -12,7 +12,7 @@ with the load of a shared machine):
    forward pass + env steps) through ``usvdyn.sb3.TrackingVecEnv`` against SB3's ``DummyVecEnv``
    over ``TrackingEnv``.
 
-    python benchmarks/rl.py                  # --envs 1024 --steps 400 --repeat 3
+    python benchmarks/rl.py     # --envs 1024 --steps 400 --sync-steps 20 --repeat 3 --sb3-envs 16 256
 """
 
 from __future__ import annotations
@@ -73,7 +73,7 @@ def main() -> None:
     ap.add_argument("--steps", type=int, default=400, help="steps of the vector env per measurement")
     ap.add_argument("--sync-steps", type=int, default=20, help="steps of SyncVectorEnv (it is slow)")
     ap.add_argument("--repeat", type=int, default=3, help="best of")
-    ap.add_argument("--sb3-envs", type=int, default=16)
+    ap.add_argument("--sb3-envs", type=int, nargs="+", default=[16, 256])
     ap.add_argument("--no-sb3", action="store_true")
     args = ap.parse_args()
     n = args.envs
@@ -103,11 +103,11 @@ def main() -> None:
         print("stable-baselines3 not installed: no rollout comparison")
         return
     torch.set_num_threads(1)
-    k = args.sb3_envs
-    ours = rollout_rate(TrackingVecEnv(k), 256, args.repeat)
-    dummy = rollout_rate(DummyVecEnv([lambda: TrackingEnv() for _ in range(k)]), 256, args.repeat)
-    print(f"SB3 PPO collect_rollouts, {k} envs x 256 steps, torch 1 thread:")
-    print(f"  usvdyn.sb3.TrackingVecEnv {ours:9.3g} env-steps/s, DummyVecEnv {dummy:9.3g}: {ours / dummy:.1f}x")
+    print("SB3 PPO collect_rollouts (policy forward pass included), 256 steps per env, torch on 1 thread:")
+    for k in args.sb3_envs:
+        ours = rollout_rate(TrackingVecEnv(k), 256, args.repeat)
+        dummy = rollout_rate(DummyVecEnv([lambda: TrackingEnv() for _ in range(k)]), 256, args.repeat)
+        print(f"  {k:5d} envs: TrackingVecEnv {ours:9.3g} env-steps/s, DummyVecEnv {dummy:9.3g}: {ours / dummy:.1f}x")
 
 
 if __name__ == "__main__":

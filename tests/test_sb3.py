@@ -94,9 +94,9 @@ def test_a_short_seeded_ppo_run_improves_on_its_first_rollouts() -> None:
         env = VecMonitor(TrackingVecEnv(16))
         env.seed(0)
         model = PPO("MlpPolicy", env, n_steps=256, batch_size=512, learning_rate=1e-3, seed=0, device="cpu")
-        model.learn(16_384, callback=Returns())
+        model.learn(32_768, callback=Returns())
     finally:
         torch.set_num_threads(threads)
-    # The zero action returns about 30 of at most 300; random actions about 20.
+    # Random actions return about 20 of at most 300, the zero action 32; PPO passes 100 by 32k steps.
     first, last = np.mean(returns[:20]), np.mean(returns[-20:])
-    assert last > first + 15, (first, last)
+    assert last > first + 30, (first, last)
