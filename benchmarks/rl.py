@@ -12,7 +12,7 @@ with the load of a shared machine):
    forward pass + env steps) through ``usvdyn.sb3.TrackingVecEnv`` against SB3's ``DummyVecEnv``
    over ``TrackingEnv``.
 
-    python benchmarks/rl.py     # --envs 1024 --steps 400 --sync-steps 20 --repeat 3 --sb3-envs 16 256
+    python benchmarks/rl.py     # --envs 1024 --steps 400 --sync-steps 20 --repeat 5 --sb3-envs 16 256
 """
 
 from __future__ import annotations
@@ -31,24 +31,34 @@ def best(f: Callable[[], float], repeat: int) -> float:
     return min(f() for _ in range(repeat))
 
 
-def gym_rate(make: Callable[[], object], n: int, steps: int, repeat: int) -> tuple[float, float]:
-    """(env-steps/s, mean episode length) over ``steps`` steps of random actions."""
-    rng = np.random.default_rng(0)
-    actions = rng.uniform(-1, 1, (steps, n, 3)).astype(np.float32)
-    env = make()
-    ends = [0]
+def episode_loop(env: object, actions: np.ndarray) -> Callable[[], tuple[float, int]]:
+    """One timed pass of ``actions`` from ``reset(seed=0)``: (seconds, episodes ended)."""
 
-    def once() -> float:
+    def once() -> tuple[float, int]:
         env.reset(seed=0)  # type: ignore[attr-defined]
-        ends[0] = 0
+        ends = 0
         t0 = time.perf_counter()
         for a in actions:
             _, _, term, trunc, _ = env.step(a)  # type: ignore[attr-defined]
-            ends[0] += int(np.count_nonzero(term | trunc))
-        return time.perf_counter() - t0
+            ends += int(np.count_nonzero(term | trunc))
+        return time.perf_counter() - t0, ends
 
-    s = best(once, repeat)
-    return n * steps / s, n * steps / max(ends[0], 1)
+    return once
+
+
+def gym_rates(kw: dict[str, object], n: int, steps: int, sync_steps: int, repeat: int) -> tuple[float, float, float]:
+    """(vector env-steps/s, SyncVectorEnv env-steps/s, mean episode length): random actions drawn
+    beforehand, the two measured in turns (best of ``repeat`` each) so that load hits both."""
+    rng = np.random.default_rng(0)
+    actions = rng.uniform(-1, 1, (steps, n, 3)).astype(np.float32)
+    fast = episode_loop(TrackingVectorEnv(n, **kw), actions)  # type: ignore[arg-type]
+    slow = episode_loop(SyncVectorEnv([lambda: TrackingEnv(**kw) for _ in range(n)]), actions[:sync_steps])  # type: ignore[arg-type]
+    t_fast = t_slow = float("inf")
+    ends = 0
+    for _ in range(repeat):
+        (t, ends), (u, _) = fast(), slow()
+        t_fast, t_slow = min(t_fast, t), min(t_slow, u)
+    return n * steps / t_fast, n * sync_steps / t_slow, n * steps / max(ends, 1)
 
 
 def rollout_rate(vec_env: object, n_steps: int, repeat: int) -> float:
@@ -72,25 +82,19 @@ def main() -> None:
     ap.add_argument("--envs", type=int, default=1024)
     ap.add_argument("--steps", type=int, default=400, help="steps of the vector env per measurement")
     ap.add_argument("--sync-steps", type=int, default=20, help="steps of SyncVectorEnv (it is slow)")
-    ap.add_argument("--repeat", type=int, default=3, help="best of")
+    ap.add_argument("--repeat", type=int, default=5, help="best of")
     ap.add_argument("--sb3-envs", type=int, nargs="+", default=[16, 256])
     ap.add_argument("--no-sb3", action="store_true")
     args = ap.parse_args()
     n = args.envs
-    regimes = {
+    regimes: dict[str, dict[str, object]] = {
         "default termination": {},
         "every episode 50 steps": {"terminate_on_constraint": False, "max_episode_steps": 50},
     }
     print(f"{n} sub-environments, random actions, best of {args.repeat}")
     print(f"{'regime':26s} {'mean episode':>12s} {'vector env/s':>13s} {'SyncVectorEnv/s':>16s} {'ratio':>7s}")
     for name, kw in regimes.items():
-        fast, length = gym_rate(lambda kw=kw: TrackingVectorEnv(n, **kw), n, args.steps, args.repeat)  # type: ignore[misc]
-        slow, _ = gym_rate(
-            lambda kw=kw: SyncVectorEnv([lambda: TrackingEnv(**kw) for _ in range(n)]),  # type: ignore[misc]
-            n,
-            args.sync_steps,
-            args.repeat,
-        )
+        fast, slow, length = gym_rates(kw, n, args.steps, args.sync_steps, args.repeat)
         print(f"{name:26s} {length:10.1f} st {fast:13.3g} {slow:16.3g} {fast / slow:6.0f}x")
     if args.no_sb3:
         return

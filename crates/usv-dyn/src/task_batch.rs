@@ -42,6 +42,10 @@ pub const OBS_LIMIT: f64 = 1.0e6;
 /// Most RK4 substeps per decision period.
 pub const MAX_SUBSTEPS: u64 = 100_000;
 
+/// Vessels that take all the substeps of a decision period together (a multiple of the lane
+/// widths 4 and 8; 64 plants, about 44 kB, stay in a core's cache).
+const CHUNK: usize = 64;
+
 /// Random stream of the initial-state noise.
 const STREAM_INIT: u64 = 0x1;
 /// Random stream of the disturbance seed offsets.
@@ -342,20 +346,28 @@ impl TaskBatch {
                 self.hold[i] = Some((self.plants[i].snapshot(), EndReason::None));
             }
         }
-        let (h, hold, limit) = (self.h, &mut self.hold, self.opts.nu_limit);
-        for _ in 0..self.substeps {
-            // Groups of vessels in SIMD lanes where the CPU has them (plant_lanes); a refused
-            // substep keeps the vessel's last finite state for the end of the period.
-            crate::plant_lanes::step_all(&mut self.plants, &self.taus, h, |i, p, tau| {
-                if p.step(tau, h).is_err() && hold[i].is_none() {
-                    hold[i] = Some((p.snapshot(), EndReason::NonFinite));
-                }
-                None
-            });
-            // A vessel past `nu_limit` is kept where it first was, before it runs away further.
-            for (p, held) in self.plants.iter().zip(hold.iter_mut()) {
-                if held.is_none() && (0..3).any(|j| p.state()[3 + j].abs() > limit[j]) {
-                    *held = Some((p.snapshot(), EndReason::Diverged));
+        let (h, limit) = (self.h, self.opts.nu_limit);
+        // A chunk of vessels takes all its substeps while it is in cache, then the next.
+        let chunks = self
+            .plants
+            .chunks_mut(CHUNK)
+            .zip(self.taus.chunks(CHUNK))
+            .zip(self.hold.chunks_mut(CHUNK));
+        for ((plants, taus), hold) in chunks {
+            for _ in 0..self.substeps {
+                // Groups of vessels in SIMD lanes where the CPU has them (plant_lanes); a refused
+                // substep keeps the vessel's last finite state for the end of the period.
+                crate::plant_lanes::step_all(plants, taus, h, |i, p, tau| {
+                    if p.step(tau, h).is_err() && hold[i].is_none() {
+                        hold[i] = Some((p.snapshot(), EndReason::NonFinite));
+                    }
+                    None
+                });
+                // A vessel past `nu_limit` is kept where it first was, before it runs away further.
+                for (p, held) in plants.iter().zip(hold.iter_mut()) {
+                    if held.is_none() && (0..3).any(|j| p.state()[3 + j].abs() > limit[j]) {
+                        *held = Some((p.snapshot(), EndReason::Diverged));
+                    }
                 }
             }
         }
