@@ -17,5 +17,6 @@ mod properties;
 mod same_answer;
 mod sea;
 mod task_batch;
+mod unit;
 mod vessel;
 mod waypoints;

@@ -1,0 +1,71 @@
+//! Unit tests of `usv_dyn::task` (here, not in the library, so that `cargo test` does not
+//! compile the whole library a second time as a test harness).
+
+use nalgebra::{Vector3, Vector6};
+use usv_dyn::reference::RefSample;
+use usv_dyn::task::*;
+
+#[test]
+fn wrap_is_into_minus_pi_pi() {
+    let pi = std::f64::consts::PI;
+    for (a, w) in [
+        (0.0, 0.0),
+        (pi, pi),
+        (-pi, pi),
+        (3.0 * pi, pi),
+        (2.0 * pi - 0.012, -0.012),
+    ] {
+        assert!((wrap_angle(a) - w).abs() < 1e-12, "{a} -> {}", wrap_angle(a));
+    }
+}
+
+#[test]
+fn observation_is_in_the_body_frame() {
+    let task = TrackingTask::new(
+        Vector3::new(300.0, 350.0, 350.0),
+        Vector3::new(4.6, 0.57, 0.14),
+        0.0,
+        10.0,
+    )
+    .unwrap();
+    // Heading along +y (psi = pi/2), 1 m further along y than the reference: dead ahead (+x body).
+    let x = Vector6::new(0.0, 1.0, std::f64::consts::FRAC_PI_2, 0.5, 0.0, 0.0);
+    let rf = RefSample {
+        pos: Vector3::new(0.0, 0.0, std::f64::consts::FRAC_PI_2),
+        vel: Vector3::new(0.0, 0.5, 0.0),
+        acc: Vector3::zeros(),
+    };
+    let (obs, z1) = task.observe(&x, &rf);
+    assert!((obs[0] - 1.0).abs() < 1e-12 && obs[1].abs() < 1e-12, "{obs:?}");
+    assert!((obs[6] - 0.5).abs() < 1e-12 && obs[3].abs() < 1e-12, "{obs:?}");
+    assert_eq!(z1, Vector3::new(0.0, 1.0, 0.0));
+    let (r, outside) = task.reward(&z1, &Vector3::zeros());
+    assert!(outside, "|y error| = 1 >= 0.57");
+    // e = (0 + 1 + 0) / 3 (the y term saturates at 1), c_a = 0.
+    assert!((r - 2.0 / 3.0).abs() < 1e-12, "{r}");
+    assert_eq!(task.terminal_reward(), -10.0);
+    assert!(TrackingTask::new(Vector3::repeat(1.0), Vector3::repeat(1.0), 1.5, 0.0).is_err());
+    assert!(task.force(&Vector3::new(2.0, -0.5, f64::NAN)).is_err());
+    assert_eq!(
+        task.force(&Vector3::new(2.0, -0.5, 0.0)).unwrap(),
+        Vector3::new(300.0, -175.0, 0.0)
+    );
+}
+
+#[test]
+fn a_step_that_goes_on_never_earns_less_than_one_that_terminates() {
+    // Over a grid of errors (inside and far outside b1), actions and costs: r in [0, 1] and the
+    // terminal reward <= 0, so ending an episode early never pays.
+    for c in [0.0, 0.3, 1.0] {
+        for p in [0.0, 5.0] {
+            let task = TrackingTask::new(Vector3::new(4.0, 4.0, 2.5), Vector3::new(1.0, 0.5, 0.3), c, p).unwrap();
+            for z in [-100.0, -1.0, -0.2, 0.0, 0.4, 3.0] {
+                for a in [-7.0, -1.0, 0.0, 0.5, 1.0] {
+                    let (r, _) = task.reward(&Vector3::new(z, -z, 0.5 * z), &Vector3::new(a, -a, a));
+                    assert!((0.0..=1.0).contains(&r), "c={c} z={z} a={a}: {r}");
+                    assert!(task.terminal_reward() <= 0.0 && task.terminal_reward() <= r);
+                }
+            }
+        }
+    }
+}
