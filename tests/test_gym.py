@@ -143,6 +143,23 @@ def test_ending_early_never_pays() -> None:
     assert returns[0] > returns[1] > 0
 
 
+def test_randomize_vessel_changes_the_dynamics_per_episode() -> None:
+    def drift(**kw: Any) -> list[float]:
+        env = TrackingEnv(init_noise=0.0, **kw)
+        out = []
+        for seed in (1, 2):
+            env.reset(seed=seed)
+            for _ in range(20):
+                env.step(np.array([1.0, 0.5, 0.2], dtype=np.float32))
+            out.append(float(env.state[3]))
+        return out
+
+    nominal, randomized = drift(), drift(randomize_vessel=0.3)
+    assert nominal[0] == nominal[1]
+    assert randomized[0] != randomized[1] and nominal[0] not in randomized
+    assert all(abs(r / nominal[0] - 1) < 0.5 for r in randomized)
+
+
 def test_truncation_after_max_episode_steps() -> None:
     env = TrackingEnv(max_episode_steps=5, terminate_on_constraint=False)
     env.reset(seed=0)
@@ -187,7 +204,11 @@ def test_a_million_random_steps_over_the_configurations_users_pick_never_raise()
         substeps = int(np.ceil(control_dt / s.dt - 1e-9))
         budget = 1e4 if isinstance(s.disturbance, usvdyn.SeaDisturbance) else 1.1e5
         n, steps = 256, max(4, int(budget / (256 * substeps)))
-        vec = TrackingVectorEnv(n, s, control_dt=control_dt, terminate_on_constraint=terminate, max_episode_steps=64)
+        sea = isinstance(s.disturbance, usvdyn.SeaDisturbance)
+        vec = TrackingVectorEnv(
+            n, s, control_dt=control_dt, terminate_on_constraint=terminate, max_episode_steps=64,
+            randomize_vessel=0.5 if sea else 0.0,  # the widest domain randomisation with the sea
+        )  # fmt: skip
         vec.reset(seed=7)
         rng = np.random.default_rng(0)
         for _ in range(steps):
@@ -229,8 +250,9 @@ def _compare(sync: Any, vec: Any, n: int, steps: int, same_step: bool, seed: int
 def test_the_vector_env_equals_sync_vector_env_over_the_single_one(mode: AutoresetMode) -> None:
     n = 8
     scenario = dataclasses.replace(CS2, disturbance=SEA)
-    sync = SyncVectorEnv([lambda: TrackingEnv(scenario) for _ in range(n)], autoreset_mode=mode)
-    vec = TrackingVectorEnv(n, scenario, autoreset_mode=mode)
+    kw = {"randomize_vessel": 0.2}  # domain randomisation too: a vessel drawn per episode
+    sync = SyncVectorEnv([lambda: TrackingEnv(scenario, **kw) for _ in range(n)], autoreset_mode=mode)
+    vec = TrackingVectorEnv(n, scenario, autoreset_mode=mode, **kw)
     assert vec.metadata["autoreset_mode"] == mode
     ended = _compare(sync, vec, n, 200, mode == AutoresetMode.SAME_STEP)
     assert ended > 10, "autoreset was exercised"
@@ -261,6 +283,8 @@ def test_bad_inputs() -> None:
         ({"terminate_on_constraint": 1}, "terminate_on_constraint"),
         ({"randomize_disturbance": "yes"}, "randomize_disturbance"),
         ({"nu_limit": (1.0, 0.0, 1.0)}, "nu_limit"),
+        ({"randomize_vessel": 0.7}, "randomize_vessel"),
+        ({"randomize_vessel": -0.1}, "randomize_vessel"),
         ({"config": "cs3"}, "config"),
         ({"scenario": "paper"}, "scenario"),
         ({"render_mode": "human"}, "render_mode"),

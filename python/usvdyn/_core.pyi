@@ -103,6 +103,7 @@ class TaskBatch:
         init_noise: list[float],
         randomize_disturbance: bool,
         nu_limit: list[float],
+        vessel_spread: float,
         action_cost: float,
         termination_penalty: float,
         same_step: bool,

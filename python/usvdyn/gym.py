@@ -56,8 +56,11 @@ finite state). The environment stays usable: nothing it reaches raises.
 **Reset**: the scenario's initial state plus ``init_noise * N(0, 1)`` per component (default
 ``(0.2 m, 0.2 m, 0.1 rad, 0.05 m/s, 0.05 m/s, 0.02 rad/s)`` for ``"cs2"``, none for ``"paper"``),
 at ``t = 0``; with ``randomize_disturbance`` (default) each episode draws a new seed offset for a
-seeded disturbance. Episode ``e`` after ``reset(seed=s)`` is a pure function of ``(s, e)``
-(counter-based draws in the core), the same in the single and the vector environment.
+seeded disturbance; with ``randomize_vessel = x`` (in ``[0, 0.5]``, default 0) every coefficient of
+the vessel is multiplied by its own factor drawn uniformly in ``[1 - x, 1 + x]`` each episode
+(domain randomisation; ``N_dv`` stays equal to ``Y_dr``). Episode ``e`` after ``reset(seed=s)``
+is a pure function of ``(s, e)`` (counter-based draws in the core), the same in the single and the
+vector environment.
 
 :class:`TrackingVectorEnv` runs ``num_envs`` of these with no Python loop over sub-environments in
 ``step`` or ``reset``: the core resets finished ones itself, in gymnasium's ``NEXT_STEP`` mode
@@ -163,6 +166,7 @@ class _Settings:
         init_noise: float | Sequence[float] | None,
         randomize_disturbance: bool,
         nu_limit: Sequence[float],
+        randomize_vessel: float,
     ) -> None:
         config = as_choice("config", config, CONFIGS)
         if scenario is None:
@@ -192,12 +196,13 @@ class _Settings:
         if limit.shape != (3,) or not np.all(np.isfinite(limit)) or np.any(limit <= 0):
             raise bad("nu_limit", nu_limit, "must be three finite numbers > 0 (m/s, m/s, rad/s)")
         self.nu_limit = limit
+        self.vessel_spread = as_float("randomize_vessel", randomize_vessel)
 
     def batch(self, n: int, same_step: bool) -> _core.TaskBatch:
         return _core.TaskBatch(
             self.scenario._to_core(), n, self.control_dt, self.max_steps, self.terminate,
             [float(v) for v in self.noise], self.randomize, [float(v) for v in self.nu_limit],
-            self.action_cost, self.penalty, same_step,
+            self.vessel_spread, self.action_cost, self.penalty, same_step,
         )  # fmt: skip
 
 
@@ -242,13 +247,14 @@ class TrackingEnv(gymnasium.Env[Any, Any]):
         init_noise: float | Sequence[float] | None = None,
         randomize_disturbance: bool = True,
         nu_limit: Sequence[float] = (10.0, 10.0, 10.0),
+        randomize_vessel: float = 0.0,
         render_mode: str | None = None,
     ) -> None:
         if render_mode is not None:
             raise bad("render_mode", render_mode, "no render modes are supported (plot a usvdyn.Run instead)")
         s = _Settings(
             scenario, config, control_dt, max_episode_steps, action_cost, termination_penalty,
-            terminate_on_constraint, init_noise, randomize_disturbance, nu_limit,
+            terminate_on_constraint, init_noise, randomize_disturbance, nu_limit, randomize_vessel,
         )  # fmt: skip
         self.scenario, self.control_dt, self.max_episode_steps = s.scenario, s.control_dt, s.max_steps
         self._core = s.batch(1, same_step=False)
@@ -311,6 +317,7 @@ class TrackingVectorEnv(VectorEnv[Any, Any, Any]):
         init_noise: float | Sequence[float] | None = None,
         randomize_disturbance: bool = True,
         nu_limit: Sequence[float] = (10.0, 10.0, 10.0),
+        randomize_vessel: float = 0.0,
         autoreset_mode: AutoresetMode | str = AutoresetMode.NEXT_STEP,
         render_mode: str | None = None,
     ) -> None:
@@ -323,7 +330,7 @@ class TrackingVectorEnv(VectorEnv[Any, Any, Any]):
         self.metadata = {**self.metadata, "autoreset_mode": self.autoreset_mode}
         s = _Settings(
             scenario, config, control_dt, max_episode_steps, action_cost, termination_penalty,
-            terminate_on_constraint, init_noise, randomize_disturbance, nu_limit,
+            terminate_on_constraint, init_noise, randomize_disturbance, nu_limit, randomize_vessel,
         )  # fmt: skip
         self.scenario, self.control_dt, self.max_episode_steps = s.scenario, s.control_dt, s.max_steps
         self._core = s.batch(self.num_envs, same_step=self.autoreset_mode == AutoresetMode.SAME_STEP)

@@ -24,17 +24,21 @@
 //! Resets draw from counter-based random numbers ([`crate::random`]): episode `e` of the
 //! sub-environment seeded `s` starts at `x0 + init_noise * N(0, 1)` with the normals
 //! `counter_normal(s, INIT, 6 e + j)`, and its disturbance seed offset is
-//! `counter_u64(s, DISTURBANCE, e)`. An episode depends on `(s, e)` only, not on the batch.
+//! `counter_u64(s, DISTURBANCE, e)`. With `vessel_spread = x > 0` every coefficient of the
+//! vessel is multiplied by its own factor `1 + x (2 u - 1)`, `u = counter_uniform(s, VESSEL,
+//! 32 e + k)` (`N_dv` kept equal to `Y_dr`, as `M` must be symmetric). An episode depends on
+//! `(s, e)` only, not on the batch.
 
 use nalgebra::{Vector3, Vector6};
 
 use crate::disturbance::AnyDisturbance;
 use crate::error::{check, Result, UsvError};
 use crate::plant::{Plant, PlantSnapshot, MAX_T};
-use crate::random::{counter_normal, counter_u64};
+use crate::random::{counter_normal, counter_u64, counter_uniform};
 use crate::reference::{AnyReference, Reference as _};
 use crate::spec::{DisturbanceSpec, ScenarioSpec};
 use crate::task::{TrackingTask, OBS_DIM};
+use crate::vessel::{Vessel, VesselParams};
 
 /// Largest `|obs_k|` of a running episode: beyond it the episode ends as diverged (an `f32`
 /// observation stays finite and meaningful).
@@ -50,6 +54,10 @@ const CHUNK: usize = 64;
 const STREAM_INIT: u64 = 0x1;
 /// Random stream of the disturbance seed offsets.
 const STREAM_DISTURBANCE: u64 = 0x2;
+/// Random stream of the vessel coefficients' factors.
+const STREAM_VESSEL: u64 = 0x3;
+/// Largest `vessel_spread`.
+pub const MAX_VESSEL_SPREAD: f64 = 0.5;
 
 /// When a finished sub-environment is reset (gymnasium's `AutoresetMode`).
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -90,6 +98,9 @@ pub struct EpisodeOptions {
     pub randomize_disturbance: bool,
     /// `|u|, |v|` (m/s), `|r|` (rad/s) above which an episode ends as diverged (> 0).
     pub nu_limit: Vector3<f64>,
+    /// Relative spread `x` in `[0, MAX_VESSEL_SPREAD]` of each vessel coefficient per episode
+    /// (domain randomisation; 0: the scenario's vessel every episode).
+    pub vessel_spread: f64,
     /// When finished sub-environments are reset.
     pub autoreset: Autoreset,
 }
@@ -164,6 +175,7 @@ pub struct TaskBatch {
     task: TrackingTask,
     reference: AnyReference,
     disturbance: DisturbanceSpec,
+    vessel: Vessel,
     opts: EpisodeOptions,
     substeps: u64,
     h: f64,
@@ -210,14 +222,24 @@ impl TaskBatch {
             check::non_negative(&format!("init_noise[{j}]"), opts.init_noise[j])?;
         }
         check::positive3("nu_limit", &opts.nu_limit)?;
+        check::non_negative("randomize_vessel", opts.vessel_spread)?;
+        if opts.vessel_spread > MAX_VESSEL_SPREAD {
+            return Err(UsvError::invalid(
+                "randomize_vessel",
+                opts.vessel_spread,
+                format!("must be in [0, {MAX_VESSEL_SPREAD}]"),
+            ));
+        }
         let reference = spec.reference()?;
         let model = spec.plant_model(0)?;
+        let vessel = model.vessel;
         let (eta, nu) = (Vector3::from(spec.initial.eta), Vector3::from(spec.initial.nu));
         let plant = Plant::new(model, eta, nu, 0.0)?;
         Ok(TaskBatch {
             task,
             reference,
             disturbance: spec.disturbance,
+            vessel,
             opts,
             substeps: substeps as u64,
             h: opts.control_dt / substeps,
@@ -278,6 +300,12 @@ impl TaskBatch {
             }
         }
         let p = &mut self.plants[i];
+        if self.opts.vessel_spread > 0.0 {
+            let q = perturbed(self.vessel.params(), self.opts.vessel_spread, s, e);
+            // A draw the vessel's validation refuses keeps the scenario's vessel (none does for
+            // the CyberShip II sets at spreads up to MAX_VESSEL_SPREAD: M stays positive definite).
+            p.model_mut().vessel = Vessel::with_coriolis(q, self.vessel.coriolis_form()).unwrap_or(self.vessel);
+        }
         if self.opts.randomize_disturbance && self.disturbance != DisturbanceSpec::None {
             p.model_mut().disturbance = self
                 .disturbance
@@ -436,4 +464,38 @@ impl TaskBatch {
         }
         Ok(())
     }
+}
+
+/// `p` with each coefficient multiplied by `1 + spread (2 u_k - 1)` (module docs), `N_dv = Y_dr`.
+fn perturbed(p: &VesselParams, spread: f64, seed: u64, episode: u64) -> VesselParams {
+    let mut q = *p;
+    let fields = [
+        &mut q.m,
+        &mut q.iz,
+        &mut q.xg,
+        &mut q.x_du,
+        &mut q.y_dv,
+        &mut q.y_dr,
+        &mut q.n_dr,
+        &mut q.x_u,
+        &mut q.x_uu,
+        &mut q.x_uuu,
+        &mut q.y_v,
+        &mut q.y_vv,
+        &mut q.y_rv,
+        &mut q.y_r,
+        &mut q.y_vr,
+        &mut q.y_rr,
+        &mut q.n_v,
+        &mut q.n_vv,
+        &mut q.n_rv,
+        &mut q.n_r,
+        &mut q.n_vr,
+        &mut q.n_rr,
+    ];
+    for (k, v) in fields.into_iter().enumerate() {
+        *v *= 1.0 + spread * (2.0 * counter_uniform(seed, STREAM_VESSEL, 32 * episode + k as u64) - 1.0);
+    }
+    q.n_dv = q.y_dr;
+    q
 }

@@ -42,7 +42,7 @@ pub struct TaskBatch {
 impl TaskBatch {
     #[new]
     #[allow(clippy::too_many_arguments)]
-    #[pyo3(signature = (spec, n, control_dt, max_steps, terminate_on_constraint, init_noise, randomize_disturbance, nu_limit, action_cost, termination_penalty, same_step))]
+    #[pyo3(signature = (spec, n, control_dt, max_steps, terminate_on_constraint, init_noise, randomize_disturbance, nu_limit, vessel_spread, action_cost, termination_penalty, same_step))]
     fn new(
         py: Python<'_>,
         spec: &Bound<'_, PyAny>,
@@ -53,6 +53,7 @@ impl TaskBatch {
         init_noise: [f64; 6],
         randomize_disturbance: bool,
         nu_limit: [f64; 3],
+        vessel_spread: f64,
         action_cost: f64,
         termination_penalty: f64,
         same_step: bool,
@@ -68,6 +69,7 @@ impl TaskBatch {
             init_noise: Vector6::from(init_noise),
             randomize_disturbance,
             nu_limit: Vector3::from(nu_limit),
+            vessel_spread,
             autoreset: if same_step {
                 Autoreset::SameStep
             } else {

@@ -60,6 +60,7 @@ fn options(autoreset: Autoreset, terminate: bool) -> EpisodeOptions {
         init_noise: Vector6::new(0.2, 0.2, 0.1, 0.05, 0.05, 0.02),
         randomize_disturbance: true,
         nu_limit: Vector3::repeat(10.0),
+        vessel_spread: 0.0,
         autoreset,
     }
 }
@@ -118,6 +119,32 @@ fn a_sub_environment_is_the_same_alone_and_in_a_batch_in_both_autoreset_modes() 
         }
         assert!(ended > 10, "{mode:?}: {ended} episodes ended");
     }
+}
+
+#[test]
+fn a_vessel_spread_draws_a_vessel_per_episode_from_the_seed() {
+    let spec = skjetne();
+    let opts = EpisodeOptions {
+        vessel_spread: 0.3,
+        ..options(Autoreset::NextStep, false)
+    };
+    let mut b = batch(&spec, 3, opts);
+    b.reset(0, Some(9)).unwrap();
+    b.reset(1, Some(9)).unwrap();
+    b.reset(2, Some(10)).unwrap();
+    let m = |b: &TaskBatch, i: usize| b.plants()[i].model().vessel.params().m;
+    assert_eq!(m(&b, 0), m(&b, 1), "same seed, same vessel");
+    assert_ne!(m(&b, 0), m(&b, 2));
+    let nominal = VesselParams::cybership2_skjetne2004();
+    for i in 0..3 {
+        let p = b.plants()[i].model().vessel.params();
+        assert!((p.m / nominal.m - 1.0).abs() <= 0.3 && p.m != nominal.m);
+        assert!((p.n_r / nominal.n_r - 1.0).abs() <= 0.3);
+        assert_eq!(p.n_dv, p.y_dr);
+    }
+    let first = m(&b, 0);
+    b.reset(0, None).unwrap();
+    assert_ne!(m(&b, 0), first, "the next episode draws again");
 }
 
 #[test]
