@@ -25,7 +25,8 @@ envelope, issue 20), on a circle of radius 3 m at 0.3 m/s, ``control_dt = 0.2`` 
 a 1-ms integration), 60-s episodes (300 decisions), termination bounds ``b1 = (1 m, 1 m, 0.8
 rad)``.
 ``config="paper"`` is :meth:`usvdyn.Scenario.paper` (the paper's vessel, ``tau_max = (300, 350,
-350)``, reference (21)-(22), ``b1``, ``dt = 1e-3``) with ``control_dt = 0.05`` s.
+350)``, reference (21)-(22), ``b1``, ``dt = 1e-3``) with ``control_dt = 0.05`` s. With ``scenario=``
+given, ``config`` only chooses the defaults of ``control_dt`` and ``init_noise``.
 
 **Action** ``a`` in ``[-1, 1]^3`` (float32): ``tau = clip(a, -1, 1) * tau_max`` (the scenario's
 ``saturation.tau_max``, which must be finite).
