@@ -7,9 +7,15 @@
 //! tau = clip(a, -1, 1) * tau_max                                   action a in [-1, 1]^3
 //! z1  = [x - x_d, y - y_d, wrap(psi - psi_d)]                      wrap into (-pi, pi]
 //! obs = [ (J^T z1)[0..2], z1[2],  nu - J^T x_d',  J^T x_d' ]       9 numbers, body frame, J = J(psi)
-//! reward = -mean((z1 / b1)^2) - c_a mean(a^2) - penalty [outside]
+//! e   = mean(min((z1 / b1)^2, 1))                                tracking error, in [0, 1]
+//! reward = 1 - (1 - c_a) e - c_a mean(clip(a)^2)                    in [0, 1], 0 <= c_a <= 1
+//! reward = -penalty                                                 on a step that terminates
 //! outside = any |z1_i| >= b1_i                                      (terminates when asked)
 //! ```
+//!
+//! Every step that does not end the episode earns at least 0 and a terminating step at most 0,
+//! so no episode that ends early returns more than staying on (however badly) would: the
+//! reward cannot teach an agent to end its episode.
 
 use nalgebra::{Vector3, Vector6};
 
@@ -35,28 +41,17 @@ pub struct TrackingTask {
     penalty: f64,
 }
 
-/// What one step of the task gives back.
-#[derive(Debug, Clone, Copy, PartialEq)]
-pub struct TaskStep {
-    /// The observation, body frame (`J = J(psi)`): `(J^T z1)[0..2]` (m), `z1[2]` (rad),
-    /// `nu - J^T x_d'` (m/s, m/s, rad/s), `J^T x_d'` (m/s, m/s, rad/s).
-    pub obs: [f64; OBS_DIM],
-    /// `z1 = [x - x_d, y - y_d, wrap(psi - psi_d)]` (m, m, rad), earth frame.
-    pub z1: Vector3<f64>,
-    /// `-mean((z1 / b1)^2) - c_a mean(a^2)`, the action clipped to `[-1, 1]`, minus the penalty
-    /// when `outside`.
-    pub reward: f64,
-    /// Some `|z1_i| >= b1_i`.
-    pub outside: bool,
-}
-
 impl TrackingTask {
-    /// `tau_max` must be finite and positive (actions are scaled by it), `b1` positive.
+    /// `tau_max` must be finite and positive (actions are scaled by it), `b1` positive and
+    /// finite, `0 <= action_cost <= 1`, `termination_penalty >= 0` (finite).
     pub fn new(tau_max: Vector3<f64>, b1: Vector3<f64>, action_cost: f64, penalty: f64) -> Result<Self> {
         check::positive3("saturation.tau_max", &tau_max)?;
         check::positive3("controller.b1", &b1)?;
         check::non_negative("action_cost", action_cost)?;
-        check::non_negative("constraint_penalty", penalty)?;
+        if action_cost > 1.0 {
+            return Err(UsvError::invalid("action_cost", action_cost, "must be in [0, 1]"));
+        }
+        check::non_negative("termination_penalty", penalty)?;
         Ok(TrackingTask {
             tau_max,
             b1,
@@ -86,26 +81,20 @@ impl TrackingTask {
         (obs, z1)
     }
 
-    /// Reward for the action `a` (as given, before clipping) that led to the error `z1`.
+    /// Reward in `[0, 1]` for the action `a` (as given, before clipping) that led to the error
+    /// `z1`, and whether `z1` is outside the set `|z1_i| < b1_i`.
     #[inline]
     pub fn reward(&self, z1: &Vector3<f64>, a: &Vector3<f64>) -> (f64, bool) {
         let a = a.map(|v| v.clamp(-1.0, 1.0));
-        let e = z1.component_div(&self.b1);
+        let e = z1.component_div(&self.b1).map(|v| (v * v).min(1.0)).sum() / 3.0;
         let outside = (0..3).any(|i| z1[i].abs() >= self.b1[i]);
-        let r = -(e.norm_squared() / 3.0) - self.action_cost * (a.norm_squared() / 3.0);
-        (r - if outside { self.penalty } else { 0.0 }, outside)
+        let r = 1.0 - (1.0 - self.action_cost) * e - self.action_cost * (a.norm_squared() / 3.0);
+        (r, outside)
     }
 
-    /// Observation, error, reward and the constraint flag after a step.
+    /// The reward of a step that ends the episode by termination: `-termination_penalty` (<= 0).
     #[inline]
-    pub fn evaluate(&self, x: &Vector6<f64>, rf: &RefSample, a: &Vector3<f64>) -> TaskStep {
-        let (obs, z1) = self.observe(x, rf);
-        let (reward, outside) = self.reward(&z1, a);
-        TaskStep {
-            obs,
-            z1,
-            reward,
-            outside,
-        }
+    pub fn terminal_reward(&self) -> f64 {
+        -self.penalty
     }
 }

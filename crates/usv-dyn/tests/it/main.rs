@@ -16,6 +16,7 @@ mod plant;
 mod properties;
 mod same_answer;
 mod sea;
+mod task_batch;
 mod unit;
 mod vessel;
 mod waypoints;

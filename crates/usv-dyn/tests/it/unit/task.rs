@@ -41,10 +41,31 @@ fn observation_is_in_the_body_frame() {
     assert_eq!(z1, Vector3::new(0.0, 1.0, 0.0));
     let (r, outside) = task.reward(&z1, &Vector3::zeros());
     assert!(outside, "|y error| = 1 >= 0.57");
-    assert!((r - (-(1.0 / 0.57f64).powi(2) / 3.0 - 10.0)).abs() < 1e-12);
+    // e = (0 + 1 + 0) / 3 (the y term saturates at 1), c_a = 0.
+    assert!((r - 2.0 / 3.0).abs() < 1e-12, "{r}");
+    assert_eq!(task.terminal_reward(), -10.0);
+    assert!(TrackingTask::new(Vector3::repeat(1.0), Vector3::repeat(1.0), 1.5, 0.0).is_err());
     assert!(task.force(&Vector3::new(2.0, -0.5, f64::NAN)).is_err());
     assert_eq!(
         task.force(&Vector3::new(2.0, -0.5, 0.0)).unwrap(),
         Vector3::new(300.0, -175.0, 0.0)
     );
+}
+
+#[test]
+fn a_step_that_goes_on_never_earns_less_than_one_that_terminates() {
+    // Over a grid of errors (inside and far outside b1), actions and costs: r in [0, 1] and the
+    // terminal reward <= 0, so ending an episode early never pays.
+    for c in [0.0, 0.3, 1.0] {
+        for p in [0.0, 5.0] {
+            let task = TrackingTask::new(Vector3::new(4.0, 4.0, 2.5), Vector3::new(1.0, 0.5, 0.3), c, p).unwrap();
+            for z in [-100.0, -1.0, -0.2, 0.0, 0.4, 3.0] {
+                for a in [-7.0, -1.0, 0.0, 0.5, 1.0] {
+                    let (r, _) = task.reward(&Vector3::new(z, -z, 0.5 * z), &Vector3::new(a, -a, a));
+                    assert!((0.0..=1.0).contains(&r), "c={c} z={z} a={a}: {r}");
+                    assert!(task.terminal_reward() <= 0.0 && task.terminal_reward() <= r);
+                }
+            }
+        }
+    }
 }
