@@ -27,7 +27,9 @@ def test_compare_quick_agrees_with_the_engine(tmp_path: Path) -> None:
         capture_output=True,
         text=True,
         cwd=ROOT,
-        timeout=60,
+        # A guard against a hang, not a speed check: on a shared 2-core machine at load 9 the
+        # quick comparison took over 60 s.
+        timeout=600,
     )
     assert r.returncode == 0, r.stdout + r.stderr
     out = r.stdout
