@@ -16,7 +16,7 @@
 //! step (non-finite `tau`, bad `dt`, a state that would stop being finite) leaves the state as it
 //! was.
 
-use nalgebra::{Matrix3, Vector2, Vector3, Vector6};
+use nalgebra::{Matrix3, Matrix6, Matrix6x3, Vector2, Vector3, Vector6};
 
 use crate::disturbance::Disturbance;
 use crate::error::{check, Result, UsvError};
@@ -149,6 +149,51 @@ pub fn rates_still_water<T: Real>(
         None => k.forces(form, nu),
     };
     (eta_dot, k.acceleration_with_forces(n, tau_sat, h))
+}
+
+/// The right-hand side `f(x, tau) = [J(psi) nu; M^-1 (tau - C(nu) nu - D(nu) nu)]` of eqs.
+/// (4)-(5) in still water with `H = 0`, for `x = [x, y, psi, u, v, r]` and the applied force
+/// `tau`: [`rates_still_water`] for one vessel. The model a user's own MPC or observer
+/// linearises ([`rates_jacobian`] is its Jacobian).
+pub fn rates(vessel: &Vessel, x: &Vector6<f64>, tau: &Vector3<f64>) -> Vector6<f64> {
+    let nu = Vector3::new(x[3], x[4], x[5]);
+    let (eta_dot, nu_dot) = rates_still_water(
+        vessel.coeffs(),
+        vessel.coriolis_form(),
+        &Rot::new(x[2]),
+        V3::of(&nu),
+        V3::of(tau),
+        V3::of(&Vector3::zeros()),
+        None,
+    );
+    Vector6::new(eta_dot[0], eta_dot[1], eta_dot[2], nu_dot[0], nu_dot[1], nu_dot[2])
+}
+
+/// The Jacobians `(A, B) = (df/dx, df/dtau)` of [`rates`] at `x` (they do not depend on `tau`:
+/// `tau` enters eq. (5) linearly):
+///
+/// ```text
+/// A = [[0, dJ/dpsi nu, J(psi)], [0, 0, -M^-1 dn/dnu]],   B = [[0], [M^-1]]
+/// ```
+///
+/// with `n(nu) = C(nu) nu + D(nu) nu` and `dn/dnu` from [`Vessel::forces_jacobian`].
+pub fn rates_jacobian(vessel: &Vessel, x: &Vector6<f64>) -> (Matrix6<f64>, Matrix6x3<f64>) {
+    let Rot { c, s } = Rot::new(x[2]);
+    let (u, v) = (x[3], x[4]);
+    let nu = Vector3::new(x[3], x[4], x[5]);
+    let mut a = Matrix6::zeros();
+    // eq. (4): d(J nu)/dpsi = [-s u - c v, c u - s v, 0]; d(J nu)/dnu = J.
+    a[(0, 2)] = -s * u - c * v;
+    a[(1, 2)] = c * u - s * v;
+    a.fixed_view_mut::<3, 3>(0, 3)
+        .copy_from(&Matrix3::new(c, -s, 0.0, s, c, 0.0, 0.0, 0.0, 1.0));
+    // eq. (5): d nu'/d nu = -M^-1 dn/dnu.
+    let m_inv = vessel.mass_inv();
+    a.fixed_view_mut::<3, 3>(3, 3)
+        .copy_from(&(-(m_inv * vessel.forces_jacobian(&nu))));
+    let mut b = Matrix6x3::zeros();
+    b.fixed_view_mut::<3, 3>(3, 0).copy_from(m_inv);
+    (a, b)
 }
 
 /// The plant under a force held constant over a step (the ODE that [`Plant::step`] integrates).

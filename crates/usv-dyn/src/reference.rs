@@ -20,6 +20,18 @@ pub struct RefSample {
     pub acc: Vector3<f64>,
 }
 
+impl RefSample {
+    /// The body-frame motion of a vessel exactly on the reference: `nu_d = J(psi_d)^T x_d'`
+    /// (eq. 22) and its derivative `nu_d' = r_d S^T nu_d + J(psi_d)^T x_d''` (from
+    /// `J' = r J S`, `r_d = psi_d'`; `S^T w = [w_1, -w_0, 0]`).
+    pub fn body_motion(&self) -> (Vector3<f64>, Vector3<f64>) {
+        let jdt = crate::vessel::rotation(self.pos[2]).transpose();
+        let nu_d = jdt * self.vel;
+        let nu_d_dot = Vector3::new(nu_d[1], -nu_d[0], 0.0) * self.vel[2] + jdt * self.acc;
+        (nu_d, nu_d_dot)
+    }
+}
+
 /// The reference `x_d, x_d', x_d''` at one instant over any [`Real`] (one run's, or a lane of
 /// instants or of runs).
 #[derive(Debug, Clone, Copy, PartialEq)]

@@ -516,6 +516,11 @@ impl Vessel {
         self.k.forces(self.coriolis, V3::of(nu)).to_vector()
     }
 
+    /// `dn/dnu`, the Jacobian of [`Vessel::forces`] ([`VesselCoeffs::forces_jacobian`]).
+    pub fn forces_jacobian(&self, nu: &Vector3<f64>) -> Matrix3<f64> {
+        self.k.forces_jacobian(self.coriolis, nu)
+    }
+
     /// `M v` on the sparsity of `M` (surge decoupled from the sway-yaw block).
     #[inline]
     pub fn mul_mass(&self, v: &Vector3<f64>) -> Vector3<f64> {
@@ -668,6 +673,62 @@ impl VesselCoeffs<f64> {
             n_vr: p.n_vr,
             n_rr: p.n_rr,
         }
+    }
+}
+
+impl VesselCoeffs<f64> {
+    /// The Jacobian `dn/dnu` of `n(nu) = C(nu) nu + D(nu) nu` ([`VesselCoeffs::forces`]),
+    /// differentiated by hand from the same entries, row `i` = `dn_i/d[u, v, r]`. The absolute
+    /// values contribute `d|w|/dw = sign(w)` (0 at `w = 0`, a subgradient: `|r| v` has a kink
+    /// there). Used by the linearisation of eqs. (4)-(5) ([`crate::plant::rates_jacobian`]).
+    pub fn forces_jacobian(&self, form: CoriolisForm, nu: &Vector3<f64>) -> Matrix3<f64> {
+        let (u, v, r) = (nu[0], nu[1], nu[2]);
+        let (au, av, ar) = (u.abs(), v.abs(), r.abs());
+        let sg = |w: f64| {
+            if w > 0.0 {
+                1.0
+            } else if w < 0.0 {
+                -1.0
+            } else {
+                0.0
+            }
+        };
+        let (sv, sr) = (sg(v), sg(r));
+        let a = self.m22 * v + self.m23 * r;
+        // d(C(nu) nu)/dnu
+        let c = match form {
+            // C nu = [-a r, m11 u r, a u - m11 u v]
+            CoriolisForm::SkewSymmetric => Matrix3::new(
+                0.0,
+                -self.m22 * r,
+                -self.m22 * v - 2.0 * self.m23 * r,
+                self.m11 * r,
+                0.0,
+                self.m11 * u,
+                a - self.m11 * v,
+                (self.m22 - self.m11) * u,
+                self.m23 * u,
+            ),
+            // C nu = [(c13v v - c13r r) r, m11 u r, a u + m11 u v]
+            CoriolisForm::Printed => Matrix3::new(
+                0.0,
+                self.c13v * r,
+                self.c13v * v - 2.0 * self.c13r * r,
+                self.m11 * r,
+                0.0,
+                self.m11 * u,
+                a + self.m11 * v,
+                (self.m22 + self.m11) * u,
+                self.m23 * u,
+            ),
+        };
+        // d(D(nu) nu)/dnu: D nu = [d11 u, d22 v + d23 r, d32 v + d33 r]
+        let d11 = -self.x_u - 2.0 * self.x_uu * au - 3.0 * self.x_uuu * u * u;
+        let d22 = -self.y_v - 2.0 * self.y_vv * av - self.y_rv * ar - self.y_vr * sv * r;
+        let d23 = -self.y_rv * sr * v - self.y_r - self.y_vr * av - 2.0 * self.y_rr * ar;
+        let d32 = -self.n_v - 2.0 * self.n_vv * av - self.n_rv * ar - self.n_vr * sv * r;
+        let d33 = -self.n_rv * sr * v - self.n_r - self.n_vr * av - 2.0 * self.n_rr * ar;
+        c + Matrix3::new(d11, 0.0, 0.0, 0.0, d22, d23, 0.0, d32, d33)
     }
 }
 

@@ -11,6 +11,7 @@ use crate::vessel::Vessel;
 
 pub mod blf;
 pub mod feedback;
+pub mod mpc;
 pub mod pid;
 
 /// Re-exported from [`crate::reference`], where it now lives.
@@ -20,6 +21,7 @@ pub use blf::{
     PseudoInverse,
 };
 pub use feedback::{Sampled, StateFeedback};
+pub use mpc::{MpcController, MpcOptions, MpcReport};
 pub use pid::{AntiWindup, PidController, PidGains};
 
 /// What a control law computes at one instant.
@@ -132,6 +134,12 @@ pub trait Controller {
     /// Where a guard of the law engages (e.g. the guarded barrier's clamp at `(1 - margin) b`),
     /// as bounds on `|z1|`, `|z2|`; the simulator reports how long each was exceeded. Default: none.
     fn guard_bounds(&self) -> Option<(Vector3<f64>, Vector3<f64>)> {
+        None
+    }
+
+    /// The solve statistics of an optimisation-based law ([`MpcController`]) after a run.
+    /// Default: none.
+    fn mpc_report(&self) -> Option<MpcReport> {
         None
     }
 }

@@ -142,11 +142,8 @@ impl Controller for PidController {
         let z1 = eta - rf.pos;
         let e = jt * z1;
         let ev = nu - jt * rf.vel;
-        let jdt = rotation(rf.pos[2]).transpose();
-        let nu_d = jdt * rf.vel; // (22)
+        let (nu_d, nu_d_dot) = rf.body_motion(); // (22)
         let tau_ff = if self.feedforward {
-            let w = jdt * rf.vel;
-            let nu_d_dot = Vector3::new(w[1], -w[0], 0.0) * rf.vel[2] + jdt * rf.acc;
             self.model.mass() * nu_d_dot + self.model.forces(&nu_d)
         } else {
             Vector3::zeros()

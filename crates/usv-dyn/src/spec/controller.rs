@@ -1,11 +1,14 @@
-//! The `[controller]` section: the backstepping laws (BLF, QLF) and the PID baseline, flat form.
+//! The `[controller]` section: the backstepping laws (BLF, QLF), the PID baseline and MPC, flat
+//! form.
 
 use super::prefix_error;
+use crate::controller::mpc::{Linearise, MpcController, MpcOptions, OnFailure, OnInfeasible, Terminal};
 use crate::controller::{
     AlgebraicLoop, AntiWindup, BarrierMode, BlfController, BlfGains, BlfOptions, EpsDeltaSign, PidController, PidGains,
     PseudoInverse,
 };
-use crate::error::Result;
+use crate::error::{Result, UsvError};
+use crate::reference::AnyReference;
 use crate::saturation::Saturation;
 use crate::vessel::{CoriolisForm, Vessel, VesselParams};
 
@@ -187,6 +190,147 @@ impl PidSpec {
     }
 }
 
+/// Linear time-varying MPC ([`MpcController`], [`MpcOptions`]), flat form.
+#[derive(Debug, Clone, Copy, PartialEq)]
+#[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
+#[cfg_attr(feature = "serde", serde(deny_unknown_fields))]
+pub struct MpcSpec {
+    /// [`MpcOptions::horizon`] (samples); 1..=500.
+    pub horizon: usize,
+    /// [`MpcOptions::sample_time`] (s); a whole multiple of the scenario's `dt`.
+    pub sample_time: f64,
+    /// [`MpcOptions::substeps`]; >= 1.
+    pub substeps: usize,
+    /// [`MpcOptions::iterations`]; 1..=100.
+    pub iterations: usize,
+    /// [`MpcOptions::first_iterations`]; 1..=100.
+    pub first_iterations: usize,
+    /// [`MpcOptions::q_eta`]; >= 0.
+    pub q_eta: [f64; 3],
+    /// [`MpcOptions::q_nu`]; >= 0.
+    pub q_nu: [f64; 3],
+    /// [`MpcOptions::r`]; > 0.
+    pub r: [f64; 3],
+    /// [`MpcOptions::terminal`].
+    pub terminal: Terminal,
+    /// [`MpcOptions::linearise`].
+    pub linearise: Linearise,
+    /// [`MpcOptions::b1`] (m, m, rad); > 0.
+    pub b1: [f64; 3],
+    /// [`MpcOptions::b2`] (m/s, m/s, rad/s); > 0.
+    pub b2: [f64; 3],
+    /// [`MpcOptions::constrain_b2`].
+    pub constrain_b2: bool,
+    /// [`MpcOptions::slack_l1`]; >= 0.
+    pub slack_l1: f64,
+    /// [`MpcOptions::slack_l2`]; > 0.
+    pub slack_l2: f64,
+    /// [`MpcOptions::rate_max`] (N/s, N/s, N m/s); > 0, `inf` = none.
+    pub rate_max: [f64; 3],
+    /// [`MpcOptions::tol`].
+    pub tol: f64,
+    /// [`MpcOptions::max_iter`].
+    pub max_iter: u32,
+    /// [`MpcOptions::on_failure`].
+    pub on_failure: OnFailure,
+    /// [`MpcOptions::on_infeasible`].
+    pub on_infeasible: OnInfeasible,
+    /// The controller's model of the vessel; `None` = the plant's own parameters.
+    #[cfg_attr(feature = "serde", serde(default))]
+    pub model: Option<VesselParams>,
+}
+
+impl MpcSpec {
+    /// [`MpcOptions::paper`].
+    pub fn paper() -> Self {
+        let o = MpcOptions::paper();
+        MpcSpec {
+            horizon: o.horizon,
+            sample_time: o.sample_time,
+            substeps: o.substeps,
+            iterations: o.iterations,
+            first_iterations: o.first_iterations,
+            q_eta: o.q_eta.into(),
+            q_nu: o.q_nu.into(),
+            r: o.r.into(),
+            terminal: o.terminal,
+            linearise: o.linearise,
+            b1: o.b1.into(),
+            b2: o.b2.into(),
+            constrain_b2: o.constrain_b2,
+            slack_l1: o.slack_l1,
+            slack_l2: o.slack_l2,
+            rate_max: o.rate_max.into(),
+            tol: o.tol,
+            max_iter: o.max_iter,
+            on_failure: o.on_failure,
+            on_infeasible: o.on_infeasible,
+            model: None,
+        }
+    }
+
+    /// The options, unvalidated.
+    pub fn options(&self) -> MpcOptions {
+        MpcOptions {
+            horizon: self.horizon,
+            sample_time: self.sample_time,
+            substeps: self.substeps,
+            iterations: self.iterations,
+            first_iterations: self.first_iterations,
+            q_eta: self.q_eta.into(),
+            q_nu: self.q_nu.into(),
+            r: self.r.into(),
+            terminal: self.terminal,
+            linearise: self.linearise,
+            b1: self.b1.into(),
+            b2: self.b2.into(),
+            constrain_b2: self.constrain_b2,
+            slack_l1: self.slack_l1,
+            slack_l2: self.slack_l2,
+            rate_max: self.rate_max.into(),
+            tol: self.tol,
+            max_iter: self.max_iter,
+            on_failure: self.on_failure,
+            on_infeasible: self.on_infeasible,
+        }
+    }
+
+    pub(super) fn build(
+        &self,
+        plant: &Vessel,
+        coriolis: CoriolisForm,
+        saturation: &Saturation,
+        reference: Option<&AnyReference>,
+        dt: f64,
+    ) -> Result<MpcController<AnyReference>> {
+        let model = match &self.model {
+            None => *plant,
+            Some(p) => {
+                Vessel::with_coriolis(*p, coriolis).map_err(|e| prefix_error(e, "vessel.", "controller.model."))?
+            }
+        };
+        let options = self.options();
+        options.validate()?;
+        let ratio = self.sample_time / dt;
+        if !(ratio.round() >= 1.0 && (ratio - ratio.round()).abs() <= 1e-9 * ratio.round()) {
+            return Err(UsvError::invalid(
+                "controller.sample_time",
+                self.sample_time,
+                format!("must be a whole multiple (>= 1) of dt = {dt} (the force is held between samples)"),
+            ));
+        }
+        let Some(reference) = reference else {
+            return Err(UsvError::invalid(
+                "controller.kind",
+                "mpc",
+                "MPC previews the reference over its horizon: it needs a reference that is a function of time \
+                 (paper, circle, line), not waypoint guidance",
+            ));
+        };
+        MpcController::new(model, *reference, saturation, options)
+    }
+}
+
 /// The control law.
 #[derive(Debug, Clone, Copy, PartialEq)]
 #[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
@@ -198,4 +342,6 @@ pub enum ControllerSpec {
     Qlf(BacksteppingSpec),
     /// PID on body-frame errors with feed-forward and anti-windup.
     Pid(PidSpec),
+    /// Linear time-varying MPC with soft state constraints (a QP per sample, clarabel).
+    Mpc(MpcSpec),
 }

@@ -8,7 +8,7 @@ mod disturbance;
 mod reference;
 mod vessel;
 
-pub use controller::{BacksteppingSpec, BarrierKind, ControllerSpec, PidSpec, PseudoInverseKind};
+pub use controller::{BacksteppingSpec, BarrierKind, ControllerSpec, MpcSpec, PidSpec, PseudoInverseKind};
 pub use disturbance::{CurrentSpec, DisturbanceSpec, GaussMarkovSpec, SpectrumKind, WavesSpec, WindSpec};
 pub use reference::{LookaheadKind, LosKind, ReferenceSpec, SpeedProfileKind, WaypointsSpec};
 pub use vessel::VesselSpec;
@@ -119,6 +119,7 @@ impl ScenarioSpec {
         match self.controller {
             ControllerSpec::Blf(_) | ControllerSpec::Qlf(_) => 2,
             ControllerSpec::Pid(_) => 3,
+            ControllerSpec::Mpc(_) => 0,
         }
     }
 
@@ -159,6 +160,10 @@ impl ScenarioSpec {
             ControllerSpec::Blf(b) => p.check(b.build(&p.vessel, c, false)?, self.config()),
             ControllerSpec::Qlf(b) => p.check(b.build(&p.vessel, c, true)?, self.config()),
             ControllerSpec::Pid(b) => p.check(b.build(&p.vessel, c, p.saturation)?, self.config()),
+            ControllerSpec::Mpc(m) => p.check(
+                m.build(&p.vessel, c, &p.saturation, p.time_reference(), self.dt)?,
+                self.config(),
+            ),
         }
     }
 
@@ -171,6 +176,12 @@ impl ScenarioSpec {
             ControllerSpec::Blf(b) => p.run(b.build(&p.vessel, c, false)?, cfg, record, cancel),
             ControllerSpec::Qlf(b) => p.run(b.build(&p.vessel, c, true)?, cfg, record, cancel),
             ControllerSpec::Pid(b) => p.run(b.build(&p.vessel, c, p.saturation)?, cfg, record, cancel),
+            ControllerSpec::Mpc(m) => p.run(
+                m.build(&p.vessel, c, &p.saturation, p.time_reference(), self.dt)?,
+                cfg,
+                record,
+                cancel,
+            ),
         }
     }
 }
@@ -198,6 +209,7 @@ impl ScenarioSpec {
         match &self.controller {
             ControllerSpec::Blf(b) | ControllerSpec::Qlf(b) => (b.b1.into(), b.b2.into()),
             ControllerSpec::Pid(p) => (p.b1.into(), p.b2.into()),
+            ControllerSpec::Mpc(m) => (m.b1.into(), m.b2.into()),
         }
     }
 
@@ -216,14 +228,14 @@ pub type BlfSimulation = Simulation<BlfController, AnyReference, AnyDisturbance>
 impl ScenarioSpec {
     /// This scenario built and validated exactly as [`ScenarioSpec::run`] builds it (same
     /// errors), when its law is BLF or QLF and its reference a function of time; `None`
-    /// otherwise (PID, waypoint guidance).
+    /// otherwise (PID, MPC, waypoint guidance: they run in the scalar driver).
     pub fn blf_simulation(&self) -> Result<Option<BlfSimulation>> {
         let p = self.parts()?;
         let c = self.vessel.coriolis;
         let law = match &self.controller {
             ControllerSpec::Blf(b) => b.build(&p.vessel, c, false)?,
             ControllerSpec::Qlf(b) => b.build(&p.vessel, c, true)?,
-            ControllerSpec::Pid(_) => return Ok(None),
+            ControllerSpec::Pid(_) | ControllerSpec::Mpc(_) => return Ok(None),
         };
         match &p.reference {
             PartsReference::Time(r) => Ok(Some(p.simulation(law, *r, self.config())?)),
@@ -245,6 +257,7 @@ impl SpecRun {
             final_nu: outcome.final_state.nu(),
             final_xc: outcome.final_state.xc.components().to_vec(),
             waypoints: None,
+            mpc: None,
         }
     }
 }
@@ -266,6 +279,13 @@ struct Parts {
 }
 
 impl Parts {
+    fn time_reference(&self) -> Option<&AnyReference> {
+        match &self.reference {
+            PartsReference::Time(r) => Some(r),
+            PartsReference::Waypoints(_) => None,
+        }
+    }
+
     fn simulation<C: Controller, R: Guidance>(
         &self,
         c: C,
@@ -323,6 +343,7 @@ impl Parts {
             final_nu: outcome.final_state.nu(),
             final_xc: outcome.final_state.xc.components().to_vec(),
             waypoints: waypoints(&sim.system.reference),
+            mpc: sim.system.controller.mpc_report(),
         })
     }
 }
@@ -357,6 +378,8 @@ pub struct SpecRun {
     pub final_xc: Vec<f64>,
     /// Waypoint guidance only.
     pub waypoints: Option<WaypointsOutcome>,
+    /// MPC only: its solve statistics.
+    pub mpc: Option<crate::controller::MpcReport>,
 }
 
 pub(super) fn prefix_error(e: UsvError, from: &str, to: &str) -> UsvError {

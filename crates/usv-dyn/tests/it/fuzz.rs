@@ -27,7 +27,7 @@ use usv_dyn::guidance::{ModelStart, Switching};
 use usv_dyn::sim::{ControlTiming, Recording, SimConfig};
 use usv_dyn::spec::{
     BacksteppingSpec, BarrierKind, ControllerSpec, CurrentSpec, DisturbanceSpec, GaussMarkovSpec, LookaheadKind,
-    LosKind, PidSpec, PseudoInverseKind, ReferenceSpec, ScenarioSpec, SpecRun, SpectrumKind, SpeedProfileKind,
+    LosKind, MpcSpec, PidSpec, PseudoInverseKind, ReferenceSpec, ScenarioSpec, SpecRun, SpectrumKind, SpeedProfileKind,
     WavesSpec, WaypointsSpec, WindSpec,
 };
 use usv_dyn::vessel::{CoriolisForm, VesselParams};
@@ -554,6 +554,27 @@ fn slots(s: &mut ScenarioSpec) -> Vec<&mut f64> {
             }
             model
         }
+        ControllerSpec::Mpc(m) => {
+            let MpcSpec {
+                sample_time,
+                q_eta,
+                q_nu,
+                r,
+                b1,
+                b2,
+                slack_l1,
+                slack_l2,
+                rate_max,
+                tol,
+                model,
+                ..
+            } = m;
+            for a in [q_eta, q_nu, r, b1, b2, rate_max] {
+                v.extend(a.iter_mut());
+            }
+            v.extend([sample_time, slack_l1, slack_l2, tol]);
+            model
+        }
     };
     if let Some(p) = model {
         v.extend(vessel_slots(p));
@@ -684,7 +705,7 @@ fn check_error(spec: &ScenarioSpec, e: &UsvError) -> Result<(), TestCaseError> {
     let (bs, blf) = match &spec.controller {
         ControllerSpec::Blf(b) => (Some(b), true),
         ControllerSpec::Qlf(b) => (Some(b), false),
-        ControllerSpec::Pid(_) => (None, false),
+        ControllerSpec::Pid(_) | ControllerSpec::Mpc(_) => (None, false),
     };
     let t_max = spec.duration + spec.dt;
     match e {

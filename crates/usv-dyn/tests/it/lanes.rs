@@ -19,7 +19,7 @@ use usv_dyn::UsvError;
 fn blf(s: &mut ScenarioSpec) -> &mut usv_dyn::spec::BacksteppingSpec {
     match &mut s.controller {
         ControllerSpec::Blf(b) | ControllerSpec::Qlf(b) => b,
-        ControllerSpec::Pid(_) => unreachable!(),
+        ControllerSpec::Pid(_) | ControllerSpec::Mpc(_) => unreachable!(),
     }
 }
 

@@ -12,6 +12,7 @@ mod errors;
 mod fuzz;
 mod guidance;
 mod lanes;
+mod mpc;
 mod plant;
 mod properties;
 mod same_answer;

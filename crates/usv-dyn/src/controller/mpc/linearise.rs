@@ -1,0 +1,85 @@
+//! The MPC's prediction model: eqs. (4)-(5) ([`crate::plant::rates`], still water, `H = 0`)
+//! over one sample `Ts` with the force held (zero-order hold), integrated by the crate's RK4
+//! ([`Rk4`]) in `substeps` steps, and the exact derivatives of that discrete map.
+//!
+//! ```text
+//! x_{k+1} = F(x_k, u_k),     A_k = dF/dx (x_k, u_k),     B_k = dF/du (x_k, u_k)
+//! ```
+//!
+//! `A_k`, `B_k` come from integrating the variational equations `Phi' = A_c Phi` (`Phi(0) = I`),
+//! `Gamma' = A_c Gamma + B_c` (`Gamma(0) = 0`) with `(A_c, B_c)` = [`crate::plant::rates_jacobian`],
+//! together with the state, by the same RK4 stages: for an explicit Runge-Kutta method this is
+//! the derivative of the numerical map itself, not an approximation of it.
+
+use nalgebra::{Matrix6, Matrix6x3, SVector, Vector3, Vector6};
+
+use crate::error::Result;
+use crate::integrator::{Rk4, System};
+use crate::plant::{rates, rates_jacobian};
+use crate::vessel::Vessel;
+
+/// State, `Phi` (column-major) and `Gamma` (column-major): 6 + 36 + 18.
+type Augmented = SVector<f64, 60>;
+
+/// The plant and its variational equations under a held force.
+struct Variational<'a> {
+    vessel: &'a Vessel,
+    u: Vector3<f64>,
+}
+
+impl System for Variational<'_> {
+    type State = Augmented;
+
+    fn deriv(&mut self, _t: f64, z: &Augmented, dz: &mut Augmented) -> Result<()> {
+        let x = Vector6::from_column_slice(&z.as_slice()[0..6]);
+        let phi = Matrix6::from_column_slice(&z.as_slice()[6..42]);
+        let gamma = Matrix6x3::from_column_slice(&z.as_slice()[42..60]);
+        let (a, b) = rates_jacobian(self.vessel, &x);
+        let dx = rates(self.vessel, &x, &self.u);
+        let dphi = a * phi;
+        let dgamma = a * gamma + b;
+        let out = dz.as_mut_slice();
+        out[0..6].copy_from_slice(dx.as_slice());
+        out[6..42].copy_from_slice(dphi.as_slice());
+        out[42..60].copy_from_slice(dgamma.as_slice());
+        Ok(())
+    }
+}
+
+/// One sample of the discrete model: `F(x, u)`, `dF/dx`, `dF/du`.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct DiscreteStep {
+    /// `F(x, u)`: the state one sample later.
+    pub next: Vector6<f64>,
+    /// `A = dF/dx`.
+    pub a: Matrix6<f64>,
+    /// `B = dF/du`.
+    pub b: Matrix6x3<f64>,
+}
+
+/// `F(x, u)` and its Jacobians over `ts` seconds in `substeps` RK4 steps, `u` held.
+pub fn discrete_step(
+    vessel: &Vessel,
+    x: &Vector6<f64>,
+    u: &Vector3<f64>,
+    ts: f64,
+    substeps: usize,
+) -> Result<DiscreteStep> {
+    let mut z = Augmented::zeros();
+    z.as_mut_slice()[0..6].copy_from_slice(x.as_slice());
+    for i in 0..6 {
+        z[6 + 7 * i] = 1.0; // Phi(0) = I
+    }
+    let mut sys = Variational { vessel, u: *u };
+    let mut rk4 = Rk4::new();
+    let n = substeps.max(1);
+    let h = ts / n as f64;
+    for i in 0..n {
+        rk4.step(&mut sys, i as f64 * h, h, &mut z)?;
+    }
+    Ok(DiscreteStep {
+        next: Vector6::from_column_slice(&z.as_slice()[0..6]),
+        a: Matrix6::from_column_slice(&z.as_slice()[6..42]),
+        b: Matrix6x3::from_column_slice(&z.as_slice()[42..60]),
+    })
+}
