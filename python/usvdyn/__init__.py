@@ -28,7 +28,7 @@ from .errors import (
 )
 from .frames import to_frame
 from .plant import Plant, PlantBatch, Rollout
-from .run import ConstraintEvent, Metrics, Run
+from .run import ConstraintEvent, Metrics, MpcStats, Run
 from .scenario import (
     BacksteppingController,
     CircleReference,
@@ -37,6 +37,7 @@ from .scenario import (
     GaussMarkovDisturbance,
     Initial,
     LineReference,
+    MpcController,
     NoDisturbance,
     PaperReference,
     PidController,
@@ -66,7 +67,9 @@ __all__ = [
     "InternalError",
     "InvalidParameterError",
     "LineReference",
+    "MpcController",
     "Metrics",
+    "MpcStats",
     "NoDisturbance",
     "NonFiniteError",
     "NumericalError",

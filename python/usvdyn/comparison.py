@@ -31,6 +31,7 @@ from .scenario import (
     Current,
     Disturbance,
     GaussMarkovDisturbance,
+    MpcController,
     NoDisturbance,
     PaperReference,
     PidController,
@@ -68,6 +69,7 @@ CONTROLLERS: dict[str, Controller] = {
     "BLF + leakage (sigma = 0.05)": BacksteppingController(leakage=0.05),
     "QLF (no barrier terms)": BacksteppingController(law="qlf"),
     "PID + feed-forward (omega_n = 5)": PidController(),
+    "MPC (N = 20, Ts = 0.05 s)": MpcController(),
 }
 
 VESSELS: dict[str, Vessel] = {"paper": Vessel.paper(), "skjetne2004": Vessel.skjetne2004()}
@@ -89,6 +91,10 @@ COLUMNS = (
     "mu_hat_final",
     "rms_cross_track",
     "max_abs_cross_track",
+    "mpc_step_mean_s",
+    "mpc_step_p99_s",
+    "mpc_failures",
+    "mpc_infeasible",
 )
 
 #: What ``usvdyn compare --reference`` accepts: the paper's trajectory (21), or the default
@@ -124,8 +130,10 @@ def plan(
     for name, c in ctrls.items():
         if not isinstance(name, str):
             raise bad("controllers", name, "keys must be names (str)")
-        if not isinstance(c, (BacksteppingController, PidController)):
-            raise bad(f"controllers[{name!r}]", c, "must be a usvdyn.BacksteppingController or PidController")
+        if not isinstance(c, (BacksteppingController, PidController, MpcController)):
+            raise bad(
+                f"controllers[{name!r}]", c, "must be a usvdyn.BacksteppingController, PidController or MpcController"
+            )
     with_sea = as_bool("sea", sea)
     as_bool("allow_large", allow_large)
     per_case = 1 + n_seeds * (2 if with_sea else 1)
@@ -198,6 +206,13 @@ def _metrics_row(run: Run) -> dict[str, float]:
     row["mu_hat_final"] = m.mu_hat_final
     row["rms_cross_track"] = m.rms_cross_track
     row["max_abs_cross_track"] = m.max_abs_cross_track
+    # MPC only (NaN for the other laws): wall time per sampling control step, failed solves and
+    # samples whose hard state constraints were infeasible.
+    s = run.mpc
+    row["mpc_step_mean_s"] = s.mean_s if s is not None else math.nan
+    row["mpc_step_p99_s"] = s.p99_s if s is not None else math.nan
+    row["mpc_failures"] = float(s.failures) if s is not None else math.nan
+    row["mpc_infeasible"] = float(s.infeasible) if s is not None else math.nan
     return row
 
 
@@ -268,6 +283,13 @@ def _pm(row: Mapping[str, Any], col: str, spec: str = ".3g") -> str:
     return _fmt(m, spec) if row["disturbance"] == "none" or s == 0 else f"{_fmt(m, spec)} ± {_fmt(s, '.2g')}"
 
 
+def _ms(row: Mapping[str, Any]) -> str:
+    mean, p99 = row["mpc_step_mean_s"], row["mpc_step_p99_s"]
+    if isinstance(mean, float) and math.isnan(mean):
+        return "—"
+    return f"{1e3 * mean:.2f} / {1e3 * p99:.2f}"
+
+
 def markdown(table: Sequence[Mapping[str, Any]], seeds: int, duration: float, reference: str = "paper") -> str:
     d = DISTURBANCE
     guided = reference != "paper"
@@ -306,11 +328,12 @@ def markdown(table: Sequence[Mapping[str, Any]], seeds: int, duration: float, re
         "constraint was left); `t out` the time `|z1_3|` (heading) spent on or outside `b1_3 = 0.14 rad`;",
         "`RMS y` and `RMS psi` the second-half RMS of `z1_2` (m) and `z1_3` (rad); `∫|sat τ|` the integral of",
         "the applied thrust norm (N s); `sat` the largest per-axis fraction of steps with the command beyond",
-        "its limit; `kh`, `mh` the final adaptive estimates (BLF/QLF only).",
+        "its limit; `kh`, `mh` the final adaptive estimates (BLF/QLF only); `MPC ms` the wall time of an",
+        "MPC control step that solves (mean / p99 over the run, on this machine; MPC only).",
         "",
         "| controller | vessel | H | max\\|z1\\|/b1 (x, y, psi) | t out psi (s) | RMS y (m) | RMS psi (rad) "
-        "| ∫\\|sat τ\\| (N s) | sat | kh | mh | failed |" + (" e RMS (m) | e max (m) |" if guided else ""),
-        "|---|---|---|---|---|---|---|---|---|---|---|---|" + ("---|---|" if guided else ""),
+        "| ∫\\|sat τ\\| (N s) | sat | kh | mh | MPC ms | failed |" + (" e RMS (m) | e max (m) |" if guided else ""),
+        "|---|---|---|---|---|---|---|---|---|---|---|---|---|" + ("---|---|" if guided else ""),
     ]
     for r in table:
         sat = max(r[f"saturation_fraction[{i}]"] for i in range(3))
@@ -319,7 +342,7 @@ def markdown(table: Sequence[Mapping[str, Any]], seeds: int, duration: float, re
             f"| {r['controller']} | {r['vessel']} | {r['disturbance']} | {maxes} "
             f"| {_pm(r, 'time_outside_z1[2]', '.3f')} | {_pm(r, 'rms_z1[1]', '.2e')} | {_pm(r, 'rms_z1[2]', '.2e')} "
             f"| {_pm(r, 'thrust_integral', '.4g')} | {_fmt(sat, '.3f')} | {_pm(r, 'kappa_hat_final', '.3g')} "
-            f"| {_pm(r, 'mu_hat_final', '.3g')} | {r['failed']}/{r['runs']} |"
+            f"| {_pm(r, 'mu_hat_final', '.3g')} | {_ms(r)} | {r['failed']}/{r['runs']} |"
             + (f" {_pm(r, 'rms_cross_track', '.3g')} | {_pm(r, 'max_abs_cross_track', '.3g')} |" if guided else "")
         )
     failed = [r for r in table if r["failed"]]

@@ -18,7 +18,7 @@ from ._fields import bad
 from .errors import InvalidParameterError
 from .scenario import BacksteppingController, Scenario
 
-__all__ = ["SIGNALS", "ConstraintEvent", "Metrics", "Run", "atomic_write", "column", "column_of", "versions"]
+__all__ = ["SIGNALS", "ConstraintEvent", "Metrics", "MpcStats", "Run", "atomic_write", "column", "column_of", "versions"]
 
 FloatArray = npt.NDArray[np.float64]
 Vec3 = tuple[float, float, float]
@@ -53,6 +53,66 @@ class ConstraintEvent:
 def _vec3(v: Any) -> Vec3:
     a, b, c = (float(x) for x in v)
     return (a, b, c)
+
+
+@dataclass(frozen=True)
+class MpcStats:
+    """What an MPC run (:class:`~usvdyn.MpcController`) reports about its samples.
+
+    ``samples``: QPs built at sample instants; ``qps``: QPs solved (more with sequential QP);
+    ``iterations``: interior-point iterations; ``almost_solved``: solves of reduced accuracy (used);
+    ``failures``: failed solves (the fallback force was applied), ``first_failure`` its
+    ``(t, status)``; ``infeasible``: samples whose hard state constraints were infeasible (a slack
+    was needed), ``first_infeasible`` its ``(t, what)``; ``max_slack`` the largest slack (units of
+    ``max_slack_signal``); ``terminal_fallbacks``: samples where the DARE terminal weight did not
+    converge; ``step_seconds``: wall time of each sampling control step (linearise, build, solve).
+    """
+
+    samples: int
+    qps: int
+    iterations: int
+    almost_solved: int
+    failures: int
+    first_failure: tuple[float, str] | None
+    infeasible: int
+    first_infeasible: tuple[float, str] | None
+    max_slack: float
+    max_slack_signal: str | None
+    terminal_fallbacks: int
+    step_seconds: FloatArray
+
+    @classmethod
+    def of(cls, raw: Mapping[str, Any]) -> MpcStats:
+        def event(v: Any) -> tuple[float, str] | None:
+            return None if v is None else (float(v[0]), str(v[1]))
+
+        return cls(
+            samples=int(raw["samples"]),
+            qps=int(raw["qps"]),
+            iterations=int(raw["iterations"]),
+            almost_solved=int(raw["almost_solved"]),
+            failures=int(raw["failures"]),
+            first_failure=event(raw["first_failure"]),
+            infeasible=int(raw["infeasible"]),
+            first_infeasible=event(raw["first_infeasible"]),
+            max_slack=float(raw["max_slack"]),
+            max_slack_signal=None if raw["max_slack_signal"] is None else str(raw["max_slack_signal"]),
+            terminal_fallbacks=int(raw["terminal_fallbacks"]),
+            step_seconds=np.asarray(raw["step_seconds"], dtype=np.float64),
+        )
+
+    @property
+    def mean_s(self) -> float:
+        """Mean wall time of a sampling control step (s; NaN if none)."""
+        return float(np.mean(self.step_seconds)) if len(self.step_seconds) else math.nan
+
+    @property
+    def p99_s(self) -> float:
+        """99th percentile (nearest rank) of the control step's wall time (s; NaN if none)."""
+        if not len(self.step_seconds):
+            return math.nan
+        v = np.sort(self.step_seconds)
+        return float(v[max(1, math.ceil(0.99 * len(v))) - 1])
 
 
 @dataclass(frozen=True)
@@ -146,6 +206,8 @@ class Run:
         #: The name of the user-supplied law of ``simulate(scenario, controller=f)``, ``None`` when
         #: the scenario's own controller ran.
         self.user_controller: str | None = None
+        #: MPC runs only: the solve statistics (not saved by :meth:`save`).
+        self.mpc: MpcStats | None = MpcStats.of(raw["mpc"]) if raw.get("mpc") is not None else None
         for name in ("cross_track", "along_track"):
             if arrays is not None and name in arrays:
                 setattr(self, name, np.asarray(arrays[name], dtype=np.float64))

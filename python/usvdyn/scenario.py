@@ -8,7 +8,7 @@ A :class:`Scenario` is made of sections that mirror its TOML file one to one::
     [vessel]       preset, coriolis, and any coefficient overriding the preset
     [reference]    kind = "paper" | "circle" | "line" | "waypoints", and its fields
     [disturbance]  kind = "none" | "constant" | "sinusoidal" | "gauss_markov", and its fields
-    [controller]   kind = "blf" | "qlf", gains, bounds and the paper's open options
+    [controller]   kind = "blf" | "qlf" | "pid" | "mpc", gains, bounds and the paper's open options
 
 Field paths (``controller.k1[2]``) are the same in errors, in TOML and in :func:`usvdyn.sweep`.
 """
@@ -65,6 +65,7 @@ __all__ = [
     "GaussMarkovDisturbance",
     "Initial",
     "LineReference",
+    "MpcController",
     "NoDisturbance",
     "PaperReference",
     "PidController",
@@ -573,11 +574,59 @@ class PidController(Section):
         return {**self.to_dict(), "model": None}
 
 
-Controller = Union[BacksteppingController, PidController]  # noqa: UP007
+@dataclass(frozen=True)
+class MpcController(Section):
+    """Linear time-varying model predictive control: a QP per sample (clarabel, interior point).
+
+    Every ``sample_time`` (a whole multiple of the scenario's ``dt``; the force is held in between)
+    the plant of eqs. (4)-(5) is linearised over ``horizon`` samples, by its own Jacobians, along
+    the previous plan rolled out from the measured state (``linearise = "prediction"``, successive
+    linearisation; the first sample re-linearises up to ``first_iterations`` times) or along the
+    reference (``"reference"``), and the first input of the QP's plan is applied. Cost:
+    ``Q = diag(q_eta, q_nu)`` on ``(eta - x_d, nu - nu_d)``, ``R = diag(r)`` on ``tau - tau_ff``,
+    the terminal weight ``"dare"`` (Riccati of the last linearisation), ``"stage"`` (``Q``) or
+    ``"zero"``. Constraints: the input box ``|tau| <= tau_max``, the optional rate limit
+    ``rate_max`` (``inf``: none), and ``|eta - x_d| <= b1`` (with ``constrain_b2`` also
+    ``|nu - nu_d| <= b2``) as soft constraints, slack weighted by ``slack_l1 s + slack_l2 s^2``.
+    A needed slack (the hard constraints were infeasible) is reported in :attr:`Run.mpc`
+    (``on_infeasible = "report"``) or stops the run (``"stop"``); a failed solve applies the
+    previous plan's next input (``on_failure = "fallback"``, counted in :attr:`Run.mpc`) or stops
+    the run (``"stop"``). Needs a reference that is a function of time (not waypoints).
+    """
+
+    horizon: int = integer(20, "prediction horizon N (samples)", minimum=1)
+    sample_time: float = num(0.05, "sample time Ts (s), a multiple of dt")
+    substeps: int = integer(4, "RK4 steps per sample in the prediction model", minimum=1)
+    iterations: int = integer(1, "QPs per sample (sequential QP)", minimum=1)
+    first_iterations: int = integer(20, "QPs at the first sample", minimum=1)
+    q_eta: tuple[float, float, float] = vec((400.0, 400.0, 2500.0), "weights on eta - x_d")
+    q_nu: tuple[float, float, float] = vec((4.0, 4.0, 4.0), "weights on nu - nu_d")
+    r: tuple[float, float, float] = vec((1.0 / 300.0**2, 1.0 / 350.0**2, 1.0 / 350.0**2), "weights on tau - tau_ff")
+    terminal: str = choice("dare", ("dare", "stage", "zero"), "terminal weight")
+    linearise: str = choice("prediction", ("prediction", "reference"), "linearisation trajectory")
+    b1: tuple[float, float, float] = vec((4.6, 0.57, 0.14), "soft bounds on |eta - x_d|")
+    b2: tuple[float, float, float] = vec((5.8, 5.0, 8.0), "bounds on |nu - nu_d| (monitored; soft if constrain_b2)")
+    constrain_b2: bool = dataclasses.field(default=False, metadata={"kind": "bool"})
+    slack_l1: float = num(1e4, "linear slack weight")
+    slack_l2: float = num(1e4, "quadratic slack weight")
+    rate_max: tuple[float, float, float] = vec((math.inf,) * 3, "largest |dtau/dt| (inf: none)", allow_inf=True)
+    tol: float = num(1e-9, "solver tolerance")
+    max_iter: int = integer(100, "solver iteration limit", minimum=1)
+    on_failure: str = choice("fallback", ("fallback", "stop"), "a failed solve")
+    on_infeasible: str = choice("report", ("report", "stop"), "infeasible hard constraints")
+    section: ClassVar[str] = "controller"
+    kind: ClassVar[str] = "mpc"
+
+    def _to_core(self) -> dict[str, Any]:
+        return {**self.to_dict(), "model": None}
+
+
+Controller = Union[BacksteppingController, PidController, MpcController]  # noqa: UP007
 _CONTROLLERS: dict[str, type[Section]] = {
     "blf": BacksteppingController,
     "qlf": BacksteppingController,
     "pid": PidController,
+    "mpc": MpcController,
 }
 
 
@@ -654,7 +703,7 @@ class Scenario:
             "saturation": (Saturation,),
             "reference": tuple(_REFERENCES.values()),
             "disturbance": tuple(_DISTURBANCES.values()),
-            "controller": (BacksteppingController, PidController),
+            "controller": (BacksteppingController, PidController, MpcController),
         }
         for name, types in expected.items():
             v = getattr(self, name)
