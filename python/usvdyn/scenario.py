@@ -20,7 +20,7 @@ import functools
 import math
 import os
 import sys
-from collections.abc import Iterable, Mapping
+from collections.abc import Iterable, Mapping, Sequence
 from dataclasses import dataclass, field
 from typing import Any, ClassVar, NamedTuple, Union
 
@@ -90,6 +90,14 @@ VESSEL_PRESETS = ("paper", "skjetne2004", "custom")
 MAX_SCENARIO_FILE_BYTES = 16 << 20
 
 
+FloatArray = npt.NDArray[np.float64]
+
+
+def _plain(v: object) -> object:
+    """A numpy array as a list (the field checks take sequences)."""
+    return v.tolist() if isinstance(v, np.ndarray) else v
+
+
 # ----------------------------------------------------------------------------------------- vessel
 @dataclass(frozen=True)
 class Vessel:
@@ -148,6 +156,36 @@ class Vessel:
             raise self._blame(e) from None
         r["dissipative"] = r["min_ratio"] > 0.0
         return r
+
+    # ---- the model of eqs. (4)-(5), for a user's own MPC or observer (the code the engine runs)
+    def matrices(self, nu: Sequence[float] | FloatArray = (0.0, 0.0, 0.0)) -> dict[str, FloatArray]:
+        """``M``, ``M_inv``, ``C`` (= ``C(nu)``), ``D`` (= ``D(nu)``), ``n`` (= ``C(nu) nu + D(nu) nu``)
+        and ``dn_dnu`` (its Jacobian) at the body velocity ``nu = [u, v, r]``, as numpy arrays."""
+        v = as_vec("nu", _plain(nu), 3, allow_inf=True)
+        try:
+            return dict(_core.vessel_matrices(self.params(), self.coriolis, list(v)))
+        except InvalidParameterError as e:
+            raise self._blame(e) from None
+
+    def rates(
+        self,
+        x: Sequence[float] | FloatArray,
+        tau: Sequence[float] | FloatArray,
+        ts: float | None = None,
+        substeps: int = 1,
+    ) -> dict[str, FloatArray]:
+        """The right-hand side of eqs. (4)-(5) in still water (``H = 0``) at ``x = [x, y, psi, u, v, r]``
+        under the applied force ``tau``: ``f``, and its Jacobians ``A = df/dx`` (6x6) and
+        ``B = df/dtau`` (6x3), the ones the MPC linearises. With ``ts`` (s), also the MPC's discrete
+        map over one sample (``tau`` held, ``substeps`` RK4 steps): ``next`` and its Jacobians
+        ``Ad``, ``Bd``."""
+        xs = as_vec("x", _plain(x), 6, allow_inf=True)
+        ts_ = None if ts is None else as_float("ts", ts)
+        n = as_int("substeps", substeps, minimum=1, maximum=100_000)
+        try:
+            return dict(_core.vessel_rates(self.params(), self.coriolis, list(xs), list(as_vec("tau", _plain(tau), 3, allow_inf=True)), ts_, n))
+        except InvalidParameterError as e:
+            raise self._blame(e) from None
 
     #: The coefficients each inertia check of the core involves, by the field the core names.
     _INERTIA_GROUPS: ClassVar[dict[str, tuple[str, ...]]] = {
