@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import dataclasses
 import math
 from pathlib import Path
 
@@ -24,6 +25,15 @@ def test_mpc_holds_the_heading_bound_on_the_paper_start() -> None:
     assert np.all(np.abs(run.tau_sat) <= np.array([300.0, 350.0, 350.0]))
     # Held between samples (Ts = 0.05 s = 5 recorded samples of 10 steps).
     assert np.array_equal(run.tau[1], run.tau[2])
+
+
+def test_mpc_holds_the_heading_bound_under_the_random_force() -> None:
+    # Seed 0 of the comparison's Gauss-Markov force: a version that rolled the shifted plan out open
+    # loop (single shooting) left b1_3 at t = 17.9 s here; along the shifted prediction it does not.
+    d = dataclasses.replace(usvdyn.comparison.DISTURBANCE, seed=0)
+    run = usvdyn.simulate(usvdyn.Scenario.paper(controller=usvdyn.MpcController(), disturbance=d, duration=18.5))
+    assert run.event("z1[2]").first_t is None
+    assert run.mpc is not None and run.mpc.infeasible == 0 and run.mpc.failures == 0
 
 
 def test_other_laws_have_no_mpc_stats() -> None:

@@ -117,7 +117,7 @@ pub(crate) fn vessel_rates<'py>(
     d.set_item("A", mat(py, &a))?;
     d.set_item("B", mat(py, &b))?;
     if let Some(ts) = ts {
-        if !(ts.is_finite() && ts > 0.0) || !(1..=100_000).contains(&substeps) {
+        if !(ts.is_finite() && ts > 0.0 && (1..=100_000).contains(&substeps)) {
             let reason = "ts must be finite and > 0, substeps in 1..=100000".to_string();
             return Err(py_error(
                 py,

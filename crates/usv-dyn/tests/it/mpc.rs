@@ -391,7 +391,8 @@ fn paper_run_holds_the_heading_bound() {
 
 #[test]
 fn options_are_validated_by_name() {
-    let cases: [(fn(&mut MpcSpec), &str); 6] = [
+    type Change = fn(&mut MpcSpec);
+    let cases: [(Change, &str); 6] = [
         (|m| m.horizon = 0, "controller.horizon"),
         (|m| m.sample_time = 0.0125, "controller.sample_time"),
         (|m| m.r[1] = 0.0, "controller.r"),

@@ -8,10 +8,15 @@
 //!   by the crate's RK4, with the exact sensitivities of that discrete map. Still water, `H = 0`:
 //!   the law does not know the disturbance.
 //! - Nominal trajectory ([`Linearise`]): by default the *prediction* (successive linearisation):
-//!   the previous plan's inputs shifted by one sample, rolled out from the measured state. The
-//!   paper's start is far from the reference (`z2_3(0) = 2.7 rad/s`), where a linearisation along
-//!   the reference is poor; the rolled-out nominal starts exactly at the measured state. The
-//!   linearisation along the reference is the other option.
+//!   the previous plan's predicted states and inputs shifted by one sample, the defects between
+//!   them and the model's one-sample map kept as affine terms (multiple shooting: the paper's
+//!   vessel is anti-damped in yaw, and an open-loop rollout of a shifted plan from a disturbed
+//!   state can leave the reference within the horizon; an earlier single-shooting version did,
+//!   under the random disturbance). At the first sample there is no plan: the first QP is
+//!   linearised along the reference, then up to `first_iterations` QPs along the rollout of the
+//!   last plan, each step accepted only if it lowers the nonlinear cost (the paper's start is
+//!   far from the reference, `z2_3(0) = 2.7 rad/s`, where one linearisation along the reference
+//!   is poor). The linearisation along the reference alone is the other option.
 //! - Constraints: the input box (lower and upper limits per axis, so an asymmetric envelope is a
 //!   change of two vectors), optional rate limits, and `|z1_i| <= b1_i` (optionally
 //!   `|z2_i| <= b2_i`, `z2 = nu - nu_d`) as *soft* constraints: a slack, weighted by
@@ -61,8 +66,9 @@ pub const MAX_HORIZON: usize = 500;
 #[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
 #[cfg_attr(feature = "serde", serde(rename_all = "snake_case"))]
 pub enum Linearise {
-    /// Along the prediction: the previous plan shifted by one sample (the reference's
-    /// feed-forward at the first sample), rolled out from the measured state. Default.
+    /// Along the prediction: the previous plan's states and inputs shifted by one sample
+    /// ([`MpcController::linearise_along`]); at the first sample, sequential QP from the
+    /// reference ([`MpcController::plan_iterated`]). Default.
     #[default]
     Prediction,
     /// Along the reference `(x_d, nu_d)` with its feed-forward force.
@@ -118,8 +124,8 @@ pub struct MpcOptions {
     pub sample_time: f64,
     /// RK4 steps per sample of the prediction model; >= 1.
     pub substeps: usize,
-    /// QPs per sample with [`Linearise::Prediction`] (sequential QP: each re-linearises about the
-    /// last solution, stopping early once the inputs move by less than `1e-6 (1 + |u|)`); >= 1.
+    /// QPs per sample with [`Linearise::Prediction`] (sequential QP: each re-linearises along the
+    /// last QP's prediction); >= 1.
     pub iterations: usize,
     /// As `iterations`, at the first sample, whose nominal (the reference's feed-forward) can
     /// be far from the plan; >= 1.
@@ -312,12 +318,27 @@ impl MpcPlan {
     }
 }
 
+fn check_finite(t: f64, lin: &Linearisation) -> Result<()> {
+    let finite = lin.x_nom.iter().all(|v| v.iter().all(|x| x.is_finite()))
+        && lin.a.iter().all(|m| m.iter().all(|x| x.is_finite()))
+        && lin.b.iter().all(|m| m.iter().all(|x| x.is_finite()));
+    if finite {
+        Ok(())
+    } else {
+        Err(UsvError::NonFinite {
+            t,
+            what: "MPC prediction (the nominal trajectory diverged)".into(),
+        })
+    }
+}
+
 #[derive(Debug, Clone, Default)]
 struct Memory {
     t_first: f64,
     samples: u64,
     held: Vector3<f64>,
     plan: Vec<Vector3<f64>>,
+    plan_x: Vec<Vector6<f64>>,
     report: MpcReport,
 }
 
@@ -479,16 +500,70 @@ impl<R: Reference> MpcController<R> {
             d,
             dx0,
         };
-        let finite = lin.x_nom.iter().all(|v| v.iter().all(|x| x.is_finite()))
-            && lin.a.iter().all(|m| m.iter().all(|x| x.is_finite()))
-            && lin.b.iter().all(|m| m.iter().all(|x| x.is_finite()));
-        if !finite {
-            return Err(UsvError::NonFinite {
-                t,
-                what: "MPC prediction (the nominal trajectory diverged)".into(),
-            });
-        }
+        check_finite(t, &lin)?;
         Ok(lin)
+    }
+
+    /// The linearisation along a given nominal trajectory: states `xs = [x_bar_0 .. x_bar_{N-1}]`
+    /// and inputs `us = [u_bar_0 .. u_bar_{N-1}]` (e.g. the last plan's prediction shifted by one
+    /// sample), `x_bar_N = F(x_bar_{N-1}, u_bar_{N-1})`; the defects `d_k = F(x_bar_k, u_bar_k) -
+    /// x_bar_{k+1}` and `dx_0 = x_0 - x_bar_0` enter the QP (multiple shooting: an unstable plant,
+    /// such as the paper's vessel, anti-damped in yaw, is never rolled out open loop).
+    pub fn linearise_along(
+        &self,
+        t: f64,
+        x0: &Vector6<f64>,
+        xs: &[Vector6<f64>],
+        us: &[Vector3<f64>],
+    ) -> Result<Linearisation> {
+        let n = self.options.horizon;
+        if xs.len() != n || us.len() != n {
+            return Err(UsvError::invalid(
+                "nominal",
+                format!("{} states, {} inputs", xs.len(), us.len()),
+                format!("the horizon needs {n} of each"),
+            ));
+        }
+        let mut lin = self.linearise_at(Linearise::Reference, t, x0, None)?;
+        let ts = self.options.sample_time;
+        lin.x_nom.clear();
+        lin.x_nom.extend_from_slice(xs);
+        lin.u_nom = us.to_vec();
+        lin.a.clear();
+        lin.b.clear();
+        lin.d.clear();
+        for k in 0..n {
+            let s = discrete_step(&self.model, &lin.x_nom[k], &lin.u_nom[k], ts, self.options.substeps)?;
+            if k + 1 < n {
+                lin.d.push(s.next - lin.x_nom[k + 1]);
+            } else {
+                lin.x_nom.push(s.next);
+                lin.d.push(Vector6::zeros());
+            }
+            lin.a.push(s.a);
+            lin.b.push(s.b);
+        }
+        let mut e = x0 - lin.x_nom[0];
+        e[2] = wrap_angle(e[2]);
+        lin.dx0 = e;
+        for k in 0..=n {
+            lin.x_ref[k][2] = lin.x_nom[k][2] - wrap_angle(lin.x_nom[k][2] - lin.x_ref[k][2]);
+        }
+        check_finite(t, &lin)?;
+        Ok(lin)
+    }
+
+    /// [`MpcController::linearise_along`], then the QP of [`MpcController::plan`].
+    pub fn plan_along(
+        &self,
+        t: f64,
+        x0: &Vector6<f64>,
+        xs: &[Vector6<f64>],
+        us: &[Vector3<f64>],
+        u_prev: Option<Vector3<f64>>,
+    ) -> Result<MpcPlan> {
+        let lin = self.linearise_along(t, x0, xs, us)?;
+        Ok(self.solve_lin(lin, u_prev))
     }
 
     /// Weights and limits of the QP for `lin`; `u_prev` is the force held now (`None` at the
@@ -630,6 +705,11 @@ impl<R: Reference> MpcController<R> {
         u_prev: Option<Vector3<f64>>,
     ) -> Result<MpcPlan> {
         let lin = self.linearise_at(point, t, x0, nominal)?;
+        Ok(self.solve_lin(lin, u_prev))
+    }
+
+    /// The QP of `lin`, solved, and what its solution means.
+    fn solve_lin(&self, lin: Linearisation, u_prev: Option<Vector3<f64>>) -> MpcPlan {
         let (terms, dare_converged) = self.terms(&lin, u_prev);
         let qp = qp::build(&lin, &terms);
         let solution = qp::solve(&qp, self.options.tol, self.options.max_iter);
@@ -677,7 +757,7 @@ impl<R: Reference> MpcController<R> {
             plan.max_slack = (worst.1, worst.2);
             plan.infeasible = worst.0 > SLACK_TOL;
         }
-        Ok(plan)
+        plan
     }
 
     /// One sample of the law, with its memory: solve, update the held force and the report.
@@ -698,7 +778,28 @@ impl<R: Reference> MpcController<R> {
         } else {
             self.options.iterations
         };
-        let (plan, qps) = self.plan_iterated(t, &x0, shifted.as_deref(), u_prev, rounds)?;
+        let along = self.options.linearise == Linearise::Prediction && m.plan_x.len() == n + 1 && shifted.is_some();
+        let (plan, qps) = if along {
+            // The last plan's prediction shifted by one sample (its last state repeated: the
+            // last stage is re-predicted from it).
+            let xs: Vec<Vector6<f64>> = m.plan_x[1..].to_vec();
+            let us = shifted.clone().unwrap_or_default();
+            match self.plan_along(t, &x0, &xs, &us, u_prev) {
+                Err(UsvError::NonFinite { .. }) => self.plan_iterated(t, &x0, None, u_prev, 1)?,
+                Err(e) => return Err(e),
+                Ok(mut plan) => {
+                    let mut qps = 1;
+                    while qps < rounds && plan.solved() && !plan.u.is_empty() {
+                        let next = self.plan_along(t, &x0, &plan.x[..n], &plan.u, u_prev)?;
+                        qps += 1;
+                        plan = next;
+                    }
+                    (plan, qps)
+                }
+            }
+        } else {
+            self.plan_iterated(t, &x0, shifted.as_deref(), u_prev, rounds)?
+        };
         m.report.qps += qps as u64;
         m.samples += 1;
         m.report.samples += 1;
@@ -734,6 +835,7 @@ impl<R: Reference> MpcController<R> {
             }
             m.held = self.clip(&plan.u[0]);
             m.plan = plan.u;
+            m.plan_x = plan.x;
         } else {
             let what = format!(
                 "QP solve ended {:?} after {} iterations",
@@ -753,6 +855,7 @@ impl<R: Reference> MpcController<R> {
             // Fallback: the nominal input of this sample (the previous plan's next one).
             m.held = self.clip(&plan.lin.u_nom[0]);
             m.plan = plan.lin.u_nom;
+            m.plan_x = plan.lin.x_nom;
         }
         m.report.step_seconds.push(start.elapsed().as_secs_f64());
         Ok(())
