@@ -57,6 +57,7 @@ nav:
       - Figures and animation: guide/figures.md
       - Monte Carlo, sweeps and Dask: guide/many-runs.md
       - Waypoints and line-of-sight: guide/waypoints.md
+      - MPC beside the BLF law: guide/mpc.md
       - Your own controller, stepping, RL: guide/open-loop.md
       - The Rust crate: guide/rust.md
       - Choices the paper leaves open: guide/choices.md

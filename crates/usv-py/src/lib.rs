@@ -195,11 +195,17 @@ pub(crate) fn run_to_dict<'py>(py: Python<'py>, run: SpecRun) -> PyResult<Bound<
         md.set_item("failures", r.failures)?;
         md.set_item("first_failure", r.first_failure.as_ref().map(|e| (e.t, e.what.clone())))?;
         md.set_item("infeasible", r.infeasible)?;
-        md.set_item("first_infeasible", r.first_infeasible.as_ref().map(|e| (e.t, e.what.clone())))?;
+        md.set_item(
+            "first_infeasible",
+            r.first_infeasible.as_ref().map(|e| (e.t, e.what.clone())),
+        )?;
         md.set_item("max_slack", r.max_slack)?;
         md.set_item("max_slack_signal", r.max_slack_signal.map(|s| s.to_string()))?;
         md.set_item("terminal_fallbacks", r.terminal_fallbacks)?;
-        md.set_item("step_seconds", Array1::from_vec(r.step_seconds.clone()).into_pyarray(py))?;
+        md.set_item(
+            "step_seconds",
+            Array1::from_vec(r.step_seconds.clone()).into_pyarray(py),
+        )?;
         d.set_item("mpc", md)?;
     }
     d.set_item("final_eta", vec3(py, run.final_eta.as_slice())?)?;

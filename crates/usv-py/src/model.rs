@@ -18,7 +18,12 @@ fn vessel_of(py: Python<'_>, params: &Bound<'_, PyAny>, coriolis: &str) -> PyRes
         py_error(
             py,
             "InvalidParameterError",
-            (format!("invalid vessel: {e}"), "vessel".to_string(), "".to_string(), e.to_string()),
+            (
+                format!("invalid vessel: {e}"),
+                "vessel".to_string(),
+                "".to_string(),
+                e.to_string(),
+            ),
         )
     })?;
     let form = match coriolis {
@@ -122,7 +127,12 @@ pub(crate) fn vessel_rates<'py>(
             return Err(py_error(
                 py,
                 "InvalidParameterError",
-                (format!("invalid parameter `ts` = {ts}: {reason}"), "ts".to_string(), ts.to_string(), reason),
+                (
+                    format!("invalid parameter `ts` = {ts}: {reason}"),
+                    "ts".to_string(),
+                    ts.to_string(),
+                    reason,
+                ),
             ));
         }
         let s = discrete_step(&v, &x, &tau, ts, substeps).map_err(|e| usv_error_to_py(py, e))?;
