@@ -71,7 +71,9 @@ def summarize(name: str, runs: list[Any]) -> dict[str, Any]:
     if not done:
         return row
     half = [r.t >= r.t[-1] / 2 for r in done]
-    row["rms_z1"] = np.mean([np.sqrt(np.mean(r.z1[h] ** 2, axis=0)) for r, h in zip(done, half)], axis=0).tolist()
+    row["rms_z1"] = np.mean(
+        [np.sqrt(np.mean(r.z1[h] ** 2, axis=0)) for r, h in zip(done, half, strict=True)], axis=0
+    ).tolist()
     row["max_z1_over_b1"] = np.max([r.metrics().max_abs_z1 / B1 for r in done], axis=0).tolist()
     row["exits_psi_mean"] = float(np.mean([exits(r.z1[:, 2], 0.14) for r in done]))
     row["runs_leaving_psi"] = sum(r.event("z1[2]").first_t is not None for r in done)
@@ -127,9 +129,9 @@ def main(argv: list[str] | None = None) -> int:
         f"{1 + a.seeds} runs per law, the same seeds for every law. CPU: {cpu}, {os.cpu_count()} logical cores "
         "(shared with other jobs while measured).",
         "",
-        "| law | failed | RMS z1 (x, y, psi), 2nd half | max\\|z1\\|/b1 (x, y, psi) | runs leaving b1_3 | exits of b1_3 "
-        "per run | time outside b1_3 (s) | largest excess (rad) | effort ∫\\|sat τ\\| (N s) | at limit | compute "
-        "(mean / p99) |",
+        "| law | failed | RMS z1 (x, y, psi), 2nd half | max\\|z1\\|/b1 (x, y, psi) | runs leaving b1_3 "
+        "| exits of b1_3 per run | time outside b1_3 (s) | largest excess (rad) | effort ∫\\|sat τ\\| (N s) "
+        "| at limit | compute (mean / p99) |",
         "|---|---|---|---|---|---|---|---|---|---|---|",
     ]
     for r in rows:
@@ -143,8 +145,9 @@ def main(argv: list[str] | None = None) -> int:
         else:
             comp = f"{r['step_mean_ms']:.2f} / {r['step_p99_ms']:.2f} ms per control step"
         lines.append(
-            f"| {r['law']} | {r['failed']}/{r['runs']} | {rms} | {mx} | {r['runs_leaving_psi']}/{r['runs'] - r['failed']} "
-            f"| {r['exits_psi_mean']:.1f} | {r['time_outside_psi_mean']:.3f} | {max(0.0, r['largest_psi_excursion']):.3f} "
+            f"| {r['law']} | {r['failed']}/{r['runs']} | {rms} | {mx} "
+            f"| {r['runs_leaving_psi']}/{r['runs'] - r['failed']} | {r['exits_psi_mean']:.1f} "
+            f"| {r['time_outside_psi_mean']:.3f} | {max(0.0, r['largest_psi_excursion']):.3f} "
             f"| {r['effort_mean']:.0f} | {r['at_limit_fraction_mean']:.3f} | {comp} |"
         )
     text = "\n".join(lines) + "\n"

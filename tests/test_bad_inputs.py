@@ -452,7 +452,7 @@ def test_the_thread_cap_holds_in_the_core_too() -> None:
     [
         ({"seeds": 10**12}, "runs"),  # would not even fit the scenario list in memory
         ({"seeds": 3000}, "runs"),
-        ({"seeds": 10, "duration": 1e5}, "RK4 steps"),  # 110 runs x 1e8 steps
+        ({"seeds": 10, "duration": 1e5}, "RK4 steps"),  # 132 runs x 1e8 steps
     ],
 )
 def test_compare_refuses_a_comparison_beyond_its_budget_up_front(kwargs: dict[str, Any], what: str) -> None:
@@ -463,7 +463,7 @@ def test_compare_refuses_a_comparison_beyond_its_budget_up_front(kwargs: dict[st
     assert info.value.what == f"comparison {what}" and info.value.needed > info.value.limit
     assert "allow_large" in str(info.value)
     size = comparison.plan(**kwargs, allow_large=True)  # the override: the size, nothing run
-    assert size["runs"] == 10 * (1 + kwargs["seeds"])
+    assert size["runs"] == 2 * len(comparison.CONTROLLERS) * (1 + kwargs["seeds"])
 
 
 def test_compare_plan_counts_what_compare_runs() -> None:
@@ -487,7 +487,7 @@ def test_cli_compare_says_the_size_and_refuses_beyond_the_budget(
     assert cli.main(["compare", "--out", str(out), "--threads", "300"]) == 2
     assert "--threads" in one_line_error(capsys)
     assert cli.main(["compare", "--out", str(out), "--seeds", "0", "--duration", "0.2"]) == 0
-    assert "10 runs, 2e+03 RK4 steps" in capsys.readouterr().out
+    assert "12 runs, 2.4e+03 RK4 steps" in capsys.readouterr().out  # 6 controllers x 2 vessels
 
 
 # ---- 4. Python entry points validate like their CLI twins, and name the argument -----------

@@ -48,7 +48,9 @@ def test_an_infeasible_start_is_reported_or_stops() -> None:
     assert s is not None and s.infeasible >= 1 and s.first_infeasible is not None
     assert s.first_infeasible[0] == 0.0 and "z1[2]" in s.first_infeasible[1]
     stop = usvdyn.Scenario.paper(
-        controller=usvdyn.MpcController(on_infeasible="stop"), initial=usvdyn.Initial(eta=(0.01, 1.0, 0.5)), duration=0.3
+        controller=usvdyn.MpcController(on_infeasible="stop"),
+        initial=usvdyn.Initial(eta=(0.01, 1.0, 0.5)),
+        duration=0.3,
     )
     with pytest.raises(usvdyn.ControllerError, match="infeasible"):
         usvdyn.simulate(stop)

@@ -208,11 +208,11 @@ def _metrics_row(run: Run) -> dict[str, float]:
     row["max_abs_cross_track"] = m.max_abs_cross_track
     # MPC only (NaN for the other laws): wall time per sampling control step, failed solves and
     # samples whose hard state constraints were infeasible.
-    s = run.mpc
-    row["mpc_step_mean_s"] = s.mean_s if s is not None else math.nan
-    row["mpc_step_p99_s"] = s.p99_s if s is not None else math.nan
-    row["mpc_failures"] = float(s.failures) if s is not None else math.nan
-    row["mpc_infeasible"] = float(s.infeasible) if s is not None else math.nan
+    st = run.mpc
+    row["mpc_step_mean_s"] = st.mean_s if st is not None else math.nan
+    row["mpc_step_p99_s"] = st.p99_s if st is not None else math.nan
+    row["mpc_failures"] = float(st.failures) if st is not None else math.nan
+    row["mpc_infeasible"] = float(st.infeasible) if st is not None else math.nan
     return row
 
 

@@ -18,7 +18,17 @@ from ._fields import bad
 from .errors import InvalidParameterError
 from .scenario import BacksteppingController, Scenario
 
-__all__ = ["SIGNALS", "ConstraintEvent", "Metrics", "MpcStats", "Run", "atomic_write", "column", "column_of", "versions"]
+__all__ = [
+    "SIGNALS",
+    "ConstraintEvent",
+    "Metrics",
+    "MpcStats",
+    "Run",
+    "atomic_write",
+    "column",
+    "column_of",
+    "versions",
+]
 
 FloatArray = npt.NDArray[np.float64]
 Vec3 = tuple[float, float, float]

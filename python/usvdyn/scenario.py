@@ -183,7 +183,11 @@ class Vessel:
         ts_ = None if ts is None else as_float("ts", ts)
         n = as_int("substeps", substeps, minimum=1, maximum=100_000)
         try:
-            return dict(_core.vessel_rates(self.params(), self.coriolis, list(xs), list(as_vec("tau", _plain(tau), 3, allow_inf=True)), ts_, n))
+            return dict(
+                _core.vessel_rates(
+                    self.params(), self.coriolis, list(xs), list(as_vec("tau", _plain(tau), 3, allow_inf=True)), ts_, n
+                )
+            )
         except InvalidParameterError as e:
             raise self._blame(e) from None
 
@@ -650,6 +654,8 @@ class MpcController(Section):
     rate_max: tuple[float, float, float] = vec((math.inf,) * 3, "largest |dtau/dt| (inf: none)", allow_inf=True)
     tol: float = num(1e-9, "solver tolerance")
     max_iter: int = integer(100, "solver iteration limit", minimum=1)
+    #: Iterative refinement of the solver's KKT solves (off: fewer instructions, less accuracy).
+    refine: bool = dataclasses.field(default=True, metadata={"kind": "bool"})
     on_failure: str = choice("fallback", ("fallback", "stop"), "a failed solve")
     on_infeasible: str = choice("report", ("report", "stop"), "infeasible hard constraints")
     section: ClassVar[str] = "controller"

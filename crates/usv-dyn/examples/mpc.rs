@@ -2,7 +2,7 @@
 //! the whole run (best of the repeats), the tracking metrics, the constraint events and the
 //! solve statistics (mean and p99 per control step). The speed figures of BENCHMARKS.md, "MPC".
 //!
-//! `cargo run --release --example mpc -- [duration_s] [repeats] [horizon] [sample_time_s] [paper|skjetne2004]`
+//! `cargo run --release --example mpc -- [duration_s] [repeats] [horizon] [sample_time_s] [paper|skjetne2004] [refine|norefine]`
 use std::time::Instant;
 
 use usv_dyn::spec::{ControllerSpec, MpcSpec, ScenarioSpec};
@@ -20,6 +20,7 @@ fn main() -> usv_dyn::Result<()> {
     if arg(5) == Some("skjetne2004") {
         spec.vessel.params = VesselParams::cybership2_skjetne2004();
     }
+    m.refine = arg(6) != Some("norefine");
     spec.controller = ControllerSpec::Mpc(m);
     let mut best = f64::INFINITY;
     let mut last = None;
@@ -32,8 +33,8 @@ fn main() -> usv_dyn::Result<()> {
     let run = last.expect("at least one repeat");
     let r = run.mpc.as_ref().expect("an MPC run has a report");
     println!(
-        "MPC N = {}, Ts = {} s, {} s simulated: run {best:.3} s (best of {repeats})",
-        m.horizon, m.sample_time, spec.duration
+        "MPC N = {}, Ts = {} s, refine {}, {} s simulated: run {best:.3} s (best of {repeats})",
+        m.horizon, m.sample_time, m.refine, spec.duration
     );
     println!(
         "control steps {}: mean {:.1} us, p99 {:.1} us, max {:.1} us; {:.1} iterations/solve",

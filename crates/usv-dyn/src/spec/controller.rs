@@ -231,6 +231,8 @@ pub struct MpcSpec {
     pub tol: f64,
     /// [`MpcOptions::max_iter`].
     pub max_iter: u32,
+    /// [`MpcOptions::refine`].
+    pub refine: bool,
     /// [`MpcOptions::on_failure`].
     pub on_failure: OnFailure,
     /// [`MpcOptions::on_infeasible`].
@@ -263,6 +265,7 @@ impl MpcSpec {
             rate_max: o.rate_max.into(),
             tol: o.tol,
             max_iter: o.max_iter,
+            refine: o.refine,
             on_failure: o.on_failure,
             on_infeasible: o.on_infeasible,
             model: None,
@@ -290,6 +293,7 @@ impl MpcSpec {
             rate_max: self.rate_max.into(),
             tol: self.tol,
             max_iter: self.max_iter,
+            refine: self.refine,
             on_failure: self.on_failure,
             on_infeasible: self.on_infeasible,
         }

@@ -157,6 +157,10 @@ pub struct MpcOptions {
     pub tol: f64,
     /// Solver iteration limit; >= 1.
     pub max_iter: u32,
+    /// Iterative refinement of clarabel's KKT solves (its default). Off: about 40 % fewer
+    /// instructions per solve (the refinement's solves and products, callgrind), less accurate
+    /// solutions (BENCHMARKS.md, "MPC beside the BLF law").
+    pub refine: bool,
     /// What a failed solve does.
     pub on_failure: OnFailure,
     /// What infeasible hard state constraints do.
@@ -187,6 +191,7 @@ impl MpcOptions {
             rate_max: Vector3::repeat(f64::INFINITY),
             tol: 1e-9,
             max_iter: 100,
+            refine: true,
             on_failure: OnFailure::Fallback,
             on_infeasible: OnInfeasible::Report,
         }
@@ -712,7 +717,7 @@ impl<R: Reference> MpcController<R> {
     fn solve_lin(&self, lin: Linearisation, u_prev: Option<Vector3<f64>>) -> MpcPlan {
         let (terms, dare_converged) = self.terms(&lin, u_prev);
         let qp = qp::build(&lin, &terms);
-        let solution = qp::solve(&qp, self.options.tol, self.options.max_iter);
+        let solution = qp::solve(&qp, self.options.tol, self.options.max_iter, self.options.refine);
         let mut plan = MpcPlan {
             lin,
             terms,

@@ -297,8 +297,9 @@ pub struct QpSolution {
     pub iterations: u32,
 }
 
-/// Solve `qp` with clarabel (no presolve, so that no row is dropped; tolerances `tol`).
-pub fn solve(qp: &Qp, tol: f64, max_iter: u32) -> QpSolution {
+/// Solve `qp` with clarabel (no presolve, so that no row is dropped; tolerances `tol`;
+/// `refine`: iterative refinement of the KKT solves).
+pub fn solve(qp: &Qp, tol: f64, max_iter: u32, refine: bool) -> QpSolution {
     let settings = DefaultSettings {
         verbose: false,
         presolve_enable: false,
@@ -306,6 +307,7 @@ pub fn solve(qp: &Qp, tol: f64, max_iter: u32) -> QpSolution {
         tol_gap_abs: tol,
         tol_gap_rel: tol,
         tol_feas: tol,
+        iterative_refinement_enable: refine,
         ..DefaultSettings::default()
     };
     match DefaultSolver::new(&qp.p, &qp.q, &qp.a, &qp.b, &qp.cones, settings) {
