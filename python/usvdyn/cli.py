@@ -365,7 +365,7 @@ def _compare(args: argparse.Namespace) -> int:
         raise UsageError(f"--duration {args.duration:g}: {e.reason}") from None
     _prepare_out(args.out, args.force, COMPARE_OUTPUTS)
     print(
-        f"usvdyn: comparing {len(comparison.CONTROLLERS)} controllers on {size['cases']} cases: "
+        f"usvdyn: comparing {len(comparison.default_controllers(reference))} controllers on {size['cases']} cases: "
         f"{size['runs']} runs, {size['steps']:.3g} RK4 steps...",
         flush=True,
     )
@@ -384,7 +384,8 @@ def _compare(args: argparse.Namespace) -> int:
         "comparison.md",
     )
     runs = sum(r["runs"] for r in table)
-    print(f"usvdyn: compared {len(comparison.CONTROLLERS)} controllers on {len(table)} cases ({runs} runs) "
+    n_laws = len(comparison.default_controllers(reference))
+    print(f"usvdyn: compared {n_laws} controllers on {len(table)} cases ({runs} runs) "
           f"in {time.perf_counter() - t0:.1f} s")  # fmt: skip
     for r in table:
         if r["disturbance"] == "none":

@@ -51,6 +51,7 @@ __all__ = [
     "MAX_STEPS",
     "REFERENCES",
     "compare",
+    "default_controllers",
     "plan",
     "scenarios",
     "write_report",
@@ -106,6 +107,14 @@ REFERENCES: dict[str, Reference] = {"paper": PaperReference(), "waypoints": Wayp
 SEA = SeaDisturbance(current=Current(velocity=(0.1, 0.05)), waves=Waves())
 
 
+def default_controllers(reference: Reference | None) -> dict[str, Controller]:
+    """:data:`CONTROLLERS`, without MPC on waypoint guidance (MPC previews a reference that is a
+    function of time; the waypoint guidance depends on the vessel's state)."""
+    if isinstance(reference, WaypointsReference):
+        return {k: c for k, c in CONTROLLERS.items() if not isinstance(c, MpcController)}
+    return CONTROLLERS
+
+
 def plan(
     seeds: int = 10,
     duration: float = 40.0,
@@ -124,7 +133,7 @@ def plan(
         raise bad("reference", reference, "must be None or a reference section, e.g. usvdyn.WaypointsReference()")
     ref = {"reference": reference} if reference is not None else {}
     probe = Scenario.paper(duration=duration, **ref)  # validates duration (type, range, step limit)
-    ctrls = CONTROLLERS if controllers is None else controllers
+    ctrls = default_controllers(reference) if controllers is None else controllers
     if not isinstance(ctrls, Mapping) or not ctrls:
         raise bad("controllers", ctrls, "must be a non-empty mapping of names to usvdyn controllers")
     for name, c in ctrls.items():
@@ -164,7 +173,7 @@ def scenarios(
 ) -> list[tuple[dict[str, Any], Scenario]]:
     """Every (case, scenario) pair of the comparison, in report order (on the paper's reference,
     or on ``reference``, e.g. a :class:`~usvdyn.WaypointsReference`)."""
-    ctrls = CONTROLLERS if controllers is None else controllers
+    ctrls = default_controllers(reference) if controllers is None else controllers
     out: list[tuple[dict[str, Any], Scenario]] = []
     for vessel_name, vessel in VESSELS.items():
         for cname, ctrl in ctrls.items():
@@ -380,7 +389,7 @@ def overlay_figures(
     """z1 and sat(tau) of every controller on the paper vessel with H = 0, overlaid."""
     from matplotlib.figure import Figure
 
-    ctrls = CONTROLLERS if controllers is None else controllers
+    ctrls = default_controllers(reference) if controllers is None else controllers
     ref = {"reference": reference} if reference is not None else {}
     scs = [Scenario.paper(name=n, controller=c, duration=duration, **ref) for n, c in ctrls.items()]
     runs = simulate_many(scs, progress=False)
