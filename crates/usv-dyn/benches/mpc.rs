@@ -6,8 +6,8 @@
 use std::hint::black_box;
 
 use criterion::{criterion_group, criterion_main, Criterion, Throughput};
-use nalgebra::Vector6;
 use usv_dyn::controller::mpc::{MpcController, MpcOptions};
+use usv_dyn::nalgebra::Vector6;
 use usv_dyn::reference::{AnyReference, PaperReference};
 use usv_dyn::saturation::Saturation;
 use usv_dyn::spec::{ControllerSpec, MpcSpec, ScenarioSpec};
