@@ -29,7 +29,7 @@ from .errors import (
 from .fmu import export_fmu
 from .frames import to_frame
 from .plant import Plant, PlantBatch, Rollout
-from .run import ConstraintEvent, Metrics, Run
+from .run import ConstraintEvent, Metrics, MpcStats, Run
 from .scenario import (
     BacksteppingController,
     CircleReference,
@@ -38,6 +38,7 @@ from .scenario import (
     GaussMarkovDisturbance,
     Initial,
     LineReference,
+    MpcController,
     NoDisturbance,
     PaperReference,
     PidController,
@@ -68,6 +69,8 @@ __all__ = [
     "InvalidParameterError",
     "LineReference",
     "Metrics",
+    "MpcController",
+    "MpcStats",
     "NoDisturbance",
     "NonFiniteError",
     "NumericalError",
