@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import dataclasses
 import difflib
+import functools
 import math
 import numbers
 import reprlib
@@ -231,7 +232,7 @@ class Section:
     def from_dict(cls: type[T], d: Mapping[str, Any], path: str) -> T:
         """Build from a plain dict; every key is required and unknown keys are an error."""
         names = cls.field_names()
-        check_keys(d, path, required=[*names, *(["kind"] if cls.kind else [])], optional=[])
+        check_keys(d, path, required=[*names, *(["kind"] if cls.kind else [])], optional=[], fields_of=cls)
         return cls(**{n: d[n] for n in names})
 
 
@@ -245,9 +246,36 @@ def _frozen_hint(obj: object, name: str) -> str:
     )
 
 
+def _named_kwargs(cls: type) -> None:
+    """Make an unknown keyword argument of ``cls(...)`` (or of ``dataclasses.replace``) an
+    :class:`InvalidParameterError` naming it, with a "did you mean" suggestion, instead of the bare
+    ``TypeError: __init__() got an unexpected keyword argument``."""
+    init = cls.__init__
+    known = [f.name for f in dataclasses.fields(cls) if f.init]  # type: ignore[arg-type]
+
+    @functools.wraps(init)
+    def checked_init(self: Any, *args: Any, **kwargs: Any) -> None:
+        unknown = [k for k in kwargs if k not in known]
+        if unknown:
+            section = getattr(cls, "section", "")
+            problems = [
+                bad(
+                    f"{section}.{k}" if section else k,
+                    kwargs[k],
+                    f"unknown field of {cls.__name__}{suggest(k, known)} (known: {', '.join(known)})",
+                )
+                for k in unknown
+            ]
+            raise combine(problems)
+        init(self, *args, **kwargs)
+
+    cls.__init__ = checked_init  # type: ignore[misc]
+
+
 def hint_frozen(namespace: Mapping[str, Any], module: str) -> None:
     """Give the frozen dataclasses defined in ``module`` a ``FrozenInstanceError`` that says what
-    to do instead (``dataclasses.replace`` / ``Scenario.with_values``)."""
+    to do instead (``dataclasses.replace`` / ``Scenario.with_values``), and a named error with a
+    suggestion for a misspelt keyword argument (:func:`_named_kwargs`)."""
 
     def setattr_(self: object, name: str, value: Any) -> None:
         raise dataclasses.FrozenInstanceError(_frozen_hint(self, name))
@@ -260,10 +288,17 @@ def hint_frozen(namespace: Mapping[str, Any], module: str) -> None:
         if isinstance(obj, type) and obj.__module__ == module and params is not None and params.frozen:
             obj.__setattr__ = setattr_  # type: ignore[assignment]
             obj.__delattr__ = delattr_  # type: ignore[assignment]
+            _named_kwargs(obj)
 
 
-def check_keys(d: object, path: str, required: Iterable[str], optional: Iterable[str]) -> None:
-    """Raise :class:`ScenarioFileError` for a non-table, unknown keys or missing keys."""
+def check_keys(
+    d: object, path: str, required: Iterable[str], optional: Iterable[str], fields_of: type | None = None
+) -> None:
+    """Raise :class:`ScenarioFileError` for a non-table, unknown keys or missing keys.
+
+    ``fields_of``: the section class the table builds. When a key is unknown or missing, the
+    values of its known fields that are present are checked too, so that the one error lists every
+    problem of the table (an unknown key does not hide a mistyped value beside it)."""
     where = path or "the top level"
     if not isinstance(d, Mapping):
         raise ScenarioFileError(
@@ -294,5 +329,12 @@ def check_keys(d: object, path: str, required: Iterable[str], optional: Iterable
     for k in missing:
         full = f"{prefix}{k}"
         problems.append(ScenarioFileError(f"missing key `{full}`", field=full, reason="missing key"))
+    if problems and fields_of is not None and dataclasses.is_dataclass(fields_of):
+        for f in dataclasses.fields(fields_of):
+            if "kind" in f.metadata and f.name in d:
+                try:
+                    coerce(f"{prefix}{f.name}", f, d[f.name])
+                except InvalidParameterError as e:
+                    problems.append(e)
     if problems:
         raise combine(problems)

@@ -9,7 +9,8 @@ failure part way restores the previous set. Existing results are never overwritt
 ``--force``. Files get the permissions the umask gives.
 
 Exit codes: 0 success, 1 the simulation failed (strict-mode constraint exit, non-finite state),
-2 a usage or input error, 130 interrupted (Ctrl-C).
+2 a usage or input error, 130 interrupted (Ctrl-C), 143 terminated (SIGTERM, as sent by ``timeout``
+or a batch system: it stops the run and cleans up exactly like Ctrl-C).
 """
 
 from __future__ import annotations
@@ -19,7 +20,9 @@ import json
 import os
 import secrets
 import shutil
+import signal
 import sys
+import threading
 import time
 from collections.abc import Callable, Sequence
 
@@ -56,6 +59,14 @@ class UsageError(Exception):
     """A mistake of the user's (printed as one line, exit code 2)."""
 
 
+def _path(text: str) -> str:
+    """The type of every path argument: argparse refuses an empty or blank one up front, naming the
+    option (exit code 2), before it can fail later as, e.g., a missing staging folder."""
+    if not text.strip():
+        raise argparse.ArgumentTypeError(f"an empty or blank path ({text!r}); give a file or directory name")
+    return text
+
+
 def _parser() -> argparse.ArgumentParser:
     p = argparse.ArgumentParser(
         prog="usvdyn",
@@ -63,13 +74,13 @@ def _parser() -> argparse.ArgumentParser:
     )
     sub = p.add_subparsers(dest="command", required=True, metavar="COMMAND")
     rep = sub.add_parser("reproduce", help="run the paper's simulation and write its figures and summary")
-    rep.add_argument("--out", required=True, help="output directory (created if missing)")
+    rep.add_argument("--out", required=True, type=_path, help="output directory (created if missing)")
     rep.add_argument("--duration", type=float, default=None, help="simulated time in s (default 40)")
     rep.add_argument("--dt", type=float, default=None, help="RK4 step in s (default 1e-3)")
     rep.add_argument("--force", action="store_true", help="overwrite existing results in --out")
     run = sub.add_parser("run", help="run a scenario file and write figures and summary")
-    run.add_argument("scenario", help="scenario TOML file (see `usvdyn scenario paper`)")
-    run.add_argument("--out", required=True, help="output directory (created if missing)")
+    run.add_argument("scenario", type=_path, help="scenario TOML file (see `usvdyn scenario paper`)")
+    run.add_argument("--out", required=True, type=_path, help="output directory (created if missing)")
     run.add_argument("--force", action="store_true", help="overwrite existing results in --out")
     for sp in (rep, run):
         sp.add_argument("--set", action="append", default=[], metavar="PATH=VALUE", dest="set_values",
@@ -80,7 +91,7 @@ def _parser() -> argparse.ArgumentParser:
         sp.add_argument("--animate", nargs="?", const="gif", choices=("gif", "mp4"), default=None,
                         help="also write run.gif (Pillow) or run.mp4 (ffmpeg) of the vessel on its path")  # fmt: skip
     cmp = sub.add_parser("compare", help="compare the BLF law with its baselines; write comparison.md/.csv and figures")
-    cmp.add_argument("--out", required=True, help="output directory (created if missing)")
+    cmp.add_argument("--out", required=True, type=_path, help="output directory (created if missing)")
     cmp.add_argument("--seeds", type=int, default=10, help="random-disturbance seeds per case (default 10)")
     cmp.add_argument(
         "--duration", type=float, default=None, help="simulated time in s (default 40; 120 with --reference waypoints)"
@@ -103,9 +114,9 @@ def _parser() -> argparse.ArgumentParser:
         "export-fmu",
         help="write the vessel as an FMI 2.0 co-simulation FMU (needs the built usv-fmu library: docs/guide/fmu.md)",
     )
-    fmu.add_argument("out", help="the .fmu file to write")
-    fmu.add_argument("--scenario", help="scenario TOML whose vessel, limits, initial state and dt become start values")
-    fmu.add_argument("--library", help="the built libusv_fmu.so (default: $USVDYN_FMU_LIBRARY or the source tree's)")
+    fmu.add_argument("out", type=_path, help="the .fmu file to write")
+    fmu.add_argument("--scenario", type=_path, help="scenario TOML whose vessel, limits, initial state and dt become start values")
+    fmu.add_argument("--library", type=_path, help="the built libusv_fmu.so (default: $USVDYN_FMU_LIBRARY or the source tree's)")
     fmu.add_argument("--step-size", type=float, help="default communication step (s; default 10 dt)")
     fmu.add_argument("--step-rule", choices=["exact", "split"], default="exact", help="communication step vs dt")
     fmu.add_argument(
@@ -426,13 +437,26 @@ def _compare(args: argparse.Namespace) -> int:
     return 0
 
 
+class Terminated(KeyboardInterrupt):
+    """SIGTERM, raised in the main thread like Ctrl-C's ``KeyboardInterrupt`` (a subclass of it),
+    so that every path that cleans up after Ctrl-C (staging folders, temporary files, a long
+    simulation in the core) does the same for a stop by signal."""
+
+
+def _on_sigterm(signum: int, frame: object) -> None:
+    raise Terminated()
+
+
 def main(argv: Sequence[str] | None = None) -> int:
     args = _parser().parse_args(argv)
+    in_main_thread = threading.current_thread() is threading.main_thread()
+    previous = signal.signal(signal.SIGTERM, _on_sigterm) if in_main_thread else None
     try:
         return _execute(args)
-    except KeyboardInterrupt:
-        print("usvdyn: interrupted; no results were written", file=sys.stderr)
-        return 130
+    except KeyboardInterrupt as e:
+        how = "terminated (SIGTERM)" if isinstance(e, Terminated) else "interrupted"
+        print(f"usvdyn: {how}; no results were written", file=sys.stderr)
+        return 143 if isinstance(e, Terminated) else 130
     except (UsageError, UsvError) as e:
         code = 1 if isinstance(e, (NumericalError, ConstraintViolation)) else 2
         print(f"usvdyn: error: {e}", file=sys.stderr)
@@ -441,6 +465,9 @@ def main(argv: Sequence[str] | None = None) -> int:
         where = f": {_q(e.filename)}" if e.filename else ""
         print(f"usvdyn: error: {e.strerror or e}{where}", file=sys.stderr)
         return 2
+    finally:
+        if in_main_thread:
+            signal.signal(signal.SIGTERM, previous)
 
 
 if __name__ == "__main__":  # pragma: no cover

@@ -15,6 +15,7 @@ __all__ = [
     "NonFiniteError",
     "NumericalError",
     "ResourceLimitError",
+    "RunFileError",
     "ScenarioFileError",
     "SingularError",
     "StateError",
@@ -53,6 +54,12 @@ class InvalidParameterError(UsvError, ValueError):
 
 class ScenarioFileError(InvalidParameterError):
     """A scenario file is unreadable, is not TOML, or has unknown/missing keys."""
+
+
+class RunFileError(InvalidParameterError):
+    """A file given to ``Run.load`` is unreadable or not a valid run (empty, truncated, not an
+    archive, a key missing or of the wrong type, an array whose length disagrees with the time
+    axis). ``field`` is ``"path"``, ``value`` the file name, ``reason`` what is wrong."""
 
 
 class ResourceLimitError(UsvError, ValueError):

@@ -319,15 +319,21 @@ FIGURES = {"fig1": fig1, "fig2": fig2, "fig3": fig3, "fig4": fig4, "fig5": fig5,
 
 def save_all(run: Run, directory: str | os.PathLike[str], dpi: int = 130, format: str = "png") -> list[str]:
     """Write every figure as ``NAME.FORMAT`` (``png``, ``pdf`` or ``svg``; ``dpi`` sets the raster
-    resolution) into ``directory``, each written to a temporary name, then renamed."""
+    resolution) into ``directory``, each written to a temporary name, then renamed. A missing
+    ``directory`` is created (with its parents); one that exists as a file is refused, naming it."""
     fmt = as_choice("format", format, FORMATS)
     dots = as_int("dpi", dpi, minimum=10, maximum=2400)
+    d = os.fspath(directory)
+    if d:
+        if os.path.exists(d) and not os.path.isdir(d):
+            raise bad("directory", d, "exists and is not a directory")
+        os.makedirs(d, exist_ok=True)
     out = []
     figures = dict(FIGURES)
     if run.waypoints_reached:
         figures["cross_track"] = cross_track
     for name, make in figures.items():
-        target = os.path.join(os.fspath(directory), f"{name}.{fmt}")
+        target = os.path.join(d, f"{name}.{fmt}")
         fig = make(run)
         with atomic_write(target, "wb") as fh:
             fig.savefig(fh, format=fmt, dpi=dots)

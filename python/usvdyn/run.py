@@ -2,20 +2,22 @@
 
 from __future__ import annotations
 
+import errno
 import json
 import math
 import os
 import secrets
-from collections.abc import Iterator, Mapping
-from contextlib import contextmanager
-from dataclasses import asdict, dataclass
+import zipfile
+from collections.abc import Callable, Iterator, Mapping, Sequence
+from contextlib import ExitStack, contextmanager
+from dataclasses import asdict, dataclass, fields
 from typing import IO, Any
 
 import numpy as np
 import numpy.typing as npt
 
-from ._fields import bad
-from .errors import InvalidParameterError
+from ._fields import bad, short
+from .errors import InvalidParameterError, RunFileError
 from .scenario import BacksteppingController, Scenario
 
 __all__ = ["SIGNALS", "ConstraintEvent", "Metrics", "Run", "atomic_write", "column", "column_of", "versions"]
@@ -396,13 +398,12 @@ class Run:
             cross_track="cross-track error of waypoint guidance", along_track="along-track error (vessel - target)"
         )
         units = self.units()
-        with atomic_write(f"{stem}.scenario.toml", "w") as fh:
-            fh.write(self.scenario.to_toml())
-        with atomic_write(f"{stem}.columns.csv", "w") as fh:
-            fh.write("column,unit,meaning\n")
+        # The table and its two sidecars are written all or nothing: a failure leaves none of them.
+        with atomic_write_all([f"{stem}.scenario.toml", f"{stem}.columns.csv", p], "w") as (toml_fh, cols_fh, fh):
+            toml_fh.write(self.scenario.to_toml())
+            cols_fh.write("column,unit,meaning\n")
             for c in cols:
-                fh.write(f'{c},{units[c]},"{meaning.get(c, "controller state")}"\n')
-        with atomic_write(p, "w") as fh:
+                cols_fh.write(f'{c},{units[c]},"{meaning.get(c, "controller state")}"\n')
             np.savetxt(fh, data, delimiter=",", header=",".join(cols), comments="", fmt="%.17g")
 
     def _save_mat(self, p: str) -> None:
@@ -435,41 +436,45 @@ class Run:
     @classmethod
     def load(cls, path: str | os.PathLike[str]) -> Run:
         """Read back a run written by :meth:`save` to ``.npz`` or ``.json`` (arrays, scenario,
-        events, metrics; ``saved_with`` holds the versions that wrote it)."""
+        events, metrics; ``saved_with`` holds the versions that wrote it).
+
+        A file that is not a valid run (missing, empty, truncated, not an archive or JSON, a key
+        missing or of the wrong type, an array whose length disagrees with ``t``) raises
+        :class:`~usvdyn.RunFileError` naming the file and what is wrong; nothing is reshaped to fit."""
         p = os.fspath(path)
+        meta, arrays = _read_run_file(p, cls.ARRAYS, cls.PATH_ARRAYS)
         try:
-            if p.endswith(".npz"):
-                with np.load(p, allow_pickle=False) as data:
-                    if "meta_json" not in data:
-                        raise bad("path", p, "not a usvdyn run file (no meta_json)")
-                    meta = json.loads(str(data["meta_json"]))
-                    names = (*cls.ARRAYS, "controller_state", *(k for k in cls.PATH_ARRAYS if k in data))
-                    arrays = {k: np.array(data[k], dtype=np.float64) for k in names}
-            elif p.endswith(".json"):
-                with open(p, encoding="utf-8") as fh:
-                    meta = json.load(fh)
-                if not isinstance(meta, dict) or "arrays" not in meta:
-                    raise bad("path", p, "not a usvdyn run file (no arrays)")
-                names = (*cls.ARRAYS, "controller_state", *(k for k in cls.PATH_ARRAYS if k in meta["arrays"]))
-                arrays = {k: np.array(meta["arrays"][k], dtype=np.float64) for k in names}
-            else:
-                raise bad("path", p, "Run.load reads .npz and .json files written by Run.save")
-        except FileNotFoundError:
-            raise bad("path", p, "no such file") from None
-        except (OSError, ValueError, KeyError, TypeError) as e:
-            if isinstance(e, InvalidParameterError):
-                raise
-            raise bad("path", p, f"not a readable usvdyn run file ({type(e).__name__}: {e})") from None
-        if meta.get("format") != FORMAT or not isinstance(meta.get("format_version"), int):
-            raise bad("path", p, "not a usvdyn run file")
+            return cls._from_file(p, meta, arrays)
+        except RunFileError:
+            raise
+        except InvalidParameterError as e:  # the scenario inside the file
+            raise _bad_file(p, f"its scenario is invalid: {e}") from None
+        except (KeyError, TypeError, ValueError, AttributeError, IndexError) as e:  # pragma: no cover
+            # every key is checked by _check_meta first; this names any case that check missed
+            raise _bad_file(p, f"not a readable usvdyn run file ({type(e).__name__}: {e})") from None
+
+    @classmethod
+    def _from_file(cls, p: str, meta: Any, arrays: dict[str, FloatArray]) -> Run:
+        _check_meta(p, meta)
         if meta["format_version"] > FORMAT_VERSION:
-            raise bad(
-                "path", p, f"written by a newer usvdyn ({meta.get('versions')}); this one reads format {FORMAT_VERSION}"
+            raise _bad_file(
+                p, f"written by a newer usvdyn ({meta.get('versions')}); this one reads format {FORMAT_VERSION}"
             )
         scenario = Scenario.from_toml_str(meta["scenario_toml"], origin=f"the scenario in {p!r}")
-        for arr in ("eta", "nu", "eta_d", "nu_d", "z1", "z2", "alpha", "tau", "tau_sat"):
-            arrays[arr] = arrays[arr].reshape(-1, 3)
-        arrays["xc"] = arrays.pop("controller_state").reshape(len(arrays["t"]), len(meta["final_xc"]))
+        n = arrays["t"].shape[0] if arrays["t"].ndim == 1 else -1
+        if n < 0:
+            raise _bad_file(p, f"array `t` must be one-dimensional, got shape {arrays['t'].shape}")
+        k = len(meta["final_xc"])
+        for name, a in list(arrays.items()):
+            want = {"t": (n,), "controller_state": (n, k), **dict.fromkeys(cls.PATH_ARRAYS, (n,))}.get(name, (n, 3))
+            if n == 0 and a.size == 0:  # an unrecorded run: JSON keeps no shape for empty arrays
+                a = a.reshape(want)
+            elif a.shape != want:
+                raise _bad_file(
+                    p, f"array `{name}` has shape {a.shape}, but the time axis `t` has {n} samples (expected {want})"
+                )
+            arrays[name] = a
+        arrays["xc"] = arrays.pop("controller_state")
         raw = {
             "t_end": meta["t_end"],
             "steps": meta["steps"],
@@ -483,6 +488,120 @@ class Run:
         run.saved_with = dict(meta["versions"])
         run.user_controller = meta.get("user_controller")
         return run
+
+
+def _bad_file(p: str, reason: str) -> RunFileError:
+    return RunFileError(f"invalid parameter `path` = {short(p)}: {reason}", field="path", value=short(p), reason=reason)
+
+
+def _read_run_file(
+    p: str, names: tuple[str, ...], optional: tuple[str, ...]
+) -> tuple[Any, dict[str, FloatArray]]:
+    """The metadata and the float arrays of a run file; any failure to read is a RunFileError."""
+    try:
+        if p.endswith(".npz"):
+            # Opened here, not by np.load, which leaks the handle of a file that is not a zip.
+            with open(p, "rb") as raw, np.load(raw, allow_pickle=False) as data:
+                if "meta_json" not in data:
+                    raise _bad_file(p, "not a usvdyn run file (no meta_json)")
+                meta = json.loads(str(data["meta_json"]))
+                wanted = (*names, "controller_state", *(k for k in optional if k in data))
+                missing = [k for k in wanted if k not in data]
+                if missing:
+                    raise _bad_file(p, f"not a usvdyn run file (missing arrays: {', '.join(missing)})")
+                arrays = {k: np.array(data[k], dtype=np.float64) for k in wanted}
+        elif p.endswith(".json"):
+            with open(p, encoding="utf-8") as fh:
+                meta = json.load(fh)
+            if not isinstance(meta, dict) or not isinstance(meta.get("arrays"), dict):
+                raise _bad_file(p, "not a usvdyn run file (no arrays)")
+            wanted = (*names, "controller_state", *(k for k in optional if k in meta["arrays"]))
+            missing = [k for k in wanted if k not in meta["arrays"]]
+            if missing:
+                raise _bad_file(p, f"not a usvdyn run file (missing arrays: {', '.join(missing)})")
+            arrays = {k: np.array(meta["arrays"][k], dtype=np.float64) for k in wanted}
+        else:
+            raise _bad_file(p, "Run.load reads .npz and .json files written by Run.save")
+    except FileNotFoundError:
+        raise _bad_file(p, "no such file") from None
+    except RunFileError:
+        raise
+    except (OSError, EOFError, zipfile.BadZipFile, ValueError, KeyError, TypeError, RecursionError) as e:
+        # OSError: unreadable; EOFError: empty; BadZipFile: truncated or not a zip; ValueError:
+        # not JSON, not UTF-8, an array that is not numbers or ragged; TypeError: an object array
+        raise _bad_file(p, f"not a readable usvdyn run file ({type(e).__name__}: {short(str(e))})") from None
+    return meta, arrays
+
+
+def _is_num(v: object) -> bool:
+    return isinstance(v, (int, float)) and not isinstance(v, bool)
+
+
+def _is_num_or_null(v: object) -> bool:
+    """A number as :func:`_strict_json` writes it: NaN as ``null``, infinities as strings."""
+    return v is None or _is_num(v) or v in ("inf", "-inf")
+
+
+#: The keys of a run file's metadata: a check of each value's type and what it must be.
+_META: dict[str, tuple[Callable[[Any], bool], str]] = {
+    "format": (lambda v: isinstance(v, str), "a string"),
+    "format_version": (lambda v: isinstance(v, int) and not isinstance(v, bool), "an integer"),
+    "versions": (lambda v: isinstance(v, dict) and all(isinstance(x, str) for x in v.values()), "a table of strings"),
+    "scenario_toml": (lambda v: isinstance(v, str), "a string"),
+    "t_end": (_is_num, "a number"),
+    "steps": (lambda v: isinstance(v, int) and not isinstance(v, bool) and v >= 0, "a non-negative integer"),
+    "wall_time_s": (_is_num, "a number"),
+    "recorded": (lambda v: isinstance(v, bool), "true or false"),
+    "events": (lambda v: isinstance(v, list) and all(_is_event(e) for e in v), "a list of constraint events"),
+    "metrics": (lambda v: isinstance(v, dict) and _is_metrics(v), "a table of the run's metrics"),
+    "final_xc": (lambda v: isinstance(v, list) and all(_is_num_or_null(x) for x in v), "a list of numbers"),
+}
+_EVENT_NUMBERS = ("bound", "time_outside", "time_guarded", "max_abs")
+_METRIC_VECTORS = ("max_abs_z1", "max_abs_z2", "rms_z1_second_half", "rms_z2_second_half", "saturation_fraction",
+                   "max_abs_tau_sat")  # fmt: skip
+
+
+def _is_event(e: object) -> bool:
+    names = {f.name for f in fields(ConstraintEvent)}
+    return (
+        isinstance(e, dict)
+        and set(e) == names
+        and isinstance(e["signal"], str)
+        and all(_is_num_or_null(e[k]) for k in _EVENT_NUMBERS)
+        and all(_is_num_or_null(e[k]) for k in ("first_t", "last_t"))
+    )
+
+
+def _is_metrics(m: dict[str, Any]) -> bool:
+    vec_ok = all(
+        isinstance(m.get(k), list) and len(m[k]) == 3 and all(_is_num_or_null(x) for x in m[k]) for k in _METRIC_VECTORS
+    )
+    scalars = [k for k in m if k not in _METRIC_VECTORS]
+    return vec_ok and "thrust_integral" in m and all(_is_num_or_null(m[k]) for k in scalars)
+
+
+def _check_meta(p: str, meta: object) -> None:
+    """Refuse metadata with a key missing or of the wrong type, naming the key."""
+    if not isinstance(meta, dict):
+        raise _bad_file(p, f"not a usvdyn run file (its metadata is a {type(meta).__name__}, not a table)")
+    if meta.get("format") != FORMAT:
+        raise _bad_file(p, "not a usvdyn run file")
+    for key, (ok, what) in _META.items():
+        if key not in meta:
+            raise _bad_file(p, f"missing key `{key}`")
+        if not ok(meta[key]):
+            raise _bad_file(p, f"key `{key}` = {short(meta[key])} must be {what}")
+    uc = meta.get("user_controller")
+    if uc is not None and not isinstance(uc, str):
+        raise _bad_file(p, f"key `user_controller` = {short(uc)} must be a string or null")
+    wp = meta.get("waypoints")
+    if wp is not None and not (
+        isinstance(wp, dict)
+        and isinstance(wp.get("reached"), list)
+        and all(_is_num_or_null(t) for t in wp["reached"])
+        and _is_num_or_null(wp.get("finished"))
+    ):
+        raise _bad_file(p, f"key `waypoints` = {short(wp)} must be a table of `reached` (a list) and `finished`")
 
 
 #: The recorded 3-vector arrays: units of their components and what each component is.
@@ -573,6 +692,38 @@ def _create_exclusive(directory: str, prefix: str, suffix: str = "") -> tuple[in
     raise FileExistsError(f"no free temporary name in {directory!r}")  # pragma: no cover
 
 
+def _fdopen(fd: int, mode: str) -> IO[Any]:
+    return os.fdopen(fd, mode) if "b" in mode else os.fdopen(fd, mode, encoding="utf-8", newline="")
+
+
+@contextmanager
+def atomic_write_all(paths: Sequence[str], mode: str = "w") -> Iterator[list[IO[Any]]]:
+    """:func:`atomic_write` for a set of files: a temporary file beside each path, all renamed into
+    place only if the block succeeds and no target is a directory; on any failure before the
+    renames every temporary file is removed and no target is touched."""
+    temps: list[str] = []
+    try:
+        with ExitStack() as stack:
+            handles: list[IO[Any]] = []
+            for q in paths:
+                fd, tmp = _create_exclusive(os.path.dirname(os.path.abspath(q)), ".usvdyn-", ".tmp")
+                temps.append(tmp)
+                handles.append(stack.enter_context(_fdopen(fd, mode)))
+            yield handles
+        in_the_way = [q for q in paths if os.path.isdir(q)]
+        if in_the_way:
+            raise IsADirectoryError(errno.EISDIR, "a directory is in the way", in_the_way[0])
+        for q, tmp in zip(paths, temps):
+            os.replace(tmp, q)
+    except BaseException:
+        for tmp in temps:
+            try:
+                os.unlink(tmp)
+            except FileNotFoundError:
+                pass
+        raise
+
+
 @contextmanager
 def atomic_write(path: str, mode: str = "w") -> Iterator[IO[Any]]:
     """Open a temporary file beside ``path``; rename it onto ``path`` only if the block succeeds.
@@ -580,7 +731,7 @@ def atomic_write(path: str, mode: str = "w") -> Iterator[IO[Any]]:
     directory = os.path.dirname(os.path.abspath(path))
     fd, tmp = _create_exclusive(directory, ".usvdyn-", ".tmp")
     try:
-        fh: IO[Any] = os.fdopen(fd, mode) if "b" in mode else os.fdopen(fd, mode, encoding="utf-8", newline="")
+        fh = _fdopen(fd, mode)
         with fh:
             yield fh
         os.replace(tmp, path)

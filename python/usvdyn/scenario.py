@@ -306,7 +306,7 @@ class WaypointsReference(Section):
     @classmethod
     def from_dict(cls, d: Mapping[str, Any], path: str) -> WaypointsReference:
         names = ["points", *cls.field_names()]
-        check_keys(d, path, required=[*names, "kind"], optional=[])
+        check_keys(d, path, required=[*names, "kind"], optional=[], fields_of=cls)
         return cls(**{n: d[n] for n in names})
 
 
@@ -522,7 +522,7 @@ class BacksteppingController(Section):
     @classmethod
     def from_dict(cls, d: Mapping[str, Any], path: str) -> BacksteppingController:
         names = [n for n in cls.field_names() if n != "law"]
-        check_keys(d, path, required=["kind", *names], optional=[])
+        check_keys(d, path, required=["kind", *names], optional=[], fields_of=cls)
         return cls(law=d["kind"], **{n: d[n] for n in names})
 
     def _to_core(self) -> dict[str, Any]:
