@@ -12,6 +12,7 @@ cases found by the probe.
 
 from __future__ import annotations
 
+import argparse
 import copy
 import dataclasses
 import json
@@ -22,7 +23,7 @@ import sys
 import time
 from collections.abc import Callable
 from pathlib import Path
-from typing import Any
+from typing import Any, cast
 
 import numpy as np
 import pytest
@@ -199,24 +200,26 @@ def test_an_unrecorded_run_still_round_trips(tmp_path: Path) -> None:
 
 
 # ---------------------------------------------------- class 6: empty or blank path arguments
+def _commands() -> dict[str, argparse.ArgumentParser]:
+    """The CLI's subcommands by name."""
+    parser = cli._parser()
+    (sub,) = (a for a in parser._actions if isinstance(a, argparse._SubParsersAction))
+    return cast(dict[str, argparse.ArgumentParser], sub.choices)
+
+
 def _path_actions() -> list[tuple[str, str]]:
     """(command, option) for every argument of the CLI that takes a path (its type is cli._path)."""
-    parser = cli._parser()
-    found = []
-    for action in parser._actions:
-        if isinstance(action, type(parser._subparsers._group_actions[0])):  # type: ignore[union-attr]
-            for command, sub in action.choices.items():
-                for a in sub._actions:
-                    if a.type is cli._path:
-                        found.append((command, a.option_strings[0] if a.option_strings else a.dest))
-    return found
+    return [
+        (command, a.option_strings[0] if a.option_strings else a.dest)
+        for command, p in _commands().items()
+        for a in p._actions
+        if a.type is cli._path
+    ]
 
 
 def test_every_path_like_argument_is_checked() -> None:
     """An argument whose help speaks of a file or directory is of type ``cli._path``."""
-    parser = cli._parser()
-    sub = parser._subparsers._group_actions[0]  # type: ignore[union-attr]
-    for command, p in sub.choices.items():
+    for command, p in _commands().items():
         for a in p._actions:
             text = (a.help or "").lower()
             takes_value = a.nargs != 0 and not isinstance(a.default, bool) and a.choices is None
@@ -331,14 +334,12 @@ def test_a_misspelt_keyword_argument_is_named_with_a_suggestion(cls: type) -> No
 
 def test_replace_with_a_misspelt_field_is_named() -> None:
     with pytest.raises(usvdyn.InvalidParameterError, match="did you mean `k1`"):
-        dataclasses.replace(usvdyn.BacksteppingController(), k_1=(1.0, 1.0, 1.0))
+        dataclasses.replace(usvdyn.BacksteppingController(), k_1=(1.0, 1.0, 1.0))  # type: ignore[call-arg]
     with pytest.raises(usvdyn.InvalidParameterError, match="did you mean `duration`"):
-        dataclasses.replace(usvdyn.Scenario.paper(), duraton=3.0)
+        dataclasses.replace(usvdyn.Scenario.paper(), duraton=3.0)  # type: ignore[call-arg]
 
 
-def test_save_all_creates_a_missing_folder_and_names_a_file_in_the_way(
-    short_run: usvdyn.Run, tmp_path: Path
-) -> None:
+def test_save_all_creates_a_missing_folder_and_names_a_file_in_the_way(short_run: usvdyn.Run, tmp_path: Path) -> None:
     from usvdyn import plot
 
     target = tmp_path / "new" / "deeper"
@@ -433,3 +434,17 @@ def test_sigterm_while_writing_removes_the_staging_folder(tmp_path: Path) -> Non
 
     # A high resolution makes the figures slow enough to signal between the first and the last.
     _terminate_cli(tmp_path, usvdyn.Scenario.paper(duration=1.0), ["--dpi", "600"], staging_has_a_figure)
+
+
+# -------------------------------------- class 2, first half: vector-env actions are not reshaped
+@pytest.mark.parametrize("shape", [(6,), (3, 2), (1, 6), (2, 3, 1), (3, 3)])
+def test_vector_env_actions_of_another_shape_are_refused_and_change_nothing(shape: tuple[int, ...]) -> None:
+    pytest.importorskip("gymnasium")
+    from usvdyn.gym import TrackingVectorEnv
+
+    vec = TrackingVectorEnv(2)
+    vec.reset(seed=1)
+    before = vec.state.copy()
+    with pytest.raises(usvdyn.InvalidParameterError, match=r"`actions`.*shape \((2|n), 3\)"):
+        vec.step(np.zeros(shape, dtype=np.float32))
+    np.testing.assert_array_equal(vec.state, before)

@@ -250,8 +250,8 @@ def _named_kwargs(cls: type) -> None:
     """Make an unknown keyword argument of ``cls(...)`` (or of ``dataclasses.replace``) an
     :class:`InvalidParameterError` naming it, with a "did you mean" suggestion, instead of the bare
     ``TypeError: __init__() got an unexpected keyword argument``."""
-    init = cls.__init__
-    known = [f.name for f in dataclasses.fields(cls) if f.init]  # type: ignore[arg-type]
+    init = cls.__init__  # type: ignore[misc]
+    known = [f.name for f in dataclasses.fields(cls) if f.init]
 
     @functools.wraps(init)
     def checked_init(self: Any, *args: Any, **kwargs: Any) -> None:

@@ -115,8 +115,12 @@ def _parser() -> argparse.ArgumentParser:
         help="write the vessel as an FMI 2.0 co-simulation FMU (needs the built usv-fmu library: docs/guide/fmu.md)",
     )
     fmu.add_argument("out", type=_path, help="the .fmu file to write")
-    fmu.add_argument("--scenario", type=_path, help="scenario TOML whose vessel, limits, initial state and dt become start values")
-    fmu.add_argument("--library", type=_path, help="the built libusv_fmu.so (default: $USVDYN_FMU_LIBRARY or the source tree's)")
+    fmu.add_argument(
+        "--scenario", type=_path, help="scenario TOML whose vessel, limits, initial state and dt become start values"
+    )
+    fmu.add_argument(
+        "--library", type=_path, help="the built libusv_fmu.so (default: $USVDYN_FMU_LIBRARY or the source tree's)"
+    )
     fmu.add_argument("--step-size", type=float, help="default communication step (s; default 10 dt)")
     fmu.add_argument("--step-rule", choices=["exact", "split"], default="exact", help="communication step vs dt")
     fmu.add_argument(

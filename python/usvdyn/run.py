@@ -494,9 +494,7 @@ def _bad_file(p: str, reason: str) -> RunFileError:
     return RunFileError(f"invalid parameter `path` = {short(p)}: {reason}", field="path", value=short(p), reason=reason)
 
 
-def _read_run_file(
-    p: str, names: tuple[str, ...], optional: tuple[str, ...]
-) -> tuple[Any, dict[str, FloatArray]]:
+def _read_run_file(p: str, names: tuple[str, ...], optional: tuple[str, ...]) -> tuple[Any, dict[str, FloatArray]]:
     """The metadata and the float arrays of a run file; any failure to read is a RunFileError."""
     try:
         if p.endswith(".npz"):
@@ -713,7 +711,7 @@ def atomic_write_all(paths: Sequence[str], mode: str = "w") -> Iterator[list[IO[
         in_the_way = [q for q in paths if os.path.isdir(q)]
         if in_the_way:
             raise IsADirectoryError(errno.EISDIR, "a directory is in the way", in_the_way[0])
-        for q, tmp in zip(paths, temps):
+        for q, tmp in zip(paths, temps, strict=True):
             os.replace(tmp, q)
     except BaseException:
         for tmp in temps:
