@@ -445,6 +445,6 @@ def test_vector_env_actions_of_another_shape_are_refused_and_change_nothing(shap
     vec = TrackingVectorEnv(2)
     vec.reset(seed=1)
     before = vec.state.copy()
-    with pytest.raises(usvdyn.InvalidParameterError, match=r"`actions`.*shape \((2|n), 3\)"):
+    with pytest.raises(usvdyn.InvalidParameterError, match=r"(?s)`actions`.*shape \((2|n), 3\)"):
         vec.step(np.zeros(shape, dtype=np.float32))
     np.testing.assert_array_equal(vec.state, before)
