@@ -448,3 +448,90 @@ def test_vector_env_actions_of_another_shape_are_refused_and_change_nothing(shap
     with pytest.raises(usvdyn.InvalidParameterError, match=r"(?s)`actions`.*shape \((2|n), 3\)"):
         vec.step(np.zeros(shape, dtype=np.float32))
     np.testing.assert_array_equal(vec.state, before)
+
+
+# ------------------------- class 1: Plant, PlantBatch and env arguments checked before numpy
+#: Values that numpy would take (or mangle) but that are not arrays of numbers.
+NOT_NUMBERS: list[object] = [True, np.True_, "abc", b"ab", {"x": 1}, {1.0, 2.0, 3.0}, [1.0, True, 2.0]]
+RAGGED: list[object] = [[1.0, [2.0, 3.0]], [[1.0, 2.0, 3.0], [1.0]]]
+BAD_DT: list[object] = [True, np.False_, "1e-3", [1e-3], np.zeros(2)]
+
+
+def _argument_cases() -> list[tuple[str, Callable[[Any], object], list[object]]]:
+    """(argument, call taking the bad value, bad values) for every array and dt argument."""
+
+    def plant() -> usvdyn.Plant:
+        p = usvdyn.Plant()
+        p.reset()
+        return p
+
+    def batch() -> usvdyn.PlantBatch:
+        b = usvdyn.PlantBatch(2)
+        b.reset()
+        return b
+
+    arrays = NOT_NUMBERS + RAGGED
+    shapes: list[object] = [np.zeros(4), np.zeros((1, 3)), np.zeros(6)]
+    return [
+        ("tau", lambda v: plant().step(v), [*arrays, *shapes, None]),
+        ("dt", lambda v: plant().step([0.0, 0.0, 0.0], dt=v), BAD_DT),
+        ("taus", lambda v: plant().rollout(v), [*arrays, None, np.zeros(3), np.zeros((2, 2))]),
+        ("dt", lambda v: plant().rollout(np.zeros((2, 3)), dt=v), BAD_DT),
+        ("taus", lambda v: batch().step(v), [*arrays, None, np.zeros(6), np.zeros((3, 2)), np.zeros((1, 3))]),
+        ("dt", lambda v: batch().step(np.zeros((2, 3)), dt=v), BAD_DT),
+        ("eta", lambda v: batch().reset(eta=v), [*arrays, np.zeros(2), np.zeros((3, 3))]),
+        ("nu", lambda v: batch().reset(nu=v), [*arrays, np.zeros((1, 6))]),
+        ("t0", lambda v: batch().reset(t0=v), [True, "0", [0.0, True], np.zeros(3), RAGGED[0]]),
+        ("eta", lambda v: usvdyn.Plant().reset(eta=v), [*arrays, np.zeros(2)]),
+        ("t0", lambda v: usvdyn.Plant().reset(t0=v), [True, "0", [0.0]]),
+    ]
+
+
+@pytest.mark.parametrize("name,call,values", _argument_cases(), ids=lambda v: v if isinstance(v, str) else "")
+def test_plant_arguments_are_checked_and_named(name: str, call: Callable[[Any], object], values: list[object]) -> None:
+    for v in values:
+        with pytest.raises(usvdyn.InvalidParameterError) as info:
+            call(v)
+        assert info.value.field.split("[")[0] == name, (v, str(info.value))
+
+
+def test_a_refused_plant_step_changes_nothing() -> None:
+    p = usvdyn.Plant()
+    p.reset()
+    p.step([1.0, 0.0, 0.0])
+    before = (p.t, p.state.copy(), p.steps)
+    for v in [*NOT_NUMBERS, *RAGGED]:
+        with pytest.raises(usvdyn.InvalidParameterError):
+            p.step(v)  # type: ignore[arg-type]
+    with pytest.raises(usvdyn.InvalidParameterError):
+        p.step([0.0, 0.0, 0.0], dt=True)  # a bool is not a 1-s step
+    assert (p.t, p.steps) == before[::2] and np.array_equal(p.state, before[1])
+
+
+def test_good_arrays_of_any_real_dtype_still_work() -> None:
+    p = usvdyn.Plant()
+    p.reset()
+    for tau in ([1, 0, 0], (1.0, 0.0, 0.0), np.array([1, 0, 0], dtype=np.int32), np.zeros(3, np.float32)):
+        assert p.step(tau).shape == (6,)  # type: ignore[arg-type]
+    b = usvdyn.PlantBatch(2)
+    b.reset(t0=[0, 1])
+    assert b.step([[1, 0, 0], [0, 0, 0]]).shape == (2, 6)
+
+
+@pytest.mark.parametrize("value", [*NOT_NUMBERS, *RAGGED])
+def test_env_actions_are_checked_and_named(value: object) -> None:
+    pytest.importorskip("gymnasium")
+    from usvdyn.gym import TrackingEnv, TrackingVectorEnv
+
+    env = TrackingEnv()
+    env.reset(seed=0)
+    with pytest.raises(usvdyn.InvalidParameterError) as info:
+        env.step(value)  # type: ignore[arg-type]
+    assert info.value.field == "action"
+    vec = TrackingVectorEnv(2)
+    vec.reset(seed=0)
+    before = vec.state.copy()
+    with pytest.raises(usvdyn.InvalidParameterError) as info:
+        vec.step([value, [0.0, 0.0, 0.0]])  # type: ignore[arg-type]
+    assert info.value.field == "actions"
+    np.testing.assert_array_equal(vec.state, before)

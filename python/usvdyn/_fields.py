@@ -19,6 +19,7 @@ from collections.abc import Iterable, Mapping, Sequence, Set
 from typing import Any, ClassVar, TypeVar
 
 import numpy as np
+import numpy.typing as npt
 
 from .errors import InvalidParameterError, ScenarioFileError
 
@@ -137,6 +138,35 @@ def as_vec(path: str, v: object, n: int, *, allow_inf: bool = False) -> tuple[fl
     if len(items) != n:
         raise bad(path, v, f"must have {n} components, got {len(items)}")
     return tuple(as_float(f"{path}[{i}]", x, allow_inf=allow_inf) for i, x in enumerate(items))
+
+
+def _holds_bool(v: object, depth: int = 0) -> bool:
+    """A bool anywhere in nested lists/tuples (numpy would silently take it as 0 or 1)."""
+    if is_bool(v):
+        return True
+    if isinstance(v, (list, tuple)) and depth < 32:
+        return any(_holds_bool(x, depth + 1) for x in v)
+    return False
+
+
+def as_array(path: str, v: object, *, keep_float32: bool = False) -> npt.NDArray[Any]:
+    """An array argument checked before numpy or the core sees it: a number or (nested) list or
+    array of real numbers, rectangular; booleans (which numpy takes as 0 and 1), strings, mappings,
+    sets and ragged lists are refused naming ``path``. Returns float64 (float32 kept with
+    ``keep_float32``); the caller checks the shape and the core the values."""
+    if isinstance(v, (str, bytes, Mapping, Set)) or v is None or _holds_bool(v):
+        raise bad(path, v, "must be an array of numbers (not a bool, string, mapping or set)")
+    try:
+        a = np.asarray(v)
+    except (ValueError, TypeError):
+        raise bad(path, v, "must be a rectangular array of numbers (rows of equal length)") from None
+    if a.dtype.kind == "b":
+        raise bad(path, f"array of dtype {a.dtype}", "must hold numbers, not booleans")
+    if a.dtype.kind not in "fiu":
+        raise bad(path, f"array of dtype {a.dtype}", "must hold real numbers")
+    if keep_float32 and a.dtype == np.float32:
+        return a
+    return a.astype(np.float64, copy=False)
 
 
 def as_choice(path: str, v: object, choices: tuple[str, ...]) -> str:

@@ -84,7 +84,7 @@ from gymnasium import spaces
 from gymnasium.vector import AutoresetMode, VectorEnv
 
 from . import _core
-from ._fields import as_bool, as_choice, as_float, as_int, bad
+from ._fields import as_array, as_bool, as_choice, as_float, as_int, bad
 from .errors import StateError
 from .scenario import (
     BacksteppingController,
@@ -279,7 +279,7 @@ class TrackingEnv(gymnasium.Env[Any, Any]):
         if self._state != "running":
             what = "before reset()" if self._state == "new" else "after the episode ended: call reset()"
             raise StateError(f"TrackingEnv.step {what}")
-        a = np.asarray(action)
+        a = as_array("action", action, keep_float32=True)
         if a.shape != (3,):
             raise bad("action", f"array of shape {a.shape}", "must have shape (3,)")
         obs, z1, t, reward, term, trunc, reason, *_ = self._core.step(a.reshape(1, 3))
@@ -398,7 +398,7 @@ class TrackingVectorEnv(VectorEnv[Any, Any, Any]):
         if not self._ready:
             raise StateError("TrackingVectorEnv.step before reset()")
         obs, z1, t, reward, terminated, truncated, reason, final_obs, final_z1, final_t = self._core.step(
-            np.asarray(actions)
+            actions if isinstance(actions, np.ndarray) and actions.dtype == np.float32 else as_array("actions", actions)
         )
         if self.autoreset_mode == AutoresetMode.NEXT_STEP:
             return obs, reward, terminated, truncated, {"t": t, "z1": z1, "reason": REASONS[reason]}

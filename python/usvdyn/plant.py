@@ -25,7 +25,7 @@ import numpy as np
 import numpy.typing as npt
 
 from . import _core
-from ._fields import as_float, as_int, as_vec, bad
+from ._fields import as_array, as_float, as_int, as_vec, bad
 from .scenario import Disturbance, Saturation, Scenario, Vessel
 
 __all__ = ["Plant", "PlantBatch", "Rollout"]
@@ -121,15 +121,21 @@ class Plant:
     def step(self, tau: Sequence[float] | FloatArray, dt: float | None = None) -> FloatArray:
         """One RK4 step of ``dt`` (default :attr:`dt`) with ``tau`` ``[X, Y, N]`` held; returns the
         new state ``[x, y, psi, u, v, r]`` (a new array)."""
-        return self._core.step(tau, self.dt if dt is None else dt)
+        a = as_array("tau", tau)
+        if a.shape != (3,):
+            raise bad("tau", f"array of shape {a.shape}", "must have shape (3,)")
+        return self._core.step(a, self._dt(dt))
+
+    def _dt(self, dt: object) -> float:
+        return self.dt if dt is None else as_float("dt", dt)
 
     def rollout(self, taus: npt.ArrayLike, dt: float | None = None) -> Rollout:
         """Apply a whole ``(n, 3)`` thrust sequence, one row per step, in one call (the GIL is
         released). All or nothing: if a step is refused the plant stays where it started."""
-        a = np.ascontiguousarray(taus, dtype=np.float64)
+        a = np.ascontiguousarray(as_array("taus", taus))
         if a.ndim != 2 or a.shape[1] != 3:
             raise bad("taus", f"array of shape {a.shape}", "must have shape (n, 3)")
-        r = self._core.rollout(a, self.dt if dt is None else dt)
+        r = self._core.rollout(a, self._dt(dt))
         return Rollout(t=r["t"], state=r["state"], tau_sat=r["tau_sat"], disturbance=r["disturbance"])
 
     @property
@@ -216,7 +222,7 @@ class PlantBatch:
         return out
 
     def _rows(self, name: str, v: object, k: int) -> FloatArray:
-        a = np.asarray(v, dtype=np.float64)
+        a = as_array(name, v)
         if a.shape == (3,):
             a = np.broadcast_to(a, (k, 3))
         if a.shape != (k, 3):
@@ -248,7 +254,7 @@ class PlantBatch:
             return self.state
         e = self._rows("eta", self.scenario.initial.eta if eta is None else eta, k)
         v = self._rows("nu", self.scenario.initial.nu if nu is None else nu, k)
-        t = np.asarray(t0, dtype=np.float64)
+        t = as_array("t0", t0)
         t = np.ascontiguousarray(np.broadcast_to(t, (k,)) if t.ndim == 0 else t)
         if t.shape != (k,):
             raise bad("t0", f"array of shape {t.shape}", f"must be a number or have shape ({k},)")
@@ -259,10 +265,12 @@ class PlantBatch:
     def step(self, taus: npt.ArrayLike, dt: float | None = None) -> FloatArray:
         """Step every vessel ``i`` by ``dt`` under ``taus[i]`` (shape ``(n, 3)``); returns the new
         states ``(n, 6)``."""
-        a = taus if isinstance(taus, np.ndarray) and taus.dtype == np.float64 else np.asarray(taus, dtype=np.float64)
+        a = taus if isinstance(taus, np.ndarray) and taus.dtype == np.float64 else as_array("taus", taus)
+        if a.ndim != 2:  # (n, 3) is checked by the core; another rank would be PyO3's TypeError
+            raise bad("taus", f"array of shape {a.shape}", f"must have shape ({self.n}, 3)")
         if not a.flags.c_contiguous:
             a = np.ascontiguousarray(a)
-        return self._core.step(a, self.dt if dt is None else dt)
+        return self._core.step(a, self.dt if dt is None else as_float("dt", dt))
 
     def __len__(self) -> int:
         return self.n
