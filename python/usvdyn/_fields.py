@@ -149,10 +149,11 @@ def _holds_bool(v: object, depth: int = 0) -> bool:
     return False
 
 
-def as_array(path: str, v: object, *, keep_float32: bool = False) -> npt.NDArray[Any]:
+def as_array(path: str, v: object, *, keep_float32: bool = False, floats_only: bool = False) -> npt.NDArray[Any]:
     """An array argument checked before numpy or the core sees it: a number or (nested) list or
     array of real numbers, rectangular; booleans (which numpy takes as 0 and 1), strings, mappings,
-    sets and ragged lists are refused naming ``path``. Returns float64 (float32 kept with
+    sets and ragged lists are refused naming ``path``, and with ``floats_only`` integers too (the
+    envs take float32 or float64 actions only). Returns float64 (float32 kept with
     ``keep_float32``); the caller checks the shape and the core the values."""
     if isinstance(v, (str, bytes, Mapping, Set)) or v is None or _holds_bool(v):
         raise bad(path, v, "must be an array of numbers (not a bool, string, mapping or set)")
@@ -162,8 +163,12 @@ def as_array(path: str, v: object, *, keep_float32: bool = False) -> npt.NDArray
         raise bad(path, v, "must be a rectangular array of numbers (rows of equal length)") from None
     if a.dtype.kind == "b":
         raise bad(path, f"array of dtype {a.dtype}", "must hold numbers, not booleans")
-    if a.dtype.kind not in "fiu":
-        raise bad(path, f"array of dtype {a.dtype}", "must hold real numbers")
+    if a.dtype.kind not in ("f" if floats_only else "fiu"):
+        raise bad(
+            path,
+            f"array of dtype {a.dtype}",
+            "must hold float32 or float64 numbers" if floats_only else "must hold real numbers",
+        )
     if keep_float32 and a.dtype == np.float32:
         return a
     return a.astype(np.float64, copy=False)

@@ -279,7 +279,7 @@ class TrackingEnv(gymnasium.Env[Any, Any]):
         if self._state != "running":
             what = "before reset()" if self._state == "new" else "after the episode ended: call reset()"
             raise StateError(f"TrackingEnv.step {what}")
-        a = as_array("action", action, keep_float32=True)
+        a = as_array("action", action, keep_float32=True, floats_only=True)
         if a.shape != (3,):
             raise bad("action", f"array of shape {a.shape}", "must have shape (3,)")
         obs, z1, t, reward, term, trunc, reason, *_ = self._core.step(a.reshape(1, 3))
@@ -398,7 +398,9 @@ class TrackingVectorEnv(VectorEnv[Any, Any, Any]):
         if not self._ready:
             raise StateError("TrackingVectorEnv.step before reset()")
         obs, z1, t, reward, terminated, truncated, reason, final_obs, final_z1, final_t = self._core.step(
-            actions if isinstance(actions, np.ndarray) and actions.dtype == np.float32 else as_array("actions", actions)
+            actions
+            if isinstance(actions, np.ndarray) and actions.dtype == np.float32
+            else as_array("actions", actions, keep_float32=True, floats_only=True)
         )
         if self.autoreset_mode == AutoresetMode.NEXT_STEP:
             return obs, reward, terminated, truncated, {"t": t, "z1": z1, "reason": REASONS[reason]}
