@@ -535,3 +535,10 @@ def test_env_actions_are_checked_and_named(value: object) -> None:
         vec.step([value, [0.0, 0.0, 0.0]])  # type: ignore[arg-type]
     assert info.value.field == "actions"
     np.testing.assert_array_equal(vec.state, before)
+
+
+def test_an_unknown_vessel_key_does_not_hide_bad_values() -> None:
+    d = usvdyn.Scenario.paper().to_dict()
+    d["vessel"] = {**d["vessel"], "zz_unknown": 1, "preset": "nope", "m": "heavy"}
+    fields = _problems(lambda: usvdyn.Scenario.from_dict(d))
+    assert {"vessel.zz_unknown", "vessel.preset", "vessel.m"} <= set(fields), fields

@@ -180,7 +180,22 @@ class Vessel:
 
     @classmethod
     def from_dict(cls, d: Mapping[str, Any], path: str) -> Vessel:
-        check_keys(d, path, required=["preset", "coriolis"], optional=VESSEL_COEFFICIENTS)
+        try:
+            check_keys(d, path, required=["preset", "coriolis"], optional=VESSEL_COEFFICIENTS)
+        except InvalidParameterError as e:  # the bad values beside an unknown key are reported too
+            if not isinstance(d, Mapping):
+                raise
+            problems = [e]
+            checks: dict[str, Any] = {
+                "preset": lambda q, v: as_choice(q, v, VESSEL_PRESETS),
+                "coriolis": lambda q, v: as_choice(q, v, ("skew_symmetric", "printed")),
+            }
+            for k in [k for k in d if k in checks or k in VESSEL_COEFFICIENTS]:
+                try:
+                    checks.get(k, as_float)(f"{path}.{k}", d[k])
+                except InvalidParameterError as e2:
+                    problems.append(e2)
+            raise combine(problems) from None
         overrides = {k: v for k, v in d.items() if k in VESSEL_COEFFICIENTS}
         return cls(preset=d["preset"], coriolis=d["coriolis"], overrides=overrides)
 
