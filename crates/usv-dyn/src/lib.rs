@@ -75,6 +75,7 @@
 
 #[cfg(feature = "parallel")]
 pub mod batch;
+pub mod actuator;
 pub mod controller;
 pub mod disturbance;
 pub mod error;

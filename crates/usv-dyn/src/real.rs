@@ -69,6 +69,19 @@ pub trait Real:
     fn sin_cos(self) -> (Self, Self);
     /// `atan x` by [`trig::atan`].
     fn atan(self) -> Self;
+    /// `sqrt x` (`f64::sqrt`, lane by lane: correctly rounded, so the same bits in every lane
+    /// layout).
+    fn sqrt(self) -> Self;
+    /// The larger of `self` and `other`; `other` where `self` is NaN.
+    #[inline(always)]
+    fn max_of(self, other: Self) -> Self {
+        Self::select(self.gt(other), self, other)
+    }
+    /// The smaller of `self` and `other`; `other` where `self` is NaN.
+    #[inline(always)]
+    fn min_of(self, other: Self) -> Self {
+        Self::select(self.lt(other), self, other)
+    }
     /// `f64::clamp(self, -lim, lim)` for `lim > 0`: NaN stays NaN.
     #[inline(always)]
     fn clamp_sym(self, lim: Self) -> Self {
@@ -159,6 +172,10 @@ impl Real for f64 {
     #[inline(always)]
     fn atan(self) -> Self {
         trig::atan(self)
+    }
+    #[inline(always)]
+    fn sqrt(self) -> Self {
+        f64::sqrt(self)
     }
 }
 
@@ -443,6 +460,10 @@ impl<const N: usize, I: Isa> Real for Lanes<N, I> {
     #[inline(always)]
     fn atan(self) -> Self {
         Lanes::new(trig::atan_lanes(&self.0))
+    }
+    #[inline(always)]
+    fn sqrt(self) -> Self {
+        Lanes::new(self.0.map(f64::sqrt))
     }
 }
 

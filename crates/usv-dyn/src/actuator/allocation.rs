@@ -1,0 +1,121 @@
+//! Thrust allocation: from the law's commanded `tau_c` to device commands, once per control
+//! period, on the set's linear model ([`super::ActuatorSet::linear_model`]).
+//!
+//! **The non-convexity.** A rudder's lift bound is `c_max |u_r| u_r`, and its inflow `u_r` grows
+//! with its propeller's thrust (and is just `u` when the propeller reverses at rest): the set of
+//! attainable `(T, L)` pairs is not convex (Lindegaard and Fossen 2003). We do as they discuss:
+//! *linearise about the last command*. The inflow, hence the rudder's lift interval, is evaluated
+//! at the thrust of the previous propeller command, which fixes the problem to a convex one
+//! (box bounds on the virtual forces). The solution's new thrust changes the inflow, so the
+//! allocation is repeated about the new command ([`Allocator::iterations`], default 4,
+//! stopping when the commands no longer move by more than `1e-12` relative): a sequential
+//! convex programme whose fixed point is exact on the nonlinear model. A propeller whose last
+//! command reverses gives its rudder no inflow at rest, so at that instant the allocator keeps
+//! it reversed or brings it forward only through the thrust row; the rudder gains authority at
+//! the next iteration or period.
+//!
+//! **What is reported.** [`Allocation::tau`] is the force the commands make in steady state at
+//! the current velocity, on the nonlinear model (the "attained" `tau`); the force the hull feels
+//! at a stage is computed from the actuator states, which lag the commands.
+
+use nalgebra::Vector3;
+
+use super::{qp, ActuatorSet, ActuatorVector, MAX_ACTUATORS};
+
+/// Which allocator.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+#[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
+#[cfg_attr(feature = "serde", serde(rename_all = "snake_case"))]
+pub enum AllocatorKind {
+    /// Weighted pseudo-inverse with saturation and redistribution ([`super::pinv`]). Default.
+    #[default]
+    PseudoInverse,
+    /// Constrained QP with `clarabel` ([`super::qp`]).
+    Qp,
+}
+
+/// An allocator and its weights.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Allocator {
+    /// Which method.
+    pub kind: AllocatorKind,
+    /// Per-device weights `W` of the effort `f^T W f` (> 0; entries past the set's length unused).
+    pub weights: ActuatorVector,
+    /// Per-axis weights `Q` of the deficit in the QP's second stage (> 0).
+    pub axis_weights: Vector3<f64>,
+    /// Linearisation passes per allocation (>= 1).
+    pub iterations: usize,
+}
+
+impl Default for Allocator {
+    /// Pseudo-inverse, unit weights, deficit weights `[1e3, 1e3, 4e3]` (a yaw moment error of
+    /// 1 N m costs as much as a force error of 2 N: a 0.5 m arm), 4 linearisation passes.
+    fn default() -> Self {
+        Allocator {
+            kind: AllocatorKind::PseudoInverse,
+            weights: ActuatorVector::repeat(1.0),
+            axis_weights: Vector3::new(1e3, 1e3, 4e3),
+            iterations: 4,
+        }
+    }
+}
+
+/// One allocation's result.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Allocation {
+    /// Device commands (rev/s, rad).
+    pub commands: ActuatorVector,
+    /// The force the commands make in steady state at the current velocity (attained).
+    pub tau: Vector3<f64>,
+    /// Per device: the command is at a magnitude or rate limit.
+    pub saturated: [bool; MAX_ACTUATORS],
+    /// The QP solver failed and the pseudo-inverse answered instead.
+    pub fallback: bool,
+}
+
+impl Allocator {
+    /// Allocate `tau_c` on `set` at velocity `nu`, from the previous commands `c_prev`, for a
+    /// control period of `h` seconds (module docs).
+    pub fn allocate<S: ActuatorSet>(
+        &self,
+        set: &S,
+        tau_c: &Vector3<f64>,
+        nu: &Vector3<f64>,
+        c_prev: &ActuatorVector,
+        h: f64,
+    ) -> Allocation {
+        let (c_lo, c_hi) = set.command_range(c_prev, h);
+        let mut c_lin = *c_prev;
+        let mut c = *c_prev;
+        let mut fallback = false;
+        for _ in 0..self.iterations.max(1) {
+            let m = set.linear_model(nu, &c_lo, &c_hi, &c_lin);
+            let f = match self.kind {
+                AllocatorKind::PseudoInverse => super::pinv::allocate(&m, tau_c, &self.weights),
+                AllocatorKind::Qp => {
+                    let s = qp::allocate(&m, tau_c, &self.weights, &self.axis_weights);
+                    fallback |= s.failed;
+                    s.f
+                }
+            };
+            c = set.commands(&f, nu, &c_lo, &c_hi, c_prev);
+            let moved = (c - c_lin).amax();
+            c_lin = c;
+            if moved <= 1e-12 * (1.0 + c.amax()) {
+                break;
+            }
+        }
+        let mut saturated = [false; MAX_ACTUATORS];
+        for (i, s) in saturated.iter_mut().enumerate().take(set.len()) {
+            let tol = 1e-9 * (1.0 + c_hi[i].abs().max(c_lo[i].abs()));
+            // A limit that binds: an end of the interval other than a free zero.
+            *s = (c[i] - c_lo[i] <= tol || c_hi[i] - c[i] <= tol) && c_hi[i] > c_lo[i] && c[i] != 0.0;
+        }
+        Allocation {
+            commands: c,
+            tau: set.force(&c, nu),
+            saturated,
+            fallback,
+        }
+    }
+}

@@ -1,0 +1,165 @@
+//! The constrained allocator: a convex QP solved by `clarabel` (interior point, pure Rust).
+//!
+//! On the linear model `tau = B f`, `lo <= f <= hi` (magnitude and rate limits, [`super::LinearModel`]):
+//!
+//! ```text
+//! stage 1:  min 1/2 f^T W f                      s.t. B f = tau,          lo <= f <= hi
+//! stage 2:  min 1/2 f^T W f + 1/2 s^T Q s        s.t. B f + s = tau,      lo <= f <= hi
+//! ```
+//!
+//! Stage 1 is tried first; when `tau` is not attainable (stage 1 infeasible) stage 2 trades the
+//! deficit `s` (weighted per axis by `Q`) against effort. The interior-point answer is then
+//! polished: the devices at a bound (within `1e-7` of the interval) are fixed there and the rest
+//! solved in closed form on that active set ([`super::pinv::min_norm`]), so an attainable command
+//! is met to rounding, not to the solver's tolerance. The polish is kept only when it stays within
+//! the bounds.
+
+use clarabel::algebra::CscMatrix;
+use clarabel::solver::{DefaultSettingsBuilder, DefaultSolver, IPSolver, SolverStatus, SupportedConeT};
+use nalgebra::Vector3;
+
+use super::pinv::{free_devices, min_norm};
+use super::{ActuatorVector, LinearModel, MAX_ACTUATORS};
+
+/// What the QP allocator found.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct QpSolution {
+    /// The virtual forces.
+    pub f: ActuatorVector,
+    /// Stage 1 was feasible: `B f = tau` (to rounding after the polish).
+    pub attainable: bool,
+    /// The interior-point solver failed in both stages (then `f` is the pseudo-inverse's).
+    pub failed: bool,
+}
+
+/// A sparse matrix from dense rows.
+fn csc(rows: &[Vec<f64>], n: usize) -> CscMatrix<f64> {
+    let (mut ii, mut jj, mut vv) = (Vec::new(), Vec::new(), Vec::new());
+    for (i, row) in rows.iter().enumerate() {
+        for (j, v) in row.iter().enumerate() {
+            if *v != 0.0 {
+                ii.push(i);
+                jj.push(j);
+                vv.push(*v);
+            }
+        }
+    }
+    CscMatrix::new_from_triplets(rows.len(), n, ii, jj, vv)
+}
+
+/// One interior-point solve over the free forces (`slack`: stage 2). `None` if not solved.
+fn solve_stage(
+    m: &LinearModel,
+    idx: &[usize],
+    r: &Vector3<f64>,
+    w: &ActuatorVector,
+    q: &Vector3<f64>,
+    slack: bool,
+) -> Option<Vec<f64>> {
+    let nf = idx.len();
+    let n = nf + if slack { 3 } else { 0 };
+    let mut p_diag: Vec<f64> = idx.iter().map(|&i| w[i]).collect();
+    if slack {
+        p_diag.extend(q.iter());
+    }
+    let p_rows: Vec<Vec<f64>> = (0..n)
+        .map(|i| (0..n).map(|j| if i == j { p_diag[i] } else { 0.0 }).collect())
+        .collect();
+    let mut a_rows: Vec<Vec<f64>> = Vec::with_capacity(3 + 2 * nf);
+    let mut b: Vec<f64> = Vec::with_capacity(3 + 2 * nf);
+    for k in 0..3 {
+        let mut row: Vec<f64> = idx.iter().map(|&i| m.b[(k, i)]).collect();
+        if slack {
+            row.extend((0..3).map(|j| if j == k { 1.0 } else { 0.0 }));
+        }
+        a_rows.push(row);
+        b.push(r[k]);
+    }
+    for (c, &i) in idx.iter().enumerate() {
+        let mut up = vec![0.0; n];
+        up[c] = 1.0;
+        a_rows.push(up);
+        b.push(m.hi[i]);
+        let mut down = vec![0.0; n];
+        down[c] = -1.0;
+        a_rows.push(down);
+        b.push(-m.lo[i]);
+    }
+    let p = csc(&p_rows, n);
+    let a = csc(&a_rows, n);
+    let cones = [SupportedConeT::ZeroConeT(3), SupportedConeT::NonnegativeConeT(2 * nf)];
+    let settings = DefaultSettingsBuilder::default().verbose(false).build().ok()?;
+    let mut solver = DefaultSolver::new(&p, &vec![0.0; n], &a, &b, &cones, settings).ok()?;
+    solver.solve();
+    match solver.solution.status {
+        SolverStatus::Solved | SolverStatus::AlmostSolved => Some(solver.solution.x[..nf].to_vec()),
+        _ => None,
+    }
+}
+
+/// Allocate `tau` on `m` with device weights `w` (> 0) and axis weights `q` (> 0) of the
+/// deficit (module docs).
+pub fn allocate(m: &LinearModel, tau: &Vector3<f64>, w: &ActuatorVector, q: &Vector3<f64>) -> QpSolution {
+    let free = free_devices(m);
+    let mut f = ActuatorVector::zeros();
+    let mut r = *tau;
+    let mut idx = Vec::with_capacity(MAX_ACTUATORS);
+    for i in 0..m.len {
+        if free[i] {
+            idx.push(i);
+        } else {
+            f[i] = 0.0f64.clamp(m.lo[i], m.hi[i]);
+            r -= m.b.column(i) * f[i];
+        }
+    }
+    if idx.is_empty() {
+        let attained = m.b * f;
+        return QpSolution {
+            f,
+            attainable: (attained - tau).amax() <= 1e-12 * (1.0 + tau.amax()),
+            failed: false,
+        };
+    }
+    let (x, attainable, q_inv) = if let Some(x) = solve_stage(m, &idx, &r, w, q, false) {
+        (x, true, Vector3::zeros())
+    } else if let Some(x) = solve_stage(m, &idx, &r, w, q, true) {
+        (x, false, q.map(|v| 1.0 / v))
+    } else {
+        return QpSolution {
+            f: super::pinv::allocate(m, tau, w),
+            attainable: false,
+            failed: true,
+        };
+    };
+    for (c, &i) in idx.iter().enumerate() {
+        f[i] = x[c].clamp(m.lo[i], m.hi[i]);
+    }
+    // Polish on the active set.
+    let mut active_free = [false; MAX_ACTUATORS];
+    let mut g = f;
+    for &i in &idx {
+        let tol = 1e-7 * (m.hi[i] - m.lo[i]);
+        if f[i] - m.lo[i] <= tol {
+            g[i] = m.lo[i];
+        } else if m.hi[i] - f[i] <= tol {
+            g[i] = m.hi[i];
+        } else {
+            active_free[i] = true;
+        }
+    }
+    min_norm(m, &active_free, &mut g, tau, w, &q_inv);
+    let within = idx.iter().all(|&i| {
+        let tol = 1e-9 * (1.0 + m.hi[i].abs().max(m.lo[i].abs()));
+        g[i] >= m.lo[i] - tol && g[i] <= m.hi[i] + tol
+    });
+    if within {
+        for &i in &idx {
+            f[i] = g[i].clamp(m.lo[i], m.hi[i]);
+        }
+    }
+    QpSolution {
+        f,
+        attainable,
+        failed: false,
+    }
+}
