@@ -73,9 +73,9 @@
 
 #![warn(missing_docs)]
 
+pub mod actuator;
 #[cfg(feature = "parallel")]
 pub mod batch;
-pub mod actuator;
 pub mod controller;
 pub mod disturbance;
 pub mod error;

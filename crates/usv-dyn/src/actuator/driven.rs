@@ -102,7 +102,14 @@ impl<S: ActuatorSet> Actuation for Driven<S> {
         Ok(())
     }
 
-    fn command(&mut self, _t: f64, step: u64, tau_c: &Vector3<f64>, nu: &Vector3<f64>, _xa: &ActuatorVector) -> Result<()> {
+    fn command(
+        &mut self,
+        _t: f64,
+        step: u64,
+        tau_c: &Vector3<f64>,
+        nu: &Vector3<f64>,
+        _xa: &ActuatorVector,
+    ) -> Result<()> {
         if step.is_multiple_of(self.every) {
             self.held = self
                 .allocator
@@ -143,7 +150,7 @@ impl<S: ActuatorSet> Actuation for Driven<S> {
         for i in 0..n {
             out[i] = xa[i];
             out[n + i] = self.held.commands[i];
-            out[3 * n + 3 + i] = f64::from(u8::from(self.held.saturated[i]));
+            out[2 * n + 3 + i] = f64::from(u8::from(self.held.saturated[i]));
         }
         out[2 * n..2 * n + 3].copy_from_slice(self.held.tau.as_slice());
     }

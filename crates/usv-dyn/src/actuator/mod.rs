@@ -120,8 +120,7 @@ pub trait Actuation: Clone + std::fmt::Debug {
     fn start(&mut self, dt: f64) -> Result<()>;
     /// At the start of step `step` (time `t`): allocate `tau_c` at control instants, hold the
     /// commands otherwise.
-    fn command(&mut self, t: f64, step: u64, tau_c: &Vector3<f64>, nu: &Vector3<f64>, xa: &Self::State)
-        -> Result<()>;
+    fn command(&mut self, t: f64, step: u64, tau_c: &Vector3<f64>, nu: &Vector3<f64>, xa: &Self::State) -> Result<()>;
     /// The force the actuators make at an RK4 stage.
     fn force(&self, tau_c: &Vector3<f64>, nu: &Vector3<f64>, xa: &Self::State) -> Vector3<f64>;
     /// The actuator state's rate at an RK4 stage.

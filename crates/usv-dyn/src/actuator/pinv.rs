@@ -25,13 +25,15 @@ pub fn free_devices(m: &LinearModel) -> [bool; MAX_ACTUATORS] {
 fn pinv3(g: &Matrix3<f64>) -> Matrix3<f64> {
     let svd = g.svd(true, true);
     let eps = 1e-12 * svd.singular_values.max();
-    svd.pseudo_inverse(eps.max(f64::MIN_POSITIVE)).unwrap_or_else(|_| Matrix3::zeros())
+    svd.pseudo_inverse(eps.max(f64::MIN_POSITIVE))
+        .unwrap_or_else(|_| Matrix3::zeros())
 }
 
 /// Overwrite the free entries of `f` with the minimiser of `sum w_i f_i^2 + sum q_j s_j^2`
 /// subject to `B f + s = tau`, the fixed entries held: `f_F = W^-1 B_F^T (G + Q^-1)^+ r` with
 /// `G = B_F W^-1 B_F^T` and `r = tau - B_fixed f_fixed`. `q_inv = 0` is the exact equality
-/// `B f = tau` (least squares where it cannot hold).
+/// `B f = tau` (least squares where it cannot hold). Returns the multiplier
+/// `lambda = (G + Q^-1)^+ r` of `B f + s = tau` (so `f_F = W^-1 B_F^T lambda`).
 pub fn min_norm(
     m: &LinearModel,
     free: &[bool; MAX_ACTUATORS],
@@ -39,7 +41,7 @@ pub fn min_norm(
     tau: &Vector3<f64>,
     w: &ActuatorVector,
     q_inv: &Vector3<f64>,
-) {
+) -> Vector3<f64> {
     let mut r = *tau;
     let mut g = Matrix3::from_diagonal(q_inv);
     for i in 0..m.len {
@@ -56,6 +58,7 @@ pub fn min_norm(
             f[i] = m.b.column(i).dot(&lambda) / w[i];
         }
     }
+    lambda
 }
 
 /// The redistributed weighted pseudo-inverse (module docs): forces within `[lo, hi]`.

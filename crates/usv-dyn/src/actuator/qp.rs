@@ -11,8 +11,10 @@
 //! deficit `s` (weighted per axis by `Q`) against effort. The interior-point answer is then
 //! polished: the devices at a bound (within `1e-7` of the interval) are fixed there and the rest
 //! solved in closed form on that active set ([`super::pinv::min_norm`]), so an attainable command
-//! is met to rounding, not to the solver's tolerance. The polish is kept only when it stays within
-//! the bounds.
+//! is met to rounding, not to the solver's tolerance. The polish is a primal active-set
+//! iteration started from the interior-point guess (a force leaving its bounds is fixed there, a
+//! fixed force whose multiplier has the wrong sign is freed), kept only when it ends primal and
+//! dual feasible.
 
 use clarabel::algebra::CscMatrix;
 use clarabel::solver::{DefaultSettingsBuilder, DefaultSolver, IPSolver, SolverStatus, SupportedConeT};
@@ -134,32 +136,86 @@ pub fn allocate(m: &LinearModel, tau: &Vector3<f64>, w: &ActuatorVector, q: &Vec
     for (c, &i) in idx.iter().enumerate() {
         f[i] = x[c].clamp(m.lo[i], m.hi[i]);
     }
-    // Polish on the active set.
-    let mut active_free = [false; MAX_ACTUATORS];
-    let mut g = f;
-    for &i in &idx {
-        let tol = 1e-7 * (m.hi[i] - m.lo[i]);
-        if f[i] - m.lo[i] <= tol {
-            g[i] = m.lo[i];
-        } else if m.hi[i] - f[i] <= tol {
-            g[i] = m.hi[i];
-        } else {
-            active_free[i] = true;
-        }
-    }
-    min_norm(m, &active_free, &mut g, tau, w, &q_inv);
-    let within = idx.iter().all(|&i| {
-        let tol = 1e-9 * (1.0 + m.hi[i].abs().max(m.lo[i].abs()));
-        g[i] >= m.lo[i] - tol && g[i] <= m.hi[i] + tol
-    });
-    if within {
-        for &i in &idx {
-            f[i] = g[i].clamp(m.lo[i], m.hi[i]);
-        }
-    }
+    polish(m, &idx, &mut f, tau, w, &q_inv);
     QpSolution {
         f,
         attainable,
         failed: false,
+    }
+}
+
+/// Refine `f` to the exact optimum on its active set (module docs); `f` is unchanged unless the
+/// iteration ends with every force within its bounds and every multiplier of the right sign.
+fn polish(
+    m: &LinearModel,
+    idx: &[usize],
+    f: &mut ActuatorVector,
+    tau: &Vector3<f64>,
+    w: &ActuatorVector,
+    q_inv: &Vector3<f64>,
+) {
+    // -1: at lo, +1: at hi, 0: free; devices outside `idx` stay fixed where they are.
+    let mut at = [0i8; MAX_ACTUATORS];
+    let mut free = [false; MAX_ACTUATORS];
+    for &i in idx {
+        let tol = 1e-4 * (m.hi[i] - m.lo[i]);
+        if f[i] - m.lo[i] <= tol {
+            at[i] = -1;
+        } else if m.hi[i] - f[i] <= tol {
+            at[i] = 1;
+        } else {
+            free[i] = true;
+        }
+    }
+    let mut g = *f;
+    for _ in 0..3 * MAX_ACTUATORS {
+        for &i in idx {
+            match at[i] {
+                -1 => g[i] = m.lo[i],
+                1 => g[i] = m.hi[i],
+                _ => {}
+            }
+        }
+        let lambda = min_norm(m, &free, &mut g, tau, w, q_inv);
+        // Primal: fix the worst violator at its bound.
+        let mut worst: Option<(usize, f64)> = None;
+        for &i in idx {
+            if free[i] {
+                let v = (m.lo[i] - g[i]).max(g[i] - m.hi[i]) / (m.hi[i] - m.lo[i]);
+                if v > 1e-12 && worst.is_none_or(|(_, w0)| v > w0) {
+                    worst = Some((i, v));
+                }
+            }
+        }
+        if let Some((i, _)) = worst {
+            free[i] = false;
+            at[i] = if g[i] < m.lo[i] { -1 } else { 1 };
+            continue;
+        }
+        // Dual: the gradient W f - B^T lambda must push against the bound a force sits at.
+        let mut worst: Option<(usize, f64)> = None;
+        for &i in idx {
+            if !free[i] {
+                let grad = w[i] * g[i] - m.b.column(i).dot(&lambda);
+                let scale = 1.0 + (w[i] * g[i]).abs() + m.b.column(i).abs().dot(&lambda.abs());
+                // At lo the gradient must be >= 0, at hi <= 0: `at * grad > 0` is a wrong sign.
+                let wrong = f64::from(at[i]) * grad / scale;
+                if wrong > 1e-9 && worst.is_none_or(|(_, w0)| wrong > w0) {
+                    worst = Some((i, wrong));
+                }
+            }
+        }
+        match worst {
+            Some((i, _)) => {
+                free[i] = true;
+                at[i] = 0;
+            }
+            None => {
+                for &i in idx {
+                    f[i] = g[i].clamp(m.lo[i], m.hi[i]);
+                }
+                return;
+            }
+        }
     }
 }

@@ -94,7 +94,11 @@ pub fn slipstream_speed<T: Real>(u: T, t: T, k_u: f64, rho: f64, d: f64) -> T {
 #[inline(always)]
 pub fn rudder_lift<T: Real>(ahead: &LiftBranch, astern: &LiftBranch, delta: T, u_r: T) -> T {
     let q = u_r.abs() * u_r;
-    let c = T::select(u_r.ge(T::splat(0.0)), ahead.coefficient(delta), astern.coefficient(delta));
+    let c = T::select(
+        u_r.ge(T::splat(0.0)),
+        ahead.coefficient(delta),
+        astern.coefficient(delta),
+    );
     c * q
 }
 

@@ -9,6 +9,7 @@
 use nalgebra::{Matrix3, SVector, Vector3, Vector6};
 
 use super::config::ControlTiming;
+use crate::actuator::{Actuation, Direct, NoActuatorState};
 use crate::controller::{ControlOutput, Controller};
 use crate::disturbance::Disturbance;
 use crate::error::{Result, UsvError};
@@ -22,19 +23,22 @@ use crate::vessel::{Rot, Vessel};
 /// The empty guidance state of a time-only reference.
 pub type NoGuidanceState = SVector<f64, 0>;
 
-/// The whole closed-loop state integrated by RK4: `[eta, nu]`, the controller state and the
-/// guidance state (empty for a time-only reference).
+/// The whole closed-loop state integrated by RK4: `[eta, nu]`, the controller state, the
+/// guidance state (empty for a time-only reference) and the actuator state (empty for the
+/// paper's direct force).
 #[derive(Debug, Clone, Copy, PartialEq)]
-pub struct ClosedLoopState<S, G = NoGuidanceState> {
+pub struct ClosedLoopState<S, G = NoGuidanceState, X = NoActuatorState> {
     /// `[x, y, psi, u, v, r]`.
     pub plant: Vector6<f64>,
     /// The controller's state (e.g. `[kappa_hat, mu_hat]` of (16) for the BLF law).
     pub xc: S,
     /// The guidance state (empty for a time-only reference).
     pub xg: G,
+    /// The actuator state (shaft speeds, rudder angles; empty for [`Direct`]).
+    pub xa: X,
 }
 
-impl<S, G> ClosedLoopState<S, G> {
+impl<S, G, X> ClosedLoopState<S, G, X> {
     /// `eta = [x (m), y (m), psi (rad)]`, earth frame.
     #[inline]
     pub fn eta(&self) -> Vector3<f64> {
@@ -47,13 +51,14 @@ impl<S, G> ClosedLoopState<S, G> {
     }
 }
 
-impl<S: OdeState, G: OdeState> OdeState for ClosedLoopState<S, G> {
+impl<S: OdeState, G: OdeState, X: OdeState> OdeState for ClosedLoopState<S, G, X> {
     #[inline]
     fn zero() -> Self {
         ClosedLoopState {
             plant: Vector6::zeros(),
             xc: S::zero(),
             xg: G::zero(),
+            xa: X::zero(),
         }
     }
     #[inline]
@@ -61,10 +66,11 @@ impl<S: OdeState, G: OdeState> OdeState for ClosedLoopState<S, G> {
         OdeState::axpy(&mut self.plant, a, &x.plant);
         self.xc.axpy(a, &x.xc);
         self.xg.axpy(a, &x.xg);
+        self.xa.axpy(a, &x.xa);
     }
     #[inline]
     fn all_finite(&self) -> bool {
-        self.plant.iter().all(|v| v.is_finite()) && self.xc.all_finite() && self.xg.all_finite()
+        self.plant.iter().all(|v| v.is_finite()) && self.xc.all_finite() && self.xg.all_finite() && self.xa.all_finite()
     }
 }
 
@@ -74,15 +80,18 @@ fn no_samples() -> [(f64, RefSample); 2] {
 }
 
 /// The closed loop as an ODE system. `R` is a time-only [`crate::reference::Reference`] or any
-/// [`Guidance`].
+/// [`Guidance`]; `A` makes the force from the law's command ([`Direct`]: the paper's, or
+/// [`crate::actuator::Driven`]: an actuator set and its allocation).
 #[derive(Debug, Clone)]
-pub struct ClosedLoop<C: Controller, R: Guidance, D> {
+pub struct ClosedLoop<C: Controller, R: Guidance, D, A = Direct> {
     /// Vessel, saturation and environment: eqs. (4)-(5).
     pub plant: PlantModel<D>,
     /// The control law.
     pub controller: C,
     /// The reference: a time-only [`crate::reference::Reference`] or a [`Guidance`].
     pub reference: R,
+    /// How the law's `tau_c` becomes the force on the hull (before the box of eq. (1)).
+    pub actuation: A,
     pub(crate) timing: ControlTiming,
     pub(crate) heading_error: HeadingError,
     pub(crate) held: Option<ControlOutput<C::State>>,
@@ -116,11 +125,31 @@ impl<C: Controller, R: Guidance, D: Disturbance> ClosedLoop<C, R, D> {
             plant,
             controller,
             reference,
+            actuation: Direct,
             timing: ControlTiming::Continuous,
             heading_error: HeadingError::Wrapped,
             held: None,
             ref_cache: no_samples(),
             rot_base: (f64::NAN, Rot { c: 1.0, s: 0.0 }),
+        }
+    }
+}
+
+impl<C: Controller, R: Guidance, D: Disturbance, A: Actuation> ClosedLoop<C, R, D, A> {
+    /// The same loop with its force made by `actuation` (e.g. an actuator set,
+    /// [`crate::actuator::Driven`]).
+    pub fn with_actuation<A2: Actuation>(self, actuation: A2) -> ClosedLoop<C, R, D, A2> {
+        ClosedLoop {
+            plant: self.plant,
+            controller: self.controller,
+            reference: self.reference,
+            actuation,
+            timing: self.timing,
+            heading_error: self.heading_error,
+            held: self.held,
+            ref_cache: self.ref_cache,
+            rot_base: self.rot_base,
+            share_forces: self.share_forces,
         }
     }
 
@@ -139,7 +168,7 @@ impl<C: Controller, R: Guidance, D: Disturbance> ClosedLoop<C, R, D> {
     pub(crate) fn reference_at(
         &mut self,
         t: f64,
-        x: &ClosedLoopState<C::State, R::State>,
+        x: &ClosedLoopState<C::State, R::State, A::State>,
         dxg: &mut R::State,
     ) -> RefSample {
         let mut rf = if R::TIME_ONLY {
@@ -178,16 +207,21 @@ impl<C: Controller, R: Guidance, D: Disturbance> ClosedLoop<C, R, D> {
     pub(crate) fn deriv_with(
         &mut self,
         t: f64,
-        x: &ClosedLoopState<C::State, R::State>,
+        x: &ClosedLoopState<C::State, R::State, A::State>,
         j: &Matrix3<f64>,
         out: &ControlOutput<C::State>,
         n_law: Option<&Vector3<f64>>,
-        dx: &mut ClosedLoopState<C::State, R::State>,
+        dx: &mut ClosedLoopState<C::State, R::State, A::State>,
     ) -> Result<()> {
         if !out.tau.iter().all(|v| v.is_finite()) {
             return Err(non_finite_tau(t));
         }
-        let tau_sat = self.plant.saturation.apply(&out.tau);
+        // Direct: the law's tau itself; an actuator set: B f(x_a, nu), its state's rate alongside.
+        let tau_sat = self
+            .plant
+            .saturation
+            .apply(&self.actuation.force(&out.tau, &x.nu(), &x.xa));
+        self.actuation.rates(&x.xa, &mut dx.xa);
         let h = self.plant.force(t, &x.plant);
         let n_hint = if self.share_forces { n_law } else { None };
         // eqs. (4)-(5)
@@ -208,8 +242,8 @@ impl<C: Controller, R: Guidance, D: Disturbance> ClosedLoop<C, R, D> {
     }
 }
 
-impl<C: Controller, R: Guidance, D: Disturbance> System for ClosedLoop<C, R, D> {
-    type State = ClosedLoopState<C::State, R::State>;
+impl<C: Controller, R: Guidance, D: Disturbance, A: Actuation> System for ClosedLoop<C, R, D, A> {
+    type State = ClosedLoopState<C::State, R::State, A::State>;
 
     #[inline(always)]
     fn deriv(&mut self, t: f64, x: &Self::State, dx: &mut Self::State) -> Result<()> {

@@ -9,6 +9,7 @@ use super::closed_loop::{nan_unless_finite, ClosedLoop, ClosedLoopState, NoGuida
 use super::config::{ControlTiming, InitialState, SimConfig};
 use super::metrics::{Accumulator, ConstraintEvent, Metrics};
 use super::recording::{Observer, Recording, Sample};
+use crate::actuator::{Actuation, Direct, NoActuatorState, MAX_ACTUATORS};
 use crate::controller::{ControlOutput, Controller};
 use crate::disturbance::Disturbance;
 use crate::error::{check, Result, Signal, UsvError};
@@ -23,27 +24,31 @@ pub(crate) const CANCEL_CHECK_EVERY: u64 = 4096;
 
 /// What a completed run returns.
 #[derive(Debug, Clone, Copy, PartialEq)]
-pub struct Outcome<S, G = NoGuidanceState> {
+pub struct Outcome<S, G = NoGuidanceState, X = NoActuatorState> {
     /// Time (s) at the end of the run, `t0 + steps dt`.
     pub t_end: f64,
     /// Number of RK4 steps taken.
     pub steps: u64,
     /// The closed-loop state at `t_end`.
-    pub final_state: ClosedLoopState<S, G>,
+    pub final_state: ClosedLoopState<S, G, X>,
     /// Error, force and constraint statistics over the run.
     pub metrics: Metrics,
     /// `z1[0..3]` then `z2[0..3]`; empty (`None`) if the controller has no bounds.
     pub events: Option<[ConstraintEvent; 6]>,
 }
 
-/// The [`Outcome`] of a simulation with controller `C` and reference `R`.
-pub type RunOutcome<C, R> = Outcome<<C as Controller>::State, <R as Guidance>::State>;
+/// The [`Outcome`] of a simulation with controller `C`, reference `R` and actuation `A`.
+pub type RunOutcome<C, R, A = Direct> =
+    Outcome<<C as Controller>::State, <R as Guidance>::State, <A as Actuation>::State>;
+
+/// Room for the recorded actuator values of one instant ([`Actuation::record`]).
+const ACTUATOR_RECORD: usize = 3 * MAX_ACTUATORS + 3;
 
 /// A complete simulation: the closed loop, its initial state and its time grid.
 #[derive(Debug, Clone)]
-pub struct Simulation<C: Controller, R: Guidance, D> {
+pub struct Simulation<C: Controller, R: Guidance, D, A = Direct> {
     /// The closed loop to integrate.
-    pub system: ClosedLoop<C, R, D>,
+    pub system: ClosedLoop<C, R, D, A>,
     /// The plant's initial state `eta(0)`, `nu(0)`, validated by [`Simulation::new`].
     pub initial: InitialState,
     /// The time grid, validated by [`Simulation::new`], which also fixed the number of steps from
@@ -52,11 +57,19 @@ pub struct Simulation<C: Controller, R: Guidance, D> {
     steps: u64,
 }
 
-impl<C: Controller, R: Guidance, D: Disturbance> Simulation<C, R, D> {
+impl<C: Controller, R: Guidance, D: Disturbance, A: Actuation> Simulation<C, R, D, A> {
     /// Validates the time grid and the initial state (finite; in strict barrier mode, initial
-    /// errors strictly inside the constraint set).
-    pub fn new(system: ClosedLoop<C, R, D>, initial: InitialState, config: SimConfig) -> Result<Self> {
+    /// errors strictly inside the constraint set) and the actuation against the step.
+    pub fn new(mut system: ClosedLoop<C, R, D, A>, initial: InitialState, config: SimConfig) -> Result<Self> {
         let steps = config.steps()?;
+        system.actuation.start(config.dt)?;
+        if A::ACTUATED && sampled_record_len(&system.actuation) > ACTUATOR_RECORD {
+            return Err(UsvError::invalid(
+                "actuators",
+                ACTUATOR_RECORD,
+                "too many recorded actuator values",
+            ));
+        }
         system
             .plant
             .disturbance
@@ -131,9 +144,14 @@ impl<C: Controller, R: Guidance, D: Disturbance> Simulation<C, R, D> {
     }
 
     /// Run and record into a buffer sized once up front.
-    pub fn run_recorded(&mut self) -> Result<(Recording, RunOutcome<C, R>)> {
+    pub fn run_recorded(&mut self) -> Result<(Recording, RunOutcome<C, R, A>)> {
         let dim = self.system.controller.initial_state().components().len();
-        let mut rec = Recording::for_run(&self.config, dim, R::FOLLOWS_PATH)?;
+        let mut rec = Recording::for_run_with(
+            &self.config,
+            dim,
+            R::FOLLOWS_PATH,
+            self.system.actuation.record_labels(),
+        )?;
         let out = self.run(&mut rec, None)?;
         Ok((rec, out))
     }
@@ -150,7 +168,7 @@ impl<C: Controller, R: Guidance, D: Disturbance> Simulation<C, R, D> {
         &mut self,
         observer: &mut O,
         cancel: Option<&AtomicBool>,
-    ) -> Result<RunOutcome<C, R>> {
+    ) -> Result<RunOutcome<C, R, A>> {
         self.run_on(CpuPath::detect(), observer, cancel)
     }
 
@@ -163,7 +181,7 @@ impl<C: Controller, R: Guidance, D: Disturbance> Simulation<C, R, D> {
         path: CpuPath,
         observer: &mut O,
         cancel: Option<&AtomicBool>,
-    ) -> Result<RunOutcome<C, R>> {
+    ) -> Result<RunOutcome<C, R, A>> {
         self.run_dyn(path, observer, cancel)
     }
 
@@ -174,7 +192,7 @@ impl<C: Controller, R: Guidance, D: Disturbance> Simulation<C, R, D> {
         path: CpuPath,
         observer: &mut dyn Observer<C::State>,
         cancel: Option<&AtomicBool>,
-    ) -> Result<RunOutcome<C, R>> {
+    ) -> Result<RunOutcome<C, R, A>> {
         #[cfg(target_arch = "x86_64")]
         if C::AVX2_LOOP && path != CpuPath::Baseline && std::arch::is_x86_feature_detected!("avx2") {
             // SAFETY: the CPU has AVX2 (detected just above).
@@ -194,7 +212,7 @@ impl<C: Controller, R: Guidance, D: Disturbance> Simulation<C, R, D> {
         &mut self,
         observer: &mut dyn Observer<C::State>,
         cancel: Option<&AtomicBool>,
-    ) -> Result<RunOutcome<C, R>> {
+    ) -> Result<RunOutcome<C, R, A>> {
         self.run_loop(observer, cancel)
     }
 
@@ -204,7 +222,7 @@ impl<C: Controller, R: Guidance, D: Disturbance> Simulation<C, R, D> {
         &mut self,
         observer: &mut dyn Observer<C::State>,
         cancel: Option<&AtomicBool>,
-    ) -> Result<RunOutcome<C, R>> {
+    ) -> Result<RunOutcome<C, R, A>> {
         let cfg = self.config;
         let sys = &mut self.system;
         sys.timing = if sys.controller.is_sampled() {
@@ -215,6 +233,7 @@ impl<C: Controller, R: Guidance, D: Disturbance> Simulation<C, R, D> {
         sys.heading_error = cfg.heading_error;
         sys.held = None;
         sys.prepare();
+        sys.actuation.start(cfg.dt)?;
         sys.controller.reset();
         sys.reference.reset();
         sys.plant.disturbance.reset(cfg.t0);
@@ -229,6 +248,13 @@ impl<C: Controller, R: Guidance, D: Disturbance> Simulation<C, R, D> {
             ),
             xc: sys.controller.initial_state(),
             xg: sys.reference.initial_state(cfg.t0, &self.initial.eta, &self.initial.nu),
+            xa: sys.actuation.initial_state(),
+        };
+        let mut actuator_record = [0.0; ACTUATOR_RECORD];
+        let n_record = if A::ACTUATED && observer.wants_samples() {
+            sampled_record_len(&sys.actuation)
+        } else {
+            0
         };
         sys.controller
             .observe(cfg.t0, &self.initial.eta, &self.initial.nu, &Vector3::zeros());
@@ -251,7 +277,11 @@ impl<C: Controller, R: Guidance, D: Disturbance> Simulation<C, R, D> {
             let j = rot.matrix();
             let (out, n_law) = sys.controller.control_with_forces(t, &eta, &nu, &j, &x.xc, &rf)?;
             check_output(t, &out)?; // every step, the last one included
-            let tau_sat = sys.plant.saturation.apply(&out.tau);
+                                    // The allocation (at control instants; held otherwise), then the force at the step's
+                                    // start: Direct gives the law's tau itself.
+            sys.actuation.command(t, step, &out.tau, &nu, &x.xa)?;
+            let produced = sys.actuation.force(&out.tau, &nu, &x.xa);
+            let tau_sat = sys.plant.saturation.apply(&produced);
             let last = step == n;
             let path = if R::FOLLOWS_PATH {
                 sys.reference.path_errors(&eta, &x.xg)
@@ -266,11 +296,14 @@ impl<C: Controller, R: Guidance, D: Disturbance> Simulation<C, R, D> {
                 t >= t_half,
                 &out,
                 &tau_sat,
-                sys.plant.saturation.active(&out.tau),
+                sys.actuation.active(sys.plant.saturation.active(&produced)),
                 if last { 0.0 } else { cfg.dt },
             );
             if sampled && (last || step.is_multiple_of(k)) {
                 let nu_d = rotation(rf.pos[2]).transpose() * rf.vel;
+                if A::ACTUATED {
+                    sys.actuation.record(&x.xa, &mut actuator_record[..n_record]);
+                }
                 observer.observe(&Sample {
                     t,
                     eta,
@@ -281,6 +314,7 @@ impl<C: Controller, R: Guidance, D: Disturbance> Simulation<C, R, D> {
                     tau_sat,
                     xc: &x.xc,
                     path,
+                    actuators: &actuator_record[..n_record],
                 });
             }
             if last {
@@ -322,6 +356,12 @@ impl<C: Controller, R: Guidance, D: Disturbance> Simulation<C, R, D> {
                     what: "guidance state".into(),
                 });
             }
+            if A::ACTUATED && !x.xa.all_finite() {
+                return Err(UsvError::NonFinite {
+                    t: t_next,
+                    what: "actuator state".into(),
+                });
+            }
             sys.controller.observe(t_next, &x.eta(), &x.nu(), &tau_sat);
             sys.reference.observe(t_next, &x.eta(), &mut x.xg);
         }
@@ -336,6 +376,11 @@ impl<C: Controller, R: Guidance, D: Disturbance> Simulation<C, R, D> {
             events,
         })
     }
+}
+
+/// How many values [`Actuation::record`] writes per sample.
+fn sampled_record_len<A: Actuation>(a: &A) -> usize {
+    a.record_labels().len()
 }
 
 /// The recorded control output must be finite (a NaN here would otherwise reach the recording
@@ -376,7 +421,7 @@ pub(crate) fn non_finite_output<S: ControllerState>(t: f64, out: &ControlOutput<
 
 #[cold]
 #[inline(never)]
-pub(crate) fn non_finite_state<S: ControllerState, G>(t: f64, x: &ClosedLoopState<S, G>) -> UsvError {
+pub(crate) fn non_finite_state<S: ControllerState, G, X>(t: f64, x: &ClosedLoopState<S, G, X>) -> UsvError {
     let what = if x.plant.iter().all(|v| v.is_finite()) {
         "controller state"
     } else {

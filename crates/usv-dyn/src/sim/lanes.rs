@@ -784,6 +784,7 @@ impl<const N: usize, I: Kernel<N>, R: Guidance + Clone + PartialEq, D: Disturban
                 plant: Vector6::new(one.eta[0], one.eta[1], one.eta[2], one.nu[0], one.nu[1], one.nu[2]),
                 xc: Vector2::new(one.kh, one.mh),
                 xg: (),
+                xa: crate::actuator::NoActuatorState::zeros(),
             };
             return Err(non_finite_state(t_next.0[0], &cl));
         }
@@ -893,6 +894,7 @@ impl<const N: usize, I: Kernel<N>, R: Guidance + Clone + PartialEq, D: Disturban
                         tau_sat,
                         xc: &out_xc(&xi),
                         path: None,
+                        actuators: &[],
                     });
                 }
             }
@@ -906,6 +908,7 @@ impl<const N: usize, I: Kernel<N>, R: Guidance + Clone + PartialEq, D: Disturban
                         plant: Vector6::new(xi.eta[0], xi.eta[1], xi.eta[2], xi.nu[0], xi.nu[1], xi.nu[2]),
                         xc: out_xc(&xi),
                         xg: <R::State as OdeState>::zero(),
+                        xa: crate::actuator::NoActuatorState::zeros(),
                     },
                     metrics,
                     events,

@@ -32,6 +32,8 @@ pub struct Sample<'a, S> {
     pub xc: &'a S,
     /// Cross-track and along-track errors, when the reference follows a path.
     pub path: Option<PathErrors>,
+    /// The actuator values ([`crate::actuator::Actuation::record`]; empty without actuators).
+    pub actuators: &'a [f64],
 }
 
 /// Receives the recorded samples.
@@ -94,6 +96,11 @@ pub struct Recording {
     pub cross_track: Vec<f64>,
     /// Along-track error (m), one per sample; empty when the reference follows no path.
     pub along_track: Vec<f64>,
+    /// Actuator values, `(n, actuator_labels.len())` (states, commands, attained `tau`,
+    /// saturation flags); empty without actuators.
+    pub actuators: Vec<f64>,
+    /// Names of the `actuators` columns.
+    pub actuator_labels: Vec<String>,
 }
 
 impl Recording {
@@ -111,8 +118,14 @@ impl Recording {
     /// As [`Recording::for_config`], with room for the path errors when `path` (a guidance that
     /// follows a path, [`crate::guidance::Guidance::FOLLOWS_PATH`]): 16 more bytes per sample.
     pub fn for_run(config: &SimConfig, xc_dim: usize, path: bool) -> Result<Self> {
+        Self::for_run_with(config, xc_dim, path, Vec::new())
+    }
+
+    /// As [`Recording::for_run`], with room for the actuator columns `actuator_labels`.
+    pub fn for_run_with(config: &SimConfig, xc_dim: usize, path: bool, actuator_labels: Vec<String>) -> Result<Self> {
         let n = config.samples()?;
-        let per = Self::bytes_per_sample(xc_dim) + if path { 16 } else { 0 };
+        let na = actuator_labels.len();
+        let per = Self::bytes_per_sample(xc_dim) + if path { 16 } else { 0 } + 8 * na as u64;
         let needed = n.saturating_mul(per);
         if needed > config.max_record_bytes {
             return Err(UsvError::ResourceLimit {
@@ -138,6 +151,8 @@ impl Recording {
             xc_dim,
             cross_track: Vec::with_capacity(if path { n } else { 0 }),
             along_track: Vec::with_capacity(if path { n } else { 0 }),
+            actuators: Vec::with_capacity(na * n),
+            actuator_labels,
         })
     }
 
@@ -169,5 +184,6 @@ impl<S: ControllerState> Observer<S> for Recording {
             self.cross_track.push(pe.cross_track);
             self.along_track.push(pe.along_track);
         }
+        self.actuators.extend_from_slice(s.actuators);
     }
 }

@@ -3,11 +3,13 @@
 //! runner use; with the `serde` feature every type here (de)serializes, with unknown fields
 //! rejected.
 
+mod actuators;
 mod controller;
 mod disturbance;
 mod reference;
 mod vessel;
 
+pub use actuators::{ActuatorPreset, ActuatorsSpec};
 pub use controller::{BacksteppingSpec, BarrierKind, ControllerSpec, PidSpec, PseudoInverseKind};
 pub use disturbance::{CurrentSpec, DisturbanceSpec, GaussMarkovSpec, SpectrumKind, WavesSpec, WindSpec};
 pub use reference::{LookaheadKind, LosKind, ReferenceSpec, SpeedProfileKind, WaypointsSpec};
@@ -15,6 +17,7 @@ pub use vessel::VesselSpec;
 
 use nalgebra::Vector3;
 
+use crate::actuator::{Actuation, Actuators, Driven};
 use crate::controller::{BlfController, Controller};
 use crate::disturbance::AnyDisturbance;
 use crate::error::{Result, UsvError};
@@ -80,6 +83,10 @@ pub struct ScenarioSpec {
     pub disturbance: DisturbanceSpec,
     /// The control law.
     pub controller: ControllerSpec,
+    /// The actuators; absent (`None`, the default) = the law's `tau` acts directly, inside
+    /// the `saturation` box.
+    #[cfg_attr(feature = "serde", serde(default))]
+    pub actuators: Option<ActuatorsSpec>,
 }
 
 impl ScenarioSpec {
@@ -111,6 +118,7 @@ impl ScenarioSpec {
             },
             disturbance: DisturbanceSpec::None,
             controller: ControllerSpec::Blf(BacksteppingSpec::paper()),
+            actuators: None,
         }
     }
 
@@ -132,7 +140,16 @@ impl ScenarioSpec {
 
     fn parts(&self) -> Result<Parts> {
         let vessel = Vessel::with_coriolis(self.vessel.params, self.vessel.coriolis)?;
-        let saturation = Saturation::new(self.saturation.tau_max.into())?;
+        let mut saturation = Saturation::new(self.saturation.tau_max.into())?;
+        let actuation = match &self.actuators {
+            Some(a) => {
+                if !a.apply_box {
+                    saturation = Saturation::unlimited();
+                }
+                Some(a.build()?)
+            }
+            None => None,
+        };
         let reference = match &self.reference {
             ReferenceSpec::Waypoints(w) => PartsReference::Waypoints(w.build()?),
             r => PartsReference::Time(r.build()?),
@@ -148,6 +165,7 @@ impl ScenarioSpec {
             reference,
             disturbance,
             initial,
+            actuation,
         })
     }
 
@@ -219,6 +237,9 @@ impl ScenarioSpec {
     /// otherwise (PID, waypoint guidance).
     pub fn blf_simulation(&self) -> Result<Option<BlfSimulation>> {
         let p = self.parts()?;
+        if p.actuation.is_some() {
+            return Ok(None); // actuator runs are scalar (the lane kernel knows no actuators)
+        }
         let c = self.vessel.coriolis;
         let law = match &self.controller {
             ControllerSpec::Blf(b) => b.build(&p.vessel, c, false)?,
@@ -263,6 +284,7 @@ struct Parts {
     reference: PartsReference,
     disturbance: AnyDisturbance,
     initial: InitialState,
+    actuation: Option<Driven<Actuators>>,
 }
 
 impl Parts {
@@ -278,8 +300,16 @@ impl Parts {
 
     fn check<C: Controller>(&self, c: C, cfg: SimConfig) -> Result<()> {
         match &self.reference {
-            PartsReference::Time(r) => self.simulation(c, *r, cfg).map(drop),
-            PartsReference::Waypoints(w) => self.simulation(c, w.clone(), cfg).map(drop),
+            PartsReference::Time(r) => self.check_with(c, *r, cfg),
+            PartsReference::Waypoints(w) => self.check_with(c, w.clone(), cfg),
+        }
+    }
+
+    fn check_with<C: Controller, R: Guidance>(&self, c: C, r: R, cfg: SimConfig) -> Result<()> {
+        let system = ClosedLoop::new(self.vessel, self.saturation, c, r, self.disturbance.clone());
+        match &self.actuation {
+            None => Simulation::new(system, self.initial, cfg).map(drop),
+            Some(a) => Simulation::new(system.with_actuation(a.clone()), self.initial, cfg).map(drop),
         }
     }
 
@@ -304,27 +334,47 @@ impl Parts {
         cancel: Option<&AtomicBool>,
         waypoints: impl FnOnce(&R) -> Option<WaypointsOutcome>,
     ) -> Result<SpecRun> {
-        let mut sim = self.simulation(c, r, cfg)?;
-        let (recording, outcome) = if record {
-            let dim = sim.system.controller.initial_state().components().len();
-            let mut rec = Recording::for_run(&cfg, dim, R::FOLLOWS_PATH)?;
-            let out = sim.run(&mut rec, cancel)?;
-            (Some(rec), out)
-        } else {
-            (None, sim.run(&mut NoRecording, cancel)?)
-        };
-        Ok(SpecRun {
-            recording,
-            t_end: outcome.t_end,
-            steps: outcome.steps,
-            metrics: outcome.metrics,
-            events: outcome.events,
-            final_eta: outcome.final_state.eta(),
-            final_nu: outcome.final_state.nu(),
-            final_xc: outcome.final_state.xc.components().to_vec(),
-            waypoints: waypoints(&sim.system.reference),
-        })
+        let system = ClosedLoop::new(self.vessel, self.saturation, c, r, self.disturbance.clone());
+        match &self.actuation {
+            None => run_sim(Simulation::new(system, self.initial, cfg)?, record, cancel, waypoints),
+            Some(a) => run_sim(
+                Simulation::new(system.with_actuation(a.clone()), self.initial, cfg)?,
+                record,
+                cancel,
+                waypoints,
+            ),
+        }
     }
+}
+
+/// Run a built simulation and collect a [`SpecRun`].
+fn run_sim<C: Controller, R: Guidance, A: Actuation>(
+    mut sim: Simulation<C, R, AnyDisturbance, A>,
+    record: bool,
+    cancel: Option<&AtomicBool>,
+    waypoints: impl FnOnce(&R) -> Option<WaypointsOutcome>,
+) -> Result<SpecRun> {
+    let cfg = sim.config;
+    let (recording, outcome) = if record {
+        let dim = sim.system.controller.initial_state().components().len();
+        let labels = sim.system.actuation.record_labels();
+        let mut rec = Recording::for_run_with(&cfg, dim, R::FOLLOWS_PATH, labels)?;
+        let out = sim.run(&mut rec, cancel)?;
+        (Some(rec), out)
+    } else {
+        (None, sim.run(&mut NoRecording, cancel)?)
+    };
+    Ok(SpecRun {
+        recording,
+        t_end: outcome.t_end,
+        steps: outcome.steps,
+        metrics: outcome.metrics,
+        events: outcome.events,
+        final_eta: outcome.final_state.eta(),
+        final_nu: outcome.final_state.nu(),
+        final_xc: outcome.final_state.xc.components().to_vec(),
+        waypoints: waypoints(&sim.system.reference),
+    })
 }
 
 /// How a waypoint run went.

@@ -4,6 +4,7 @@
 
 mod common;
 
+mod actuators;
 mod alloc;
 mod analytic;
 mod baselines;
