@@ -31,6 +31,7 @@ from .frames import to_frame
 from .plant import Plant, PlantBatch, Rollout
 from .run import ConstraintEvent, Metrics, Run
 from .scenario import (
+    Actuators,
     BacksteppingController,
     CircleReference,
     ConstantDisturbance,
@@ -55,6 +56,7 @@ from .scenario import (
 __version__: str = _core.VERSION
 
 __all__ = [
+    "Actuators",
     "BacksteppingController",
     "CircleReference",
     "ConstantDisturbance",

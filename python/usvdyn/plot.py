@@ -34,7 +34,7 @@ if TYPE_CHECKING:
     from matplotlib.figure import Figure
 
 __all__ = [
-    "FIGURES", "FORMATS", "animate", "cross_track", "fig1", "fig2", "fig3", "fig4", "fig5", "hull_outline", "path",
+    "FIGURES", "FORMATS", "actuators", "animate", "cross_track", "fig1", "fig2", "fig3", "fig4", "fig5", "hull_outline", "path",
     "save_all",
 ]  # fmt: skip
 
@@ -314,6 +314,43 @@ def cross_track(run: Run) -> Figure:
     return fig
 
 
+def actuators(run: Run) -> Figure:
+    """The actuators of a run with ``[actuators]``: shaft speeds (rpm) and rudder angles (deg),
+    each beside its held command and limit, and per axis the law's commanded ``tau``, the
+    allocation's attained ``tau_alloc`` (steady state of the commands) and the force the devices
+    make (``tau_sat``, lagging the commands). Marks where a device sits at a limit."""
+    if not run.actuator_labels:
+        raise bad("run", run.scenario.name, "has no actuators (the scenario has no [actuators] section)")
+    fig, axes = _figure(5, "Actuators: device states and commands; commanded, allocated and produced force")
+    labels = run.actuator_labels
+    devices = [lab for lab in labels if lab.endswith((".n", ".delta"))]
+    for name in devices:
+        is_rudder = name.endswith(".delta")
+        scale = 180.0 / math.pi if is_rudder else 60.0
+        ax = axes[1] if is_rudder else axes[0]
+        (line,) = ax.plot(run.t, scale * run.actuator(name), lw=1.1, label=name)
+        ax.plot(run.t, scale * run.actuator(f"{name}_command"), "--", lw=0.8, color=line.get_color())
+        sat = run.actuator(f"{name}_saturated") > 0.5
+        if sat.any():
+            ax.plot(run.t[sat], scale * run.actuator(f"{name}_command")[sat], "|", ms=4, color=line.get_color())
+    axes[0].set_ylabel("shaft speed n (rpm)\n-- command, | at a limit")
+    axes[1].set_ylabel("rudder angle (deg)\n-- command, | at a limit")
+    for i in range(3):
+        ax = axes[2 + i]
+        name, unit = _TAU[i]
+        ax.plot(run.t, run.tau[:, i], color="tab:orange", lw=0.8, label=f"${name}$ commanded (tau[{i}])")
+        ax.plot(run.t, run.actuator(f"tau_alloc[{i}]"), color="tab:green", lw=0.9, label=f"attained (tau_alloc[{i}])")
+        ax.plot(run.t, run.tau_sat[:, i], color="tab:blue", lw=1.0, label=f"produced (tau_sat[{i}])")
+        peak = float(np.max(np.abs(run.tau_sat[:, i]))) if len(run) else 0.0
+        if peak > 0.0:
+            ax.set_ylim(-3.0 * peak, 3.0 * peak)  # the devices' range; a far larger command runs off scale
+        ax.set_ylabel(f"${name}$ ({unit})")
+    for ax in axes:
+        ax.legend(**_LEGEND)
+    _finish(axes)
+    return fig
+
+
 FIGURES = {"fig1": fig1, "fig2": fig2, "fig3": fig3, "fig4": fig4, "fig5": fig5, "path": path}
 
 
@@ -326,6 +363,8 @@ def save_all(run: Run, directory: str | os.PathLike[str], dpi: int = 130, format
     figures = dict(FIGURES)
     if run.waypoints_reached:
         figures["cross_track"] = cross_track
+    if run.actuator_labels:
+        figures["actuators"] = actuators
     for name, make in figures.items():
         target = os.path.join(os.fspath(directory), f"{name}.{fmt}")
         fig = make(run)

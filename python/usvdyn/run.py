@@ -92,6 +92,12 @@ class Run:
     ``along_track`` (n,): the path errors of waypoint guidance (m; NaN for other references).
     ``waypoints_reached``: per waypoint, the first time the vessel was inside its acceptance
     circle (``None``: never; empty for other references).
+
+    With ``[actuators]``: ``tau_sat`` is the force the actuators make, so ``tau_sat - tau`` is the
+    law's deficit ``attained - commanded``; ``actuators`` (n, k) holds the columns named by
+    ``actuator_labels``: each device's state (rev/s or rad), its held command, the allocation's
+    attained ``tau_alloc[0..3]`` (steady state of the commands) and each device's saturation flag
+    (1: at a magnitude or rate limit). :meth:`actuator` picks one column by name.
     """
 
     t: FloatArray
@@ -111,6 +117,8 @@ class Run:
 
     #: Waypoint guidance only (saved and loaded when present).
     PATH_ARRAYS: tuple[str, ...] = ("cross_track", "along_track")
+    #: Saved and loaded when present: the path errors and the actuator columns.
+    OPTIONAL_ARRAYS: tuple[str, ...] = (*PATH_ARRAYS, "actuators")
     ARRAYS: tuple[str, ...] = ("t", "eta", "nu", "eta_d", "nu_d", "z1", "z2", "alpha", "tau", "tau_sat")
 
     def __init__(self, scenario: Scenario, raw: Mapping[str, Any], wall_time_s: float) -> None:
@@ -151,11 +159,26 @@ class Run:
                 setattr(self, name, np.asarray(arrays[name], dtype=np.float64))
             else:
                 setattr(self, name, np.full(len(self.t), np.nan))
+        #: Names of the ``actuators`` columns (empty without actuators).
+        self.actuator_labels: tuple[str, ...] = tuple(raw.get("actuator_labels", ()))
+        self.actuators: FloatArray = (
+            np.asarray(arrays["actuators"], dtype=np.float64)
+            if arrays is not None and "actuators" in arrays
+            else np.empty((len(self.t), 0))
+        )
         wp = raw.get("waypoints")
         self.waypoints_reached: tuple[float | None, ...] = (
             tuple(None if t is None or math.isnan(t) else float(t) for t in wp["reached"]) if wp is not None else ()
         )
         self.waypoints_finished: float | None = None if wp is None or wp["finished"] is None else float(wp["finished"])
+
+    def actuator(self, label: str) -> FloatArray:
+        """One actuator column by its label, e.g. ``"propellers[0].n"`` or
+        ``"rudders[1].delta_command"`` (see ``actuator_labels``)."""
+        if label not in self.actuator_labels:
+            known = ", ".join(self.actuator_labels) or "none: the scenario has no [actuators]"
+            raise bad("label", label, f"unknown actuator column (known: {known})")
+        return self.actuators[:, self.actuator_labels.index(label)]
 
     def __len__(self) -> int:
         return len(self.t)
@@ -272,6 +295,8 @@ class Run:
         if self.waypoints_reached:
             cols["cross_track"] = self.cross_track
             cols["along_track"] = self.along_track
+        for j, name in enumerate(self.actuator_labels):
+            cols[f"actuators.{name}"] = self.actuators[:, j]
         return cols
 
     def units(self) -> dict[str, str]:
@@ -284,6 +309,8 @@ class Run:
             out[c] = "1"
         if self.waypoints_reached:
             out.update(cross_track="m", along_track="m")
+        for name in self.actuator_labels:
+            out[f"actuators.{name}"] = _actuator_unit(name)
         return out
 
     def flat_metrics(self) -> dict[str, float]:
@@ -332,6 +359,7 @@ class Run:
             "metrics": self._raw_metrics,
             "final_xc": self._final_xc,
             "user_controller": self.user_controller,
+            **({"actuator_labels": list(self.actuator_labels)} if self.actuator_labels else {}),
             **(
                 {"waypoints": {"reached": list(self.waypoints_reached), "finished": self.waypoints_finished}}
                 if self.waypoints_reached
@@ -345,6 +373,8 @@ class Run:
         if self.waypoints_reached:
             arrays["cross_track"] = self.cross_track
             arrays["along_track"] = self.along_track
+        if self.actuator_labels:
+            arrays["actuators"] = self.actuators
         return arrays
 
     def save(self, path: str | os.PathLike[str]) -> None:
@@ -443,14 +473,14 @@ class Run:
                     if "meta_json" not in data:
                         raise bad("path", p, "not a usvdyn run file (no meta_json)")
                     meta = json.loads(str(data["meta_json"]))
-                    names = (*cls.ARRAYS, "controller_state", *(k for k in cls.PATH_ARRAYS if k in data))
+                    names = (*cls.ARRAYS, "controller_state", *(k for k in cls.OPTIONAL_ARRAYS if k in data))
                     arrays = {k: np.array(data[k], dtype=np.float64) for k in names}
             elif p.endswith(".json"):
                 with open(p, encoding="utf-8") as fh:
                     meta = json.load(fh)
                 if not isinstance(meta, dict) or "arrays" not in meta:
                     raise bad("path", p, "not a usvdyn run file (no arrays)")
-                names = (*cls.ARRAYS, "controller_state", *(k for k in cls.PATH_ARRAYS if k in meta["arrays"]))
+                names = (*cls.ARRAYS, "controller_state", *(k for k in cls.OPTIONAL_ARRAYS if k in meta["arrays"]))
                 arrays = {k: np.array(meta["arrays"][k], dtype=np.float64) for k in names}
             else:
                 raise bad("path", p, "Run.load reads .npz and .json files written by Run.save")
@@ -470,6 +500,9 @@ class Run:
         for arr in ("eta", "nu", "eta_d", "nu_d", "z1", "z2", "alpha", "tau", "tau_sat"):
             arrays[arr] = arrays[arr].reshape(-1, 3)
         arrays["xc"] = arrays.pop("controller_state").reshape(len(arrays["t"]), len(meta["final_xc"]))
+        labels = list(meta.get("actuator_labels", []))
+        if "actuators" in arrays:
+            arrays["actuators"] = arrays["actuators"].reshape(len(arrays["t"]), len(labels))
         raw = {
             "t_end": meta["t_end"],
             "steps": meta["steps"],
@@ -478,6 +511,7 @@ class Run:
             "final_xc": meta["final_xc"],
             "arrays": arrays if meta["recorded"] else None,
             "waypoints": meta.get("waypoints"),
+            "actuator_labels": labels,
         }
         run = cls(scenario, raw, meta["wall_time_s"])
         run.saved_with = dict(meta["versions"])
@@ -500,6 +534,14 @@ SIGNALS: dict[str, tuple[tuple[str, str, str], tuple[str, str, str]]] = {
 
 FORMAT = "usvdyn.run"
 FORMAT_VERSION = 1
+
+
+def _actuator_unit(label: str) -> str:
+    if label.endswith("_saturated"):
+        return "1"
+    if label.startswith("tau_alloc"):
+        return "N m" if label.endswith("[2]") else "N"
+    return "rad" if ".delta" in label else "rev/s"
 
 
 def column(array: str, i: int) -> str:

@@ -9,6 +9,7 @@ A :class:`Scenario` is made of sections that mirror its TOML file one to one::
     [reference]    kind = "paper" | "circle" | "line" | "waypoints", and its fields
     [disturbance]  kind = "none" | "constant" | "sinusoidal" | "gauss_markov", and its fields
     [controller]   kind = "blf" | "qlf", gains, bounds and the paper's open options
+    [actuators]    optional: preset = "cs2" | "cs2_no_bow_thruster" | "custom", the allocator
 
 Field paths (``controller.k1[2]``) are the same in errors, in TOML and in :func:`usvdyn.sweep`.
 """
@@ -30,6 +31,7 @@ import numpy.typing as npt
 from . import _core
 from ._fields import (
     Section,
+    as_bool,
     as_choice,
     as_float,
     as_int,
@@ -56,6 +58,7 @@ else:  # pragma: no cover
     import tomli as tomllib
 
 __all__ = [
+    "Actuators",
     "BacksteppingController",
     "CircleReference",
     "ConstantDisturbance",
@@ -599,6 +602,128 @@ class Saturation(Section):
     section: ClassVar[str] = "saturation"
 
 
+# -------------------------------------------------------------------------------------- actuators
+ACTUATOR_PRESETS = ("cs2", "cs2_no_bow_thruster", "custom")
+ACTUATOR_DEVICES = ("propellers", "rudders", "tunnels")
+
+
+@functools.lru_cache(maxsize=4)
+def _device_template(preset: str) -> dict[str, Any]:
+    return dict(_core.actuator_preset(preset))
+
+
+def _check_device(path: str, value: Any, template: Mapping[str, Any]) -> dict[str, Any]:
+    """A device table with exactly the keys of ``template`` (a preset's device of the same kind),
+    numbers where it has numbers (``inf`` allowed), nested tables checked the same way."""
+    check_keys(value, path, required=list(template), optional=[])
+    out: dict[str, Any] = {}
+    for k, t in template.items():
+        v = value[k]
+        if isinstance(t, Mapping):
+            out[k] = _check_device(f"{path}.{k}", v, t)
+        elif isinstance(t, (list, tuple)):
+            out[k] = list(as_vec(f"{path}.{k}", v, len(t)))
+        elif isinstance(t, bool):
+            out[k] = as_bool(f"{path}.{k}", v)
+        elif isinstance(t, int):
+            out[k] = as_int(f"{path}.{k}", v)
+        else:
+            out[k] = as_float(f"{path}.{k}", v, allow_inf=True)
+    return out
+
+
+@dataclass(frozen=True)
+class Actuators(Section):
+    """The vessel's actuators and their allocation (absent from a scenario: the law's ``tau``
+    acts directly inside the ``[saturation]`` box, as in the paper).
+
+    ``preset``: ``"cs2"`` (CyberShip II: two propellers, a rudder behind each, the bow thruster;
+    every number and its source in the docs page "Actuators"), ``"cs2_no_bow_thruster"``, or
+    ``"custom"`` (then ``devices`` lists ``propellers``, ``rudders`` and ``tunnels`` tables; start
+    from :meth:`custom`). ``allocator``: ``"pseudo_inverse"`` (weighted, with saturation and
+    redistribution) or ``"qp"`` (constrained QP, clarabel). Allocation runs every
+    ``control_period`` seconds (a whole number of steps), its commands held in between. Shaft
+    speeds are in rev/s, rudder angles in rad. ``apply_box``: also clip the actuators' force to
+    the ``[saturation]`` box (default: the envelope of the actuators replaces the box).
+    """
+
+    preset: str = choice("cs2", ACTUATOR_PRESETS, "the device set")
+    allocator: str = choice("pseudo_inverse", ("pseudo_inverse", "qp"), "allocation method")
+    control_period: float = num(0.05, "time between allocations (s), a whole number of steps")
+    axis_weights: tuple[float, float, float] = vec((1e3, 1e3, 4e3), "QP weights of the unattained X, Y, N")
+    iterations: int = integer(4, "linearisation passes per allocation", minimum=1)
+    apply_box: bool = dataclasses.field(default=False, metadata={"kind": "bool"})
+    #: Per-device effort weights in device order (propellers, rudders, tunnels); empty = all 1.
+    weights: tuple[float, ...] = ()
+    #: ``custom`` only: ``{"propellers": [...], "rudders": [...], "tunnels": [...]}``.
+    devices: Mapping[str, Any] | None = None
+    section: ClassVar[str] = "actuators"
+
+    def __post_init__(self) -> None:
+        Section.__post_init__(self)
+        s = self.section
+        w = self.weights
+        if isinstance(w, (str, bytes, Mapping)) or not isinstance(w, Iterable):
+            raise bad(f"{s}.weights", w, "must be a list of numbers (one per device) or empty")
+        items = list(w)
+        object.__setattr__(self, "weights", as_vec(f"{s}.weights", items, len(items)))
+        if self.preset != "custom":
+            if self.devices is not None:
+                raise bad(f"{s}.devices", "...", 'a preset brings its own devices: use preset = "custom"')
+            return
+        if self.devices is None:
+            raise ScenarioFileError(
+                f'missing key `{s}.propellers`: preset "custom" lists its devices',
+                field=f"{s}.propellers",
+                reason="missing key",
+            )
+        check_keys(self.devices, s, required=[], optional=ACTUATOR_DEVICES)
+        template = _device_template("cs2")
+        clean: dict[str, list[dict[str, Any]]] = {}
+        for kind in ACTUATOR_DEVICES:
+            raw = self.devices.get(kind, [])
+            if isinstance(raw, (str, bytes, Mapping)) or not isinstance(raw, Iterable):
+                raise bad(f"{s}.{kind}", raw, "must be a list of tables")
+            clean[kind] = [_check_device(f"{s}.{kind}[{i}]", d, template[kind][0]) for i, d in enumerate(raw)]
+        object.__setattr__(self, "devices", clean)
+
+    @classmethod
+    def cs2(cls, **changes: Any) -> Actuators:
+        """CyberShip II's set with the defaults (pseudo-inverse at 20 Hz)."""
+        return cls("cs2", **changes)
+
+    @classmethod
+    def custom(cls, preset: str = "cs2", **changes: Any) -> Actuators:
+        """A ``custom`` set starting from a preset's devices (to change e.g. a thruster's limit:
+        ``scenario.with_values({"actuators.tunnels[0].n_max": 80.0})``)."""
+        devices = {k: list(v) for k, v in _device_template(as_choice("preset", preset, ACTUATOR_PRESETS[:2])).items()}
+        return cls("custom", devices=devices, **changes)
+
+    def to_dict(self) -> dict[str, Any]:
+        d = Section.to_dict(self)
+        d["preset"] = self.preset
+        d["weights"] = list(self.weights)
+        if self.devices is not None:
+            d.update({k: [dict(x) for x in self.devices[k]] for k in ACTUATOR_DEVICES})
+        return d
+
+    @classmethod
+    def from_dict(cls, d: Mapping[str, Any], path: str) -> Actuators:
+        names = cls.field_names()
+        check_keys(d, path, required=names, optional=["weights", *ACTUATOR_DEVICES])
+        devices = {k: d[k] for k in ACTUATOR_DEVICES if k in d} if d.get("preset") == "custom" else None
+        if devices is None and any(k in d for k in ACTUATOR_DEVICES):
+            k = next(k for k in ACTUATOR_DEVICES if k in d)
+            raise bad(f"{path}.{k}", d[k], 'a preset brings its own devices: list them only with preset = "custom"')
+        return cls(**{n: d[n] for n in names}, weights=d.get("weights", ()), devices=devices)
+
+    def _to_core(self) -> dict[str, Any]:
+        d = self.to_dict()
+        for k in ACTUATOR_DEVICES:
+            d.setdefault(k, [])
+        return d
+
+
 # --------------------------------------------------------------------------------------- scenario
 def _section_from(table: Mapping[str, Any], path: str, registry: Mapping[str, type[Any]]) -> Any:
     if not isinstance(table, Mapping):
@@ -639,6 +764,8 @@ class Scenario:
     reference: Reference = field(default_factory=PaperReference)
     disturbance: Disturbance = field(default_factory=NoDisturbance)
     controller: Controller = field(default_factory=BacksteppingController)
+    #: The actuators (optional; ``None``: the law's force acts directly, as in the paper).
+    actuators: Actuators | None = None
 
     _TOP: ClassVar[tuple[str, ...]] = ("name", "duration", "dt", "record_every", "timing", "heading_error")
     _OPTIONAL_TOP: ClassVar[dict[str, Any]] = {"heading_error": "wrapped"}
@@ -655,6 +782,7 @@ class Scenario:
             "reference": tuple(_REFERENCES.values()),
             "disturbance": tuple(_DISTURBANCES.values()),
             "controller": (BacksteppingController, PidController),
+            "actuators": (Actuators, type(None)),
         }
         for name, types in expected.items():
             v = getattr(self, name)
@@ -693,6 +821,8 @@ class Scenario:
         d: dict[str, Any] = {k: getattr(self, k) for k in self._TOP}
         for s in self._SECTIONS:
             d[s] = getattr(self, s).to_dict()
+        if self.actuators is not None:
+            d["actuators"] = self.actuators.to_dict()
         return d
 
     @classmethod
@@ -701,7 +831,7 @@ class Scenario:
         problems: list[InvalidParameterError] = []
         try:
             required = [k for k in cls._TOP if k not in cls._OPTIONAL_TOP]
-            check_keys(d, "", required=[*required, *cls._SECTIONS], optional=list(cls._OPTIONAL_TOP))
+            check_keys(d, "", required=[*required, *cls._SECTIONS], optional=[*cls._OPTIONAL_TOP, "actuators"])
         except InvalidParameterError as e:
             if not isinstance(d, Mapping):
                 raise
@@ -713,6 +843,7 @@ class Scenario:
             "reference": lambda t, p: _section_from(t, p, _REFERENCES),
             "disturbance": lambda t, p: _section_from(t, p, _DISTURBANCES),
             "controller": lambda t, p: _section_from(t, p, _CONTROLLERS),
+            "actuators": Actuators.from_dict,
         }
         parts: dict[str, Any] = {}
         for name, build in builders.items():
@@ -803,6 +934,8 @@ class Scenario:
             raise bad("values", values, "must be a mapping of field paths to values")
         d = self.to_dict()
         for path, value in values.items():
+            if isinstance(path, str) and path.startswith("actuators.") and "actuators" not in d:
+                d["actuators"] = Actuators().to_dict()  # --set actuators.x adds the section
             _set_path(d, path, value)
         return Scenario.from_dict(d)
 
@@ -826,6 +959,7 @@ class Scenario:
             "reference": ref,
             "disturbance": dist,
             "controller": self.controller._to_core(),
+            "actuators": None if self.actuators is None else self.actuators._to_core(),
         }
 
 
@@ -876,6 +1010,10 @@ def _set_path(d: dict[str, Any], path: str, value: Any) -> None:
                 node[p] = seq
         else:
             node = node[p]
+            if index is not None:  # e.g. actuators.propellers[0].n_max
+                if not isinstance(node, list) or not -len(node) <= index < len(node):
+                    raise bad(path, value, f"`{p}` has no element [{index}]")
+                node = node[index]
 
 
 hint_frozen(globals(), __name__)

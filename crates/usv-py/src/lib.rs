@@ -210,6 +210,11 @@ pub(crate) fn run_to_dict<'py>(py: Python<'py>, run: SpecRun) -> PyResult<Bound<
             arrays.set_item("cross_track", Array1::from_vec(rec.cross_track).into_pyarray(py))?;
             arrays.set_item("along_track", Array1::from_vec(rec.along_track).into_pyarray(py))?;
         }
+        if !rec.actuator_labels.is_empty() {
+            let width = rec.actuator_labels.len();
+            arrays.set_item("actuators", rows(py, rec.actuators, width)?)?;
+            d.set_item("actuator_labels", rec.actuator_labels)?;
+        }
         d.set_item("arrays", arrays)?;
     }
     Ok(d)
@@ -340,6 +345,30 @@ fn vessel_preset<'py>(py: Python<'py>, name: &str) -> PyResult<Bound<'py, PyAny>
     pythonize::pythonize(py, &p).map_err(|e| pyo3::exceptions::PyRuntimeError::new_err(e.to_string()))
 }
 
+/// The devices of an actuator preset (`"cs2"`, `"cs2_no_bow_thruster"`) as the `propellers`,
+/// `rudders` and `tunnels` tables of a custom `[actuators]` section.
+#[pyfunction]
+fn actuator_preset<'py>(py: Python<'py>, name: &str) -> PyResult<Bound<'py, PyAny>> {
+    let set = match name {
+        "cs2" => usv_dyn::actuator::Actuators::cybership2(),
+        "cs2_no_bow_thruster" => usv_dyn::actuator::Actuators::cybership2_no_bow_thruster(),
+        other => {
+            let reason = "must be \"cs2\" or \"cs2_no_bow_thruster\"".to_string();
+            return Err(py_error(
+                py,
+                "InvalidParameterError",
+                (
+                    format!("invalid parameter `actuators.preset` = {other}: {reason}"),
+                    "actuators.preset".to_string(),
+                    other.to_string(),
+                    reason,
+                ),
+            ));
+        }
+    };
+    pythonize::pythonize(py, &set).map_err(|e| pyo3::exceptions::PyRuntimeError::new_err(e.to_string()))
+}
+
 /// `VesselParams::dissipativity` on a box of velocities (a grid check).
 #[pyfunction]
 fn dissipativity<'py>(
@@ -409,8 +438,8 @@ fn _panic_for_test(py: Python<'_>) -> PyResult<()> {
 mod _core {
     #[pymodule_export]
     use super::{
-        _bench_rust_batch, _panic_for_test, check_batch, cpu_paths, dissipativity, paper_spec, simulate, simulate_many,
-        validate, vessel_preset,
+        _bench_rust_batch, _panic_for_test, actuator_preset, check_batch, cpu_paths, dissipativity, paper_spec,
+        simulate, simulate_many, validate, vessel_preset,
     };
 
     #[pymodule_export]
