@@ -71,11 +71,16 @@ pub struct Allocation {
     pub saturated: [bool; MAX_ACTUATORS],
     /// The QP solver failed and the pseudo-inverse answered instead.
     pub fallback: bool,
+    /// The virtual forces of the last pass (the QP's warm start of the next allocation).
+    pub f: ActuatorVector,
+    /// Interior-point solves made (QP; 0 when every pass was answered by the warm start).
+    pub solves: u32,
 }
 
 impl Allocator {
     /// Allocate `tau_c` on `set` at velocity `nu`, from the previous commands `c_prev`, for a
-    /// control period of `h` seconds (module docs).
+    /// control period of `h` seconds (module docs); `warm`: the virtual forces of the previous
+    /// allocation (the QP's warm start, [`qp::allocate`]; the pseudo-inverse ignores it).
     pub fn allocate<S: ActuatorSet>(
         &self,
         set: &S,
@@ -83,21 +88,26 @@ impl Allocator {
         nu: &Vector3<f64>,
         c_prev: &ActuatorVector,
         h: f64,
+        warm: Option<&ActuatorVector>,
     ) -> Allocation {
         let (c_lo, c_hi) = set.command_range(c_prev, h);
         let mut c_lin = *c_prev;
         let mut c = *c_prev;
         let mut fallback = false;
+        let mut last_f = warm.copied();
+        let mut solves = 0;
         for _ in 0..self.iterations.max(1) {
             let m = set.linear_model(nu, &c_lo, &c_hi, &c_lin);
             let f = match self.kind {
                 AllocatorKind::PseudoInverse => super::pinv::allocate(&m, tau_c, &self.weights),
                 AllocatorKind::Qp => {
-                    let s = qp::allocate(&m, tau_c, &self.weights, &self.axis_weights);
+                    let s = qp::allocate(&m, tau_c, &self.weights, &self.axis_weights, last_f.as_ref());
                     fallback |= s.failed;
+                    solves += u32::from(!s.warm);
                     s.f
                 }
             };
+            last_f = Some(f);
             c = set.commands(&f, nu, &c_lo, &c_hi, c_prev);
             let moved = (c - c_lin).amax();
             c_lin = c;
@@ -116,6 +126,8 @@ impl Allocator {
             tau: set.force(&c, nu),
             saturated,
             fallback,
+            f: last_f.unwrap_or_else(ActuatorVector::zeros),
+            solves,
         }
     }
 }

@@ -32,6 +32,8 @@ pub struct QpSolution {
     pub attainable: bool,
     /// The interior-point solver failed in both stages (then `f` is the pseudo-inverse's).
     pub failed: bool,
+    /// Answered by the warm start (no interior-point solve; see [`allocate`]).
+    pub warm: bool,
 }
 
 /// A sparse matrix from dense rows.
@@ -101,7 +103,19 @@ fn solve_stage(
 
 /// Allocate `tau` on `m` with device weights `w` (> 0) and axis weights `q` (> 0) of the
 /// deficit (module docs).
-pub fn allocate(m: &LinearModel, tau: &Vector3<f64>, w: &ActuatorVector, q: &Vector3<f64>) -> QpSolution {
+///
+/// `warm`: a previous solution (of the last pass or control period). The active-set iteration
+/// is run from it on stage 1 first; when it ends primal and dual feasible with `B f = tau`, that
+/// is the unique optimum of stage 1 (the problem is strictly convex: `W > 0`), the answer
+/// clarabel would give up to its tolerance, and no interior-point solve is made. Otherwise (the
+/// warm start fails, or `tau` is out of reach) clarabel solves cold as above.
+pub fn allocate(
+    m: &LinearModel,
+    tau: &Vector3<f64>,
+    w: &ActuatorVector,
+    q: &Vector3<f64>,
+    warm: Option<&ActuatorVector>,
+) -> QpSolution {
     let free = free_devices(m);
     let mut f = ActuatorVector::zeros();
     let mut r = *tau;
@@ -120,7 +134,24 @@ pub fn allocate(m: &LinearModel, tau: &Vector3<f64>, w: &ActuatorVector, q: &Vec
             f,
             attainable: (attained - tau).amax() <= 1e-12 * (1.0 + tau.amax()),
             failed: false,
+            warm: false,
         };
+    }
+    if let Some(g) = warm {
+        let mut f1 = f;
+        for &i in &idx {
+            f1[i] = g[i].clamp(m.lo[i], m.hi[i]);
+        }
+        if polish(m, &idx, &mut f1, tau, w, &Vector3::zeros())
+            && (m.b * f1 - tau).amax() <= 1e-10 * (1.0 + tau.amax())
+        {
+            return QpSolution {
+                f: f1,
+                attainable: true,
+                failed: false,
+                warm: true,
+            };
+        }
     }
     let (x, attainable, q_inv) = if let Some(x) = solve_stage(m, &idx, &r, w, q, false) {
         (x, true, Vector3::zeros())
@@ -131,6 +162,7 @@ pub fn allocate(m: &LinearModel, tau: &Vector3<f64>, w: &ActuatorVector, q: &Vec
             f: super::pinv::allocate(m, tau, w),
             attainable: false,
             failed: true,
+            warm: false,
         };
     };
     for (c, &i) in idx.iter().enumerate() {
@@ -141,11 +173,13 @@ pub fn allocate(m: &LinearModel, tau: &Vector3<f64>, w: &ActuatorVector, q: &Vec
         f,
         attainable,
         failed: false,
+        warm: false,
     }
 }
 
 /// Refine `f` to the exact optimum on its active set (module docs); `f` is unchanged unless the
-/// iteration ends with every force within its bounds and every multiplier of the right sign.
+/// iteration ends with every force within its bounds and every multiplier of the right sign
+/// (then `true`).
 fn polish(
     m: &LinearModel,
     idx: &[usize],
@@ -153,7 +187,7 @@ fn polish(
     tau: &Vector3<f64>,
     w: &ActuatorVector,
     q_inv: &Vector3<f64>,
-) {
+) -> bool {
     // -1: at lo, +1: at hi, 0: free; devices outside `idx` stay fixed where they are.
     let mut at = [0i8; MAX_ACTUATORS];
     let mut free = [false; MAX_ACTUATORS];
@@ -214,8 +248,9 @@ fn polish(
                 for &i in idx {
                     f[i] = g[i].clamp(m.lo[i], m.hi[i]);
                 }
-                return;
+                return true;
             }
         }
     }
+    false
 }

@@ -220,9 +220,32 @@ impl ActuatorSet for Actuators {
         v
     }
 
+    /// `B f(x, nu)`, summed device by device (the same as `effectiveness() * virtual_forces()`,
+    /// without building either).
     #[inline]
     fn force(&self, x: &ActuatorVector, nu: &Vector3<f64>) -> Vector3<f64> {
-        self.effectiveness() * self.virtual_forces(x, nu)
+        let u = nu[0];
+        let (np, nr) = (self.n_p(), self.n_r());
+        let mut thrust = [0.0; MAX_ACTUATORS];
+        let mut tau = Vector3::zeros();
+        for (i, p) in self.propellers.iter().enumerate() {
+            let t = p.thrust(x[i], u);
+            thrust[i] = t;
+            tau[0] += t;
+            tau[2] -= p.position[1] * t;
+        }
+        for (j, r) in self.rudders.iter().enumerate() {
+            let d = self.propellers[r.propeller].diameter;
+            let l = r.lift(x[np + j], r.inflow(u, thrust[r.propeller], d));
+            tau[1] += l;
+            tau[2] += r.position[0] * l;
+        }
+        for (k, t) in self.tunnels.iter().enumerate() {
+            let f = t.thrust(x[np + nr + k]);
+            tau[1] += f;
+            tau[2] += t.position[0] * f;
+        }
+        tau
     }
 
     #[inline]

@@ -101,11 +101,32 @@ proptest! {
         let set = Actuators::cybership2();
         let tau_c = set.force(&c, &nu);
         for kind in [AllocatorKind::PseudoInverse, AllocatorKind::Qp] {
-            let a = allocator(kind).allocate(&set, &tau_c, &nu, &ActuatorVector::zeros(), 100.0);
+            let a = allocator(kind).allocate(&set, &tau_c, &nu, &ActuatorVector::zeros(), 100.0, None);
             let err = (a.tau - tau_c).amax();
             prop_assert!(err <= 1e-9, "{kind:?}: tau_c = {tau_c:?}, attained {:?}, error {err:e}", a.tau);
             prop_assert!(!a.fallback);
         }
+    }
+
+    /// The QP's warm start (the active-set iteration from a previous solution) gives the answer
+    /// of the cold interior-point solve, inside and outside the attainable set.
+    #[test]
+    fn qp_warm_start_equals_cold(
+        (c, nu) in inside_commands(), scale in prop_oneof![Just(1.0f64), 0.5..3.0f64],
+        (dx, dy, dn) in (-0.3..0.3f64, -0.3..0.3f64, -0.1..0.1f64),
+    ) {
+        let set = Actuators::cybership2();
+        let a = Allocator::default();
+        let (lo, hi) = set.command_range(&c, 0.05);
+        let m = set.linear_model(&nu, &lo, &hi, &c);
+        let tau = set.force(&c, &nu) * scale;
+        let cold = qp::allocate(&m, &tau, &a.weights, &a.axis_weights, None);
+        // The warm start: the cold answer of a nearby command (the previous control period).
+        let near = qp::allocate(&m, &(tau + Vector3::new(dx, dy, dn)), &a.weights, &a.axis_weights, None);
+        let warm = qp::allocate(&m, &tau, &a.weights, &a.axis_weights, Some(&near.f));
+        prop_assert_eq!(cold.attainable, warm.attainable);
+        let d = (cold.f - warm.f).amax();
+        prop_assert!(d <= 1e-7 * (1.0 + cold.f.amax()), "warm {:?} cold {:?}", warm.f, cold.f);
     }
 
     /// Any command: the commands stay inside their limits and the attained force is finite.
@@ -117,7 +138,7 @@ proptest! {
         let set = Actuators::cybership2();
         let kind = if qp_kind { AllocatorKind::Qp } else { AllocatorKind::PseudoInverse };
         let nu = Vector3::new(u, 0.0, 0.0);
-        let a = allocator(kind).allocate(&set, &Vector3::new(x, y, n), &nu, &ActuatorVector::zeros(), 0.05);
+        let a = allocator(kind).allocate(&set, &Vector3::new(x, y, n), &nu, &ActuatorVector::zeros(), 0.05, None);
         prop_assert!(a.tau.iter().all(|v| v.is_finite()));
         for i in 0..2 {
             prop_assert!(a.commands[i].abs() <= set.propellers[i].n_max);
@@ -176,7 +197,7 @@ fn outside_the_attainable_set_the_qp_is_optimal() {
         };
         let (lo, hi) = set.command_range(&c_prev, 0.05);
         let m = set.linear_model(&nu, &lo, &hi, &c_prev);
-        let s = qp::allocate(&m, &tau, &a.weights, &a.axis_weights);
+        let s = qp::allocate(&m, &tau, &a.weights, &a.axis_weights, None);
         assert!(!s.attainable && !s.failed, "{tau:?} should be out of reach");
         for i in 0..m.len {
             assert!(s.f[i] >= m.lo[i] && s.f[i] <= m.hi[i]);
