@@ -1,6 +1,6 @@
 """Type stub of the private extension module ``usvdyn._core`` (checked by ``mypy.stubtest``)."""
 
-from collections.abc import Callable
+from collections.abc import Callable, Sequence
 from typing import Any, final
 
 import numpy as np
@@ -20,6 +20,7 @@ __all__ = [
     "_bench_rust_batch",
     "_panic_for_test",
     "actuator_preset",
+    "allocate",
     "check_batch",
     "cpu_paths",
     "dissipativity",
@@ -49,6 +50,9 @@ def check_batch(specs: list[Any], threads: int = 0, record: bool = True) -> None
 def validate(spec: Any) -> None: ...
 def vessel_preset(name: str) -> dict[str, float]: ...
 def actuator_preset(name: str) -> dict[str, Any]: ...
+def allocate(
+    actuators: dict[str, Any], tau_c: Sequence[float], nu: Sequence[float], previous: Sequence[float], period: float
+) -> dict[str, Any]: ...
 def paper_spec() -> dict[str, Any]: ...
 def _panic_for_test() -> None: ...
 def _bench_rust_batch(spec: Any, n: int, threads: int) -> float: ...

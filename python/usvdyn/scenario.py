@@ -699,6 +699,43 @@ class Actuators(Section):
         devices = {k: list(v) for k, v in _device_template(as_choice("preset", preset, ACTUATOR_PRESETS[:2])).items()}
         return cls("custom", devices=devices, **changes)
 
+    def allocate(
+        self,
+        tau_c: Iterable[float],
+        nu: Iterable[float] = (0.0, 0.0, 0.0),
+        previous: Iterable[float] | None = None,
+        period: float | None = None,
+    ) -> dict[str, Any]:
+        """One allocation of ``tau_c`` at velocity ``nu``, as a run makes it at a control instant:
+        from the ``previous`` commands (default: all 0) over ``period`` seconds (default
+        ``control_period``; the rate limits scale with it). Returns ``commands`` (rev/s, rad),
+        ``f`` (one force per device, N), the attained ``tau``, ``saturated`` per device, and the
+        linear model of the last pass: ``b`` (3 x m), ``lo``, ``hi`` (``tau = b f``, ``lo <= f <= hi``),
+        with the device ``labels``."""
+        tau = as_vec("tau_c", tau_c, 3)
+        v = as_vec("nu", nu, 3)
+        h = self.control_period if period is None else as_float("period", period)
+        items = [] if previous is None else list(previous)
+        prev = as_vec("previous", items, len(items))
+        core = self._to_core()
+        if not prev:
+            labels = self._labels()
+            prev = tuple(0.0 for _ in labels)
+        out = dict(_core.allocate(core, list(tau), list(v), list(prev), h))
+        for k in ("commands", "f", "tau", "lo", "hi"):
+            out[k] = np.asarray(out[k], dtype=np.float64)
+        out["b"] = np.asarray(out["b"], dtype=np.float64)
+        return out
+
+    def _labels(self) -> list[str]:
+        """Device names in device order."""
+        devices = self.devices if self.devices is not None else _device_template(self.preset)
+        return [
+            f"{kind}[{i}].{'delta' if kind == 'rudders' else 'n'}"
+            for kind in ACTUATOR_DEVICES
+            for i in range(len(devices[kind]))
+        ]
+
     def to_dict(self) -> dict[str, Any]:
         d = Section.to_dict(self)
         d["preset"] = self.preset

@@ -369,6 +369,53 @@ fn actuator_preset<'py>(py: Python<'py>, name: &str) -> PyResult<Bound<'py, PyAn
     pythonize::pythonize(py, &set).map_err(|e| pyo3::exceptions::PyRuntimeError::new_err(e.to_string()))
 }
 
+/// One allocation by an `[actuators]` section (the dict of `Actuators._to_core()`): `tau_c` at
+/// velocity `nu` from the previous commands `previous` over a control period `period`. Returns
+/// the commands, the virtual forces `f`, the attained `tau`, the saturation flags and the linear
+/// model of the last pass (`b` (3, m), `lo`, `hi`).
+#[pyfunction]
+fn allocate<'py>(
+    py: Python<'py>,
+    actuators: &Bound<'py, PyAny>,
+    tau_c: [f64; 3],
+    nu: [f64; 3],
+    previous: Vec<f64>,
+    period: f64,
+) -> PyResult<Bound<'py, PyDict>> {
+    use usv_dyn::actuator::{ActuatorSet, ActuatorVector};
+    let spec = pythonize::depythonize::<usv_dyn::spec::ActuatorsSpec>(actuators).map_err(|e| {
+        let msg = format!("invalid actuators: {e}");
+        py_error(py, "InvalidParameterError", (msg, "actuators".to_string(), String::new(), e.to_string()))
+    })?;
+    let driven = spec.build().map_err(|e| usv_error_to_py(py, e))?;
+    let n = driven.set.len();
+    if previous.len() != n {
+        let reason = format!("needs one command per device ({n})");
+        let msg = format!("invalid parameter `previous` = {} values: {reason}", previous.len());
+        return Err(py_error(py, "InvalidParameterError", (msg, "previous".to_string(), previous.len().to_string(), reason)));
+    }
+    if !(period.is_finite() && period > 0.0) || previous.iter().chain(&tau_c).chain(&nu).any(|v| !v.is_finite()) {
+        let reason = "tau_c, nu, previous and period must be finite (period > 0)".to_string();
+        return Err(py_error(py, "InvalidParameterError", (reason.clone(), "tau_c".to_string(), String::new(), reason)));
+    }
+    let mut c_prev = ActuatorVector::zeros();
+    c_prev.as_mut_slice()[..n].copy_from_slice(&previous);
+    let (tau_c, nu) = (nalgebra::Vector3::from(tau_c), nalgebra::Vector3::from(nu));
+    let a = driven.allocator.allocate(&driven.set, &tau_c, &nu, &c_prev, period, None);
+    let m = a.model;
+    let d = PyDict::new(py);
+    d.set_item("commands", a.commands.as_slice()[..n].to_vec())?;
+    d.set_item("f", a.f.as_slice()[..n].to_vec())?;
+    d.set_item("tau", a.tau.as_slice().to_vec())?;
+    d.set_item("saturated", a.saturated[..n].to_vec())?;
+    let b: Vec<Vec<f64>> = (0..3).map(|k| (0..n).map(|i| m.b[(k, i)]).collect()).collect();
+    d.set_item("b", b)?;
+    d.set_item("lo", m.lo.as_slice()[..n].to_vec())?;
+    d.set_item("hi", m.hi.as_slice()[..n].to_vec())?;
+    d.set_item("labels", driven.set.labels())?;
+    Ok(d)
+}
+
 /// `VesselParams::dissipativity` on a box of velocities (a grid check).
 #[pyfunction]
 fn dissipativity<'py>(
@@ -438,7 +485,7 @@ fn _panic_for_test(py: Python<'_>) -> PyResult<()> {
 mod _core {
     #[pymodule_export]
     use super::{
-        _bench_rust_batch, _panic_for_test, actuator_preset, check_batch, cpu_paths, dissipativity, paper_spec,
+        _bench_rust_batch, _panic_for_test, actuator_preset, allocate, check_batch, cpu_paths, dissipativity, paper_spec,
         simulate, simulate_many, validate, vessel_preset,
     };
 

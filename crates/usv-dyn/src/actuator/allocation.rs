@@ -20,7 +20,7 @@
 
 use nalgebra::Vector3;
 
-use super::{qp, ActuatorSet, ActuatorVector, MAX_ACTUATORS};
+use super::{qp, ActuatorSet, ActuatorVector, LinearModel, MAX_ACTUATORS};
 
 /// Which allocator.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
@@ -75,6 +75,8 @@ pub struct Allocation {
     pub f: ActuatorVector,
     /// Interior-point solves made (QP; 0 when every pass was answered by the warm start).
     pub solves: u32,
+    /// The linear model of the last pass (`f` is its solution).
+    pub model: LinearModel,
 }
 
 impl Allocator {
@@ -96,8 +98,11 @@ impl Allocator {
         let mut fallback = false;
         let mut last_f = warm.copied();
         let mut solves = 0;
-        for _ in 0..self.iterations.max(1) {
-            let m = set.linear_model(nu, &c_lo, &c_hi, &c_lin);
+        let mut m = set.linear_model(nu, &c_lo, &c_hi, &c_lin);
+        for pass in 0..self.iterations.max(1) {
+            if pass > 0 {
+                m = set.linear_model(nu, &c_lo, &c_hi, &c_lin);
+            }
             let f = match self.kind {
                 AllocatorKind::PseudoInverse => super::pinv::allocate(&m, tau_c, &self.weights),
                 AllocatorKind::Qp => {
@@ -128,6 +133,7 @@ impl Allocator {
             fallback,
             f: last_f.unwrap_or_else(ActuatorVector::zeros),
             solves,
+            model: m,
         }
     }
 }

@@ -78,6 +78,12 @@ fn idle() -> Allocation {
         fallback: false,
         f: ActuatorVector::zeros(),
         solves: 0,
+        model: super::LinearModel {
+            b: nalgebra::SMatrix::zeros(),
+            lo: ActuatorVector::zeros(),
+            hi: ActuatorVector::zeros(),
+            len: 0,
+        },
     }
 }
 
