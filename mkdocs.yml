@@ -57,6 +57,7 @@ nav:
       - Figures and animation: guide/figures.md
       - Monte Carlo, sweeps and Dask: guide/many-runs.md
       - Waypoints and line-of-sight: guide/waypoints.md
+      - Actuators and allocation: guide/actuators.md
       - Your own controller, stepping, RL: guide/open-loop.md
       - The vessel as an FMU (OSP, FMPy): guide/fmu.md
       - Reinforcement learning: guide/rl.md

@@ -9,7 +9,8 @@
 //! ([`disturbance`]) and the sea ([`sea`]: current, waves, wind), the plant of eqs. (4)-(5) that
 //! you can step yourself ([`plant`], [`plant_batch`]), the adaptive barrier-Lyapunov
 //! backstepping law ([`controller::blf`]), baselines ([`controller::pid`]) and your own law
-//! ([`controller::feedback`]), an allocation-free fixed-step RK4 closed loop ([`sim`],
+//! ([`controller::feedback`]), real actuators and thrust allocation (CyberShip II's propellers,
+//! rudders and bow thruster, [`actuator`]), an allocation-free fixed-step RK4 closed loop ([`sim`],
 //! [`integrator`]), plain-data scenarios ([`spec`]), batch runs on a thread pool ([`batch`]) and
 //! the polynomial trigonometry of the hot loop, scalar and lane-wise ([`trig`]).
 //!

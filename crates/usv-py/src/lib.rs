@@ -385,23 +385,37 @@ fn allocate<'py>(
     use usv_dyn::actuator::{ActuatorSet, ActuatorVector};
     let spec = pythonize::depythonize::<usv_dyn::spec::ActuatorsSpec>(actuators).map_err(|e| {
         let msg = format!("invalid actuators: {e}");
-        py_error(py, "InvalidParameterError", (msg, "actuators".to_string(), String::new(), e.to_string()))
+        py_error(
+            py,
+            "InvalidParameterError",
+            (msg, "actuators".to_string(), String::new(), e.to_string()),
+        )
     })?;
     let driven = spec.build().map_err(|e| usv_error_to_py(py, e))?;
     let n = driven.set.len();
     if previous.len() != n {
         let reason = format!("needs one command per device ({n})");
         let msg = format!("invalid parameter `previous` = {} values: {reason}", previous.len());
-        return Err(py_error(py, "InvalidParameterError", (msg, "previous".to_string(), previous.len().to_string(), reason)));
+        return Err(py_error(
+            py,
+            "InvalidParameterError",
+            (msg, "previous".to_string(), previous.len().to_string(), reason),
+        ));
     }
     if !(period.is_finite() && period > 0.0) || previous.iter().chain(&tau_c).chain(&nu).any(|v| !v.is_finite()) {
         let reason = "tau_c, nu, previous and period must be finite (period > 0)".to_string();
-        return Err(py_error(py, "InvalidParameterError", (reason.clone(), "tau_c".to_string(), String::new(), reason)));
+        return Err(py_error(
+            py,
+            "InvalidParameterError",
+            (reason.clone(), "tau_c".to_string(), String::new(), reason),
+        ));
     }
     let mut c_prev = ActuatorVector::zeros();
     c_prev.as_mut_slice()[..n].copy_from_slice(&previous);
     let (tau_c, nu) = (nalgebra::Vector3::from(tau_c), nalgebra::Vector3::from(nu));
-    let a = driven.allocator.allocate(&driven.set, &tau_c, &nu, &c_prev, period, None);
+    let a = driven
+        .allocator
+        .allocate(&driven.set, &tau_c, &nu, &c_prev, period, None);
     let m = a.model;
     let d = PyDict::new(py);
     d.set_item("commands", a.commands.as_slice()[..n].to_vec())?;
@@ -485,8 +499,8 @@ fn _panic_for_test(py: Python<'_>) -> PyResult<()> {
 mod _core {
     #[pymodule_export]
     use super::{
-        _bench_rust_batch, _panic_for_test, actuator_preset, allocate, check_batch, cpu_paths, dissipativity, paper_spec,
-        simulate, simulate_many, validate, vessel_preset,
+        _bench_rust_batch, _panic_for_test, actuator_preset, allocate, check_batch, cpu_paths, dissipativity,
+        paper_spec, simulate, simulate_many, validate, vessel_preset,
     };
 
     #[pymodule_export]

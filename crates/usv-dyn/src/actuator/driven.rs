@@ -120,9 +120,14 @@ impl<S: ActuatorSet> Actuation for Driven<S> {
     ) -> Result<()> {
         if step.is_multiple_of(self.every) {
             let warm = (step != 0).then_some(self.held.f);
-            self.held = self
-                .allocator
-                .allocate(&self.set, tau_c, nu, &self.held.commands, self.control_period, warm.as_ref());
+            self.held = self.allocator.allocate(
+                &self.set,
+                tau_c,
+                nu,
+                &self.held.commands,
+                self.control_period,
+                warm.as_ref(),
+            );
             for i in 0..3 {
                 self.deficit[i] = (self.held.tau[i] - tau_c[i]).abs() > 1e-9 * (1.0 + tau_c[i].abs());
             }

@@ -20,13 +20,23 @@ pub fn free_devices(m: &LinearModel) -> [bool; MAX_ACTUATORS] {
     free
 }
 
-/// `G^+` of a symmetric positive semi-definite 3 x 3 matrix, singular values below `1e-12` of
-/// the largest treated as 0.
-fn pinv3(g: &Matrix3<f64>) -> Matrix3<f64> {
+/// `G^+ r` for a symmetric positive semi-definite 3 x 3 matrix `G`: by Cholesky when `G` is
+/// well conditioned (every pivot above `1e-6` of the largest, i.e. a condition number below
+/// about `1e12`), else by the SVD with singular values below `1e-12` of the largest treated as
+/// 0 (an axis no free device reaches).
+fn solve_psd3(g: &Matrix3<f64>, r: &Vector3<f64>) -> Vector3<f64> {
+    if let Some(ch) = g.cholesky() {
+        let l = ch.l_dirty();
+        let d = [l[(0, 0)], l[(1, 1)], l[(2, 2)]];
+        let (lo, hi) = (d[0].min(d[1]).min(d[2]), d[0].max(d[1]).max(d[2]));
+        if lo > 1e-6 * hi {
+            return ch.solve(r);
+        }
+    }
     let svd = g.svd(true, true);
     let eps = 1e-12 * svd.singular_values.max();
     svd.pseudo_inverse(eps.max(f64::MIN_POSITIVE))
-        .unwrap_or_else(|_| Matrix3::zeros())
+        .map_or_else(|_| Vector3::zeros(), |p| p * r)
 }
 
 /// Overwrite the free entries of `f` with the minimiser of `sum w_i f_i^2 + sum q_j s_j^2`
@@ -52,7 +62,7 @@ pub fn min_norm(
             r -= b * f[i];
         }
     }
-    let lambda = pinv3(&g) * r;
+    let lambda = solve_psd3(&g, &r);
     for i in 0..m.len {
         if free[i] {
             f[i] = m.b.column(i).dot(&lambda) / w[i];

@@ -54,11 +54,12 @@ pub fn propeller_thrust<T: Real>(forward: &ThrustBranch, reverse: &ThrustBranch,
     let an = n.abs();
     let fwd = an * n * forward.t_nn - an * u_a * forward.t_nu;
     let rev = an * n * reverse.t_nn - an * u_a * reverse.t_nu;
-    let n_u = (u_a * (forward.t_nu / forward.t_nn)).max_of(zero);
-    let n_l = (u_a * (reverse.t_nu / reverse.t_nn)).min_of(zero);
-    let t = T::select(n.ge(n_u), fwd, zero);
-    // n <= n_l, i.e. not (n > n_l).
-    T::select(T::not(n.gt(n_l)), rev, t)
+    // n >= n_u = max(0, T_nu+/T_nn+ u_a)  <=>  n >= 0 and T_nn+ n >= T_nu+ u_a (T_nn > 0; no
+    // division on the hot path); n <= n_l likewise.
+    let ahead = T::and(n.ge(zero), (n * forward.t_nn).ge(u_a * forward.t_nu));
+    let astern = T::and(T::not(n.gt(zero)), T::not((n * reverse.t_nn).gt(u_a * reverse.t_nu)));
+    let t = T::select(ahead, fwd, zero);
+    T::select(astern, rev, t)
 }
 
 impl Propeller {

@@ -142,8 +142,7 @@ pub fn allocate(
         for &i in &idx {
             f1[i] = g[i].clamp(m.lo[i], m.hi[i]);
         }
-        if polish(m, &idx, &mut f1, tau, w, &Vector3::zeros())
-            && (m.b * f1 - tau).amax() <= 1e-10 * (1.0 + tau.amax())
+        if polish(m, &idx, &mut f1, tau, w, &Vector3::zeros()) && (m.b * f1 - tau).amax() <= 1e-10 * (1.0 + tau.amax())
         {
             return QpSolution {
                 f: f1,

@@ -202,7 +202,9 @@ impl<C: Controller, R: Guidance, D: Disturbance, A: Actuation> ClosedLoop<C, R, 
     }
 
     /// The plant and adaptive-state derivative for a given control output; `j = J(psi)`;
-    /// `n_law`: the law's `n(nu)` at this state, if it computed it.
+    /// `n_law`: the law's `n(nu)` at this state, if it computed it; `applied`: the force on the
+    /// hull at this state if the caller computed it already (the driver, for the first stage),
+    /// else computed here from the actuation and the box.
     #[inline(always)]
     pub(crate) fn deriv_with(
         &mut self,
@@ -211,16 +213,20 @@ impl<C: Controller, R: Guidance, D: Disturbance, A: Actuation> ClosedLoop<C, R, 
         j: &Matrix3<f64>,
         out: &ControlOutput<C::State>,
         n_law: Option<&Vector3<f64>>,
+        applied: Option<&Vector3<f64>>,
         dx: &mut ClosedLoopState<C::State, R::State, A::State>,
     ) -> Result<()> {
         if !out.tau.iter().all(|v| v.is_finite()) {
             return Err(non_finite_tau(t));
         }
         // Direct: the law's tau itself; an actuator set: B f(x_a, nu), its state's rate alongside.
-        let tau_sat = self
-            .plant
-            .saturation
-            .apply(&self.actuation.force(&out.tau, &x.nu(), &x.xa));
+        let tau_sat = match applied {
+            Some(a) => *a,
+            None => self
+                .plant
+                .saturation
+                .apply(&self.actuation.force(&out.tau, &x.nu(), &x.xa)),
+        };
         self.actuation.rates(&x.xa, &mut dx.xa);
         let h = self.plant.force(t, &x.plant);
         let n_hint = if self.share_forces { n_law } else { None };
@@ -262,7 +268,7 @@ impl<C: Controller, R: Guidance, D: Disturbance, A: Actuation> System for Closed
                     .control_with_forces(t, &x.eta(), &x.nu(), &j, &x.xc, &rf)?
             }
         };
-        self.deriv_with(t, x, &j, &out, n_law.as_ref(), dx)
+        self.deriv_with(t, x, &j, &out, n_law.as_ref(), None, dx)
     }
 }
 

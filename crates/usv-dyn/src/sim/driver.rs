@@ -331,7 +331,7 @@ impl<C: Controller, R: Guidance, D: Disturbance, A: Actuation> Simulation<C, R, 
             if sys.timing == ControlTiming::ZeroOrderHold {
                 sys.held = Some(out);
             }
-            sys.deriv_with(t, &x, &j, &out, n_law.as_ref(), &mut k1)?;
+            sys.deriv_with(t, &x, &j, &out, n_law.as_ref(), Some(&tau_sat), &mut k1)?;
             rk4.set_k1(k1);
             let t_next = cfg.t0 + ((step + 1) as f64) * cfg.dt;
             if sys.timing == ControlTiming::Continuous {

@@ -207,7 +207,13 @@ fn outside_the_attainable_set_the_qp_is_optimal() {
             let sl = tau - m.b * s.f;
             let qs = a.axis_weights.component_mul(&sl);
             for i in 0..m.len {
-                println!("{i}: f {:.6e} lo {:.6e} hi {:.6e} g {:.3e}", s.f[i], m.lo[i], m.hi[i], a.weights[i] * s.f[i] - m.b.column(i).dot(&qs));
+                println!(
+                    "{i}: f {:.6e} lo {:.6e} hi {:.6e} g {:.3e}",
+                    s.f[i],
+                    m.lo[i],
+                    m.hi[i],
+                    a.weights[i] * s.f[i] - m.b.column(i).dot(&qs)
+                );
             }
         }
         reported.push(r);
@@ -238,12 +244,20 @@ fn pseudo_inverse_matches_the_unconstrained_solution_when_it_fits() {
     assert!((m.b * f - tau).amax() < 1e-12);
     // Zero authority in sway (no bow thruster, rudders without inflow): least squares, no NaN.
     let set = Actuators::cybership2_no_bow_thruster();
-    let m = set.linear_model(&Vector3::zeros(), &ActuatorVector::zeros(), &ActuatorVector::zeros(), &ActuatorVector::zeros());
+    let m = set.linear_model(
+        &Vector3::zeros(),
+        &ActuatorVector::zeros(),
+        &ActuatorVector::zeros(),
+        &ActuatorVector::zeros(),
+    );
     let (lo, hi) = set.command_range(&ActuatorVector::zeros(), 1.0);
     let m2 = set.linear_model(&Vector3::zeros(), &lo, &hi, &ActuatorVector::zeros());
     let f = usv_dyn::actuator::pinv::allocate(&m2, &Vector3::new(1.0, 1.0, 0.0), &ActuatorVector::repeat(1.0));
     assert!(f.iter().all(|v| v.is_finite()));
-    assert!((m2.b * f)[1].abs() < 1e-12, "no sway force without inflow or bow thruster");
+    assert!(
+        (m2.b * f)[1].abs() < 1e-12,
+        "no sway force without inflow or bow thruster"
+    );
     assert_eq!(m.len, 4);
 }
 
@@ -303,12 +317,19 @@ fn actuated_run_respects_limits_and_holds_commands() {
                 // Rudder angle rate within the gear's limit (0.01 s per sample).
                 for j in 0..2 {
                     let rate = (col(k, 2 + j) - col(k - 1, 2 + j)).abs() / 0.01;
-                    assert!(rate <= set.rudders[j].rate_max * (1.0 + 1e-9), "{kind:?} rudder {j} rate {rate}");
+                    assert!(
+                        rate <= set.rudders[j].rate_max * (1.0 + 1e-9),
+                        "{kind:?} rudder {j} rate {rate}"
+                    );
                 }
                 // Commands change only at control instants (zero-order hold).
                 if k % every != 0 {
                     for i in 0..n {
-                        assert_eq!(col(k, n + i), col(k - 1, n + i), "{kind:?} command {i} moved at sample {k}");
+                        assert_eq!(
+                            col(k, n + i),
+                            col(k - 1, n + i),
+                            "{kind:?} command {i} moved at sample {k}"
+                        );
                     }
                 } else {
                     moved |= (0..n).any(|i| col(k, n + i) != col(k - 1, n + i));
@@ -328,12 +349,18 @@ fn actuator_errors_name_the_field() {
     let mut s = actuated(AllocatorKind::PseudoInverse);
     s.actuators.as_mut().unwrap().control_period = 0.055;
     let e = s.validate().unwrap_err();
-    assert!(matches!(&e, UsvError::InvalidParameter { name, .. } if name == "actuators.control_period"), "{e}");
+    assert!(
+        matches!(&e, UsvError::InvalidParameter { name, .. } if name == "actuators.control_period"),
+        "{e}"
+    );
 
     let mut s = actuated(AllocatorKind::PseudoInverse);
     s.actuators.as_mut().unwrap().weights = vec![1.0, 1.0];
     let e = s.validate().unwrap_err();
-    assert!(matches!(&e, UsvError::InvalidParameter { name, .. } if name == "actuators.weights"), "{e}");
+    assert!(
+        matches!(&e, UsvError::InvalidParameter { name, .. } if name == "actuators.weights"),
+        "{e}"
+    );
 
     let mut s = actuated(AllocatorKind::PseudoInverse);
     let a = s.actuators.as_mut().unwrap();
@@ -342,20 +369,29 @@ fn actuator_errors_name_the_field() {
     a.preset = ActuatorPreset::Custom;
     (a.propellers, a.rudders, a.tunnels) = (set.propellers, set.rudders, set.tunnels);
     let e = s.validate().unwrap_err();
-    assert!(matches!(&e, UsvError::InvalidParameter { name, .. } if name == "actuators.rudders[1].propeller"), "{e}");
+    assert!(
+        matches!(&e, UsvError::InvalidParameter { name, .. } if name == "actuators.rudders[1].propeller"),
+        "{e}"
+    );
 
     let mut s = actuated(AllocatorKind::PseudoInverse);
     let a = s.actuators.as_mut().unwrap();
     a.propellers = vec![cs2::propeller(0.0)];
     let e = s.validate().unwrap_err();
-    assert!(matches!(&e, UsvError::InvalidParameter { name, .. } if name == "actuators.preset"), "{e}");
+    assert!(
+        matches!(&e, UsvError::InvalidParameter { name, .. } if name == "actuators.preset"),
+        "{e}"
+    );
 
     let mut s = actuated(AllocatorKind::PseudoInverse);
     let a = s.actuators.as_mut().unwrap();
     a.preset = ActuatorPreset::Custom;
     a.propellers = vec![cs2::propeller(0.0); MAX_ACTUATORS + 1];
     let e = s.validate().unwrap_err();
-    assert!(matches!(&e, UsvError::InvalidParameter { name, .. } if name == "actuators"), "{e}");
+    assert!(
+        matches!(&e, UsvError::InvalidParameter { name, .. } if name == "actuators"),
+        "{e}"
+    );
 }
 
 #[test]
