@@ -10,40 +10,8 @@
 use std::hint::black_box;
 
 use criterion::{criterion_group, criterion_main, Criterion, Throughput};
+use usv_bench::cs2_circle;
 use usv_dyn::actuator::AllocatorKind;
-use usv_dyn::controller::AntiWindup;
-use usv_dyn::spec::{ActuatorsSpec, ControllerSpec, PidSpec, ReferenceSpec, ScenarioSpec};
-use usv_dyn::vessel::VesselParams;
-
-fn circle(actuators: Option<AllocatorKind>) -> ScenarioSpec {
-    let mut s = ScenarioSpec::paper();
-    s.vessel.params = VesselParams::cybership2_skjetne2004();
-    s.initial.eta = [2.0, 0.0, std::f64::consts::FRAC_PI_2];
-    s.initial.nu = [0.0; 3];
-    s.reference = ReferenceSpec::Circle {
-        center: [0.0, 0.0],
-        radius: 2.0,
-        omega: 0.1,
-        phase: 0.0,
-    };
-    // PidController.tuned(0.5) of the Python package.
-    let (m, w) = ([25.8, 33.8, 2.76], 0.5);
-    s.controller = ControllerSpec::Pid(PidSpec {
-        kp: m.map(|m| m * w * w),
-        ki: m.map(|m| m * w * w * w / 10.0),
-        kd: m.map(|m| 2.0 * m * w),
-        feedforward: true,
-        anti_windup: AntiWindup::Clamping,
-        b1: [4.6, 0.57, 0.14],
-        b2: [5.8, 5.0, 8.0],
-        model: None,
-    });
-    s.actuators = actuators.map(|kind| ActuatorsSpec {
-        allocator: kind,
-        ..ActuatorsSpec::cs2()
-    });
-    s
-}
 
 fn runs(c: &mut Criterion) {
     let mut g = c.benchmark_group("cs2_circle_40s");
@@ -54,7 +22,7 @@ fn runs(c: &mut Criterion) {
         ("pseudo_inverse_20hz", Some(AllocatorKind::PseudoInverse)),
         ("qp_20hz", Some(AllocatorKind::Qp)),
     ] {
-        let spec = circle(a);
+        let spec = cs2_circle(a);
         spec.validate().unwrap();
         g.bench_function(name, |b| b.iter(|| black_box(spec.run(false, None).unwrap())));
     }

@@ -206,6 +206,7 @@ impl<C: Controller, R: Guidance, D: Disturbance, A: Actuation> ClosedLoop<C, R, 
     /// hull at this state if the caller computed it already (the driver, for the first stage),
     /// else computed here from the actuation and the box.
     #[inline(always)]
+    #[allow(clippy::too_many_arguments)] // the stage's inputs, each computed once by the caller
     pub(crate) fn deriv_with(
         &mut self,
         t: f64,
