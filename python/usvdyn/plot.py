@@ -34,8 +34,8 @@ if TYPE_CHECKING:
     from matplotlib.figure import Figure
 
 __all__ = [
-    "FIGURES", "FORMATS", "actuators", "animate", "cross_track", "fig1", "fig2", "fig3", "fig4", "fig5", "hull_outline", "path",
-    "save_all",
+    "FIGURES", "FORMATS", "actuators", "animate", "cross_track", "fig1", "fig2", "fig3", "fig4", "fig5", "hull_outline",
+    "path", "save_all",
 ]  # fmt: skip
 
 _POS = (("x", "m"), ("y", "m"), (r"\psi", "rad"))
