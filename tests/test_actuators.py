@@ -161,6 +161,13 @@ def test_run_saves_and_loads_actuators(run: usvdyn.Run, tmp_path: Path) -> None:
         back = usvdyn.Run.load(p)
         assert back.actuator_labels == run.actuator_labels
         np.testing.assert_array_equal(back.actuators, run.actuators)
+    pytest.importorskip("scipy")
+    import scipy.io
+
+    run.save(tmp_path / "run.mat")
+    mat = scipy.io.loadmat(tmp_path / "run.mat")
+    np.testing.assert_array_equal(mat["actuators"], run.actuators)
+    assert [str(x[0]) for x in mat["actuator_labels"].ravel()] == list(run.actuator_labels)
     cols = run.columns()
     assert "actuators.rudders[1].delta" in cols
     assert run.units()["actuators.tau_alloc[2]"] == "N m"

@@ -425,6 +425,7 @@ class Run:
         meaning.update(
             cross_track="cross-track error of waypoint guidance", along_track="along-track error (vessel - target)"
         )
+        meaning.update({f"actuators.{n}": f"actuator {n}" for n in self.actuator_labels})
         units = self.units()
         with atomic_write(f"{stem}.scenario.toml", "w") as fh:
             fh.write(self.scenario.to_toml())
@@ -459,6 +460,8 @@ class Run:
             metrics=self.flat_metrics(),
             versions=versions(),
         )
+        if self.actuator_labels:
+            content["actuator_labels"] = np.array(self.actuator_labels, dtype=object)
         with atomic_write(p, "wb") as fh:
             sio.savemat(fh, content, oned_as="column", do_compression=True)
 
