@@ -294,8 +294,11 @@ def _print_summary(run: Run, out: str, written: Sequence[str] = OUTPUTS) -> None
     print(f"  max |z1| = {fmt(s['max_abs']['z1'])}   max |z2| = {fmt(s['max_abs']['z2'])}")
     rms = s["rms_second_half"]
     print(f"  RMS over the second half: z1 = {fmt(rms['z1'])}   z2 = {fmt(rms['z2'])}")
-    print(f"  saturation fraction = {fmt(s['saturation_fraction'])}   "
-          f"kappa_hat = {s['kappa_hat_final']:.4g}, mu_hat = {s['mu_hat_final']:.4g}")  # fmt: skip
+    kh, mh = s["kappa_hat_final"], s["mu_hat_final"]
+    adaptive = (
+        f"kappa_hat = {kh:.4g}, mu_hat = {mh:.4g}" if kh is not None and mh is not None else "(no adaptive state)"
+    )
+    print(f"  saturation fraction = {fmt(s['saturation_fraction'])}   {adaptive}")
     if "cross_track" in s:
         c = s["cross_track"]
         reached = sum(t is not None for t in s["waypoints_reached"])

@@ -715,12 +715,9 @@ class Actuators(Section):
         tau = as_vec("tau_c", tau_c, 3)
         v = as_vec("nu", nu, 3)
         h = self.control_period if period is None else as_float("period", period)
-        items = [] if previous is None else list(previous)
+        items = [0.0] * len(self._labels()) if previous is None else list(previous)
         prev = as_vec("previous", items, len(items))
         core = self._to_core()
-        if not prev:
-            labels = self._labels()
-            prev = tuple(0.0 for _ in labels)
         out = dict(_core.allocate(core, list(tau), list(v), list(prev), h))
         for k in ("commands", "f", "tau", "lo", "hi"):
             out[k] = np.asarray(out[k], dtype=np.float64)
