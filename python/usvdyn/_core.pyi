@@ -30,7 +30,9 @@ __all__ = [
     "simulate_with",
     "task_reward",
     "validate",
+    "vessel_matrices",
     "vessel_preset",
+    "vessel_rates",
 ]
 
 VERSION: str
@@ -53,6 +55,15 @@ def actuator_preset(name: str) -> dict[str, Any]: ...
 def allocate(
     actuators: dict[str, Any], tau_c: Sequence[float], nu: Sequence[float], previous: Sequence[float], period: float
 ) -> dict[str, Any]: ...
+def vessel_matrices(params: Any, coriolis: str, nu: list[float] | tuple[float, float, float]) -> dict[str, _F]: ...
+def vessel_rates(
+    params: Any,
+    coriolis: str,
+    x: list[float] | tuple[float, ...],
+    tau: list[float] | tuple[float, float, float],
+    ts: float | None = None,
+    substeps: int = 1,
+) -> dict[str, _F]: ...
 def paper_spec() -> dict[str, Any]: ...
 def _panic_for_test() -> None: ...
 def _bench_rust_batch(spec: Any, n: int, threads: int) -> float: ...

@@ -10,7 +10,7 @@ mod reference;
 mod vessel;
 
 pub use actuators::{ActuatorPreset, ActuatorsSpec};
-pub use controller::{BacksteppingSpec, BarrierKind, ControllerSpec, PidSpec, PseudoInverseKind};
+pub use controller::{BacksteppingSpec, BarrierKind, ControllerSpec, MpcSpec, PidSpec, PseudoInverseKind};
 pub use disturbance::{CurrentSpec, DisturbanceSpec, GaussMarkovSpec, SpectrumKind, WavesSpec, WindSpec};
 pub use reference::{LookaheadKind, LosKind, ReferenceSpec, SpeedProfileKind, WaypointsSpec};
 pub use vessel::VesselSpec;
@@ -127,6 +127,7 @@ impl ScenarioSpec {
         match self.controller {
             ControllerSpec::Blf(_) | ControllerSpec::Qlf(_) => 2,
             ControllerSpec::Pid(_) => 3,
+            ControllerSpec::Mpc(_) => 0,
         }
     }
 
@@ -177,6 +178,10 @@ impl ScenarioSpec {
             ControllerSpec::Blf(b) => p.check(b.build(&p.vessel, c, false)?, self.config()),
             ControllerSpec::Qlf(b) => p.check(b.build(&p.vessel, c, true)?, self.config()),
             ControllerSpec::Pid(b) => p.check(b.build(&p.vessel, c, p.saturation)?, self.config()),
+            ControllerSpec::Mpc(m) => p.check(
+                m.build(&p.vessel, c, &p.saturation, p.time_reference(), self.dt)?,
+                self.config(),
+            ),
         }
     }
 
@@ -189,6 +194,12 @@ impl ScenarioSpec {
             ControllerSpec::Blf(b) => p.run(b.build(&p.vessel, c, false)?, cfg, record, cancel),
             ControllerSpec::Qlf(b) => p.run(b.build(&p.vessel, c, true)?, cfg, record, cancel),
             ControllerSpec::Pid(b) => p.run(b.build(&p.vessel, c, p.saturation)?, cfg, record, cancel),
+            ControllerSpec::Mpc(m) => p.run(
+                m.build(&p.vessel, c, &p.saturation, p.time_reference(), self.dt)?,
+                cfg,
+                record,
+                cancel,
+            ),
         }
     }
 }
@@ -216,6 +227,7 @@ impl ScenarioSpec {
         match &self.controller {
             ControllerSpec::Blf(b) | ControllerSpec::Qlf(b) => (b.b1.into(), b.b2.into()),
             ControllerSpec::Pid(p) => (p.b1.into(), p.b2.into()),
+            ControllerSpec::Mpc(m) => (m.b1.into(), m.b2.into()),
         }
     }
 
@@ -234,7 +246,7 @@ pub type BlfSimulation = Simulation<BlfController, AnyReference, AnyDisturbance>
 impl ScenarioSpec {
     /// This scenario built and validated exactly as [`ScenarioSpec::run`] builds it (same
     /// errors), when its law is BLF or QLF and its reference a function of time; `None`
-    /// otherwise (PID, waypoint guidance).
+    /// otherwise (PID, MPC, waypoint guidance: they run in the scalar driver).
     pub fn blf_simulation(&self) -> Result<Option<BlfSimulation>> {
         let p = self.parts()?;
         if p.actuation.is_some() {
@@ -244,7 +256,7 @@ impl ScenarioSpec {
         let law = match &self.controller {
             ControllerSpec::Blf(b) => b.build(&p.vessel, c, false)?,
             ControllerSpec::Qlf(b) => b.build(&p.vessel, c, true)?,
-            ControllerSpec::Pid(_) => return Ok(None),
+            ControllerSpec::Pid(_) | ControllerSpec::Mpc(_) => return Ok(None),
         };
         match &p.reference {
             PartsReference::Time(r) => Ok(Some(p.simulation(law, *r, self.config())?)),
@@ -266,6 +278,7 @@ impl SpecRun {
             final_nu: outcome.final_state.nu(),
             final_xc: outcome.final_state.xc.components().to_vec(),
             waypoints: None,
+            mpc: None,
         }
     }
 }
@@ -288,6 +301,13 @@ struct Parts {
 }
 
 impl Parts {
+    fn time_reference(&self) -> Option<&AnyReference> {
+        match &self.reference {
+            PartsReference::Time(r) => Some(r),
+            PartsReference::Waypoints(_) => None,
+        }
+    }
+
     fn simulation<C: Controller, R: Guidance>(
         &self,
         c: C,
@@ -374,6 +394,7 @@ fn run_sim<C: Controller, R: Guidance, A: Actuation>(
         final_nu: outcome.final_state.nu(),
         final_xc: outcome.final_state.xc.components().to_vec(),
         waypoints: waypoints(&sim.system.reference),
+        mpc: sim.system.controller.mpc_report(),
     })
 }
 
@@ -407,6 +428,8 @@ pub struct SpecRun {
     pub final_xc: Vec<f64>,
     /// Waypoint guidance only.
     pub waypoints: Option<WaypointsOutcome>,
+    /// MPC only: its solve statistics.
+    pub mpc: Option<crate::controller::MpcReport>,
 }
 
 pub(super) fn prefix_error(e: UsvError, from: &str, to: &str) -> UsvError {
