@@ -32,6 +32,7 @@ from .frames import to_frame
 from .plant import Plant, PlantBatch, Rollout
 from .run import ConstraintEvent, Metrics, MpcStats, Run
 from .scenario import (
+    Actuators,
     BacksteppingController,
     CircleReference,
     ConstantDisturbance,
@@ -57,6 +58,7 @@ from .scenario import (
 __version__: str = _core.VERSION
 
 __all__ = [
+    "Actuators",
     "BacksteppingController",
     "CircleReference",
     "ConstantDisturbance",

@@ -1,6 +1,6 @@
 """Type stub of the private extension module ``usvdyn._core`` (checked by ``mypy.stubtest``)."""
 
-from collections.abc import Callable
+from collections.abc import Callable, Sequence
 from typing import Any, final
 
 import numpy as np
@@ -19,6 +19,8 @@ __all__ = [
     "TaskBatch",
     "_bench_rust_batch",
     "_panic_for_test",
+    "actuator_preset",
+    "allocate",
     "check_batch",
     "cpu_paths",
     "dissipativity",
@@ -49,6 +51,10 @@ def cpu_paths() -> list[str]: ...
 def check_batch(specs: list[Any], threads: int = 0, record: bool = True) -> None: ...
 def validate(spec: Any) -> None: ...
 def vessel_preset(name: str) -> dict[str, float]: ...
+def actuator_preset(name: str) -> dict[str, Any]: ...
+def allocate(
+    actuators: dict[str, Any], tau_c: Sequence[float], nu: Sequence[float], previous: Sequence[float], period: float
+) -> dict[str, Any]: ...
 def vessel_matrices(params: Any, coriolis: str, nu: list[float] | tuple[float, float, float]) -> dict[str, _F]: ...
 def vessel_rates(
     params: Any,

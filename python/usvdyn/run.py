@@ -164,6 +164,12 @@ class Run:
     ``along_track`` (n,): the path errors of waypoint guidance (m; NaN for other references).
     ``waypoints_reached``: per waypoint, the first time the vessel was inside its acceptance
     circle (``None``: never; empty for other references).
+
+    With ``[actuators]``: ``tau_sat`` is the force the actuators make, so ``tau_sat - tau`` is the
+    law's deficit ``attained - commanded``; ``actuators`` (n, k) holds the columns named by
+    ``actuator_labels``: each device's state (rev/s or rad), its held command, the allocation's
+    attained ``tau_alloc[0..3]`` (steady state of the commands) and each device's saturation flag
+    (1: at a magnitude or rate limit). :meth:`actuator` picks one column by name.
     """
 
     t: FloatArray
@@ -183,6 +189,8 @@ class Run:
 
     #: Waypoint guidance only (saved and loaded when present).
     PATH_ARRAYS: tuple[str, ...] = ("cross_track", "along_track")
+    #: Saved and loaded when present: the path errors and the actuator columns.
+    OPTIONAL_ARRAYS: tuple[str, ...] = (*PATH_ARRAYS, "actuators")
     ARRAYS: tuple[str, ...] = ("t", "eta", "nu", "eta_d", "nu_d", "z1", "z2", "alpha", "tau", "tau_sat")
 
     def __init__(self, scenario: Scenario, raw: Mapping[str, Any], wall_time_s: float) -> None:
@@ -225,11 +233,26 @@ class Run:
                 setattr(self, name, np.asarray(arrays[name], dtype=np.float64))
             else:
                 setattr(self, name, np.full(len(self.t), np.nan))
+        #: Names of the ``actuators`` columns (empty without actuators).
+        self.actuator_labels: tuple[str, ...] = tuple(raw.get("actuator_labels", ()))
+        self.actuators: FloatArray = (
+            np.asarray(arrays["actuators"], dtype=np.float64)
+            if arrays is not None and "actuators" in arrays
+            else np.empty((len(self.t), 0))
+        )
         wp = raw.get("waypoints")
         self.waypoints_reached: tuple[float | None, ...] = (
             tuple(None if t is None or math.isnan(t) else float(t) for t in wp["reached"]) if wp is not None else ()
         )
         self.waypoints_finished: float | None = None if wp is None or wp["finished"] is None else float(wp["finished"])
+
+    def actuator(self, label: str) -> FloatArray:
+        """One actuator column by its label, e.g. ``"propellers[0].n"`` or
+        ``"rudders[1].delta_command"`` (see ``actuator_labels``)."""
+        if label not in self.actuator_labels:
+            known = ", ".join(self.actuator_labels) or "none: the scenario has no [actuators]"
+            raise bad("label", label, f"unknown actuator column (known: {known})")
+        return self.actuators[:, self.actuator_labels.index(label)]
 
     def __len__(self) -> int:
         return len(self.t)
@@ -346,6 +369,8 @@ class Run:
         if self.waypoints_reached:
             cols["cross_track"] = self.cross_track
             cols["along_track"] = self.along_track
+        for j, name in enumerate(self.actuator_labels):
+            cols[f"actuators.{name}"] = self.actuators[:, j]
         return cols
 
     def units(self) -> dict[str, str]:
@@ -358,6 +383,8 @@ class Run:
             out[c] = "1"
         if self.waypoints_reached:
             out.update(cross_track="m", along_track="m")
+        for name in self.actuator_labels:
+            out[f"actuators.{name}"] = _actuator_unit(name)
         return out
 
     def flat_metrics(self) -> dict[str, float]:
@@ -406,6 +433,7 @@ class Run:
             "metrics": self._raw_metrics,
             "final_xc": self._final_xc,
             "user_controller": self.user_controller,
+            **({"actuator_labels": list(self.actuator_labels)} if self.actuator_labels else {}),
             **(
                 {"waypoints": {"reached": list(self.waypoints_reached), "finished": self.waypoints_finished}}
                 if self.waypoints_reached
@@ -419,6 +447,8 @@ class Run:
         if self.waypoints_reached:
             arrays["cross_track"] = self.cross_track
             arrays["along_track"] = self.along_track
+        if self.actuator_labels:
+            arrays["actuators"] = self.actuators
         return arrays
 
     def save(self, path: str | os.PathLike[str]) -> None:
@@ -469,6 +499,7 @@ class Run:
         meaning.update(
             cross_track="cross-track error of waypoint guidance", along_track="along-track error (vessel - target)"
         )
+        meaning.update({f"actuators.{n}": f"actuator {n}" for n in self.actuator_labels})
         units = self.units()
         # The table and its two sidecars are written all or nothing: a failure leaves none of them.
         with atomic_write_all([f"{stem}.scenario.toml", f"{stem}.columns.csv", p], "w") as (toml_fh, cols_fh, fh):
@@ -502,6 +533,8 @@ class Run:
             metrics=self.flat_metrics(),
             versions=versions(),
         )
+        if self.actuator_labels:
+            content["actuator_labels"] = np.array(self.actuator_labels, dtype=object)
         with atomic_write(p, "wb") as fh:
             sio.savemat(fh, content, oned_as="column", do_compression=True)
 
@@ -514,7 +547,7 @@ class Run:
         missing or of the wrong type, an array whose length disagrees with ``t``) raises
         :class:`~usvdyn.RunFileError` naming the file and what is wrong; nothing is reshaped to fit."""
         p = os.fspath(path)
-        meta, arrays = _read_run_file(p, cls.ARRAYS, cls.PATH_ARRAYS)
+        meta, arrays = _read_run_file(p, cls.ARRAYS, cls.OPTIONAL_ARRAYS)
         try:
             return cls._from_file(p, meta, arrays)
         except RunFileError:
@@ -537,8 +570,12 @@ class Run:
         if n < 0:
             raise _bad_file(p, f"array `t` must be one-dimensional, got shape {arrays['t'].shape}")
         k = len(meta["final_xc"])
+        labels = meta.get("actuator_labels", [])
+        if not (isinstance(labels, list) and all(isinstance(x, str) for x in labels)):
+            raise _bad_file(p, f"key `actuator_labels` = {short(labels)} must be a list of strings")
+        shapes = {"t": (n,), "controller_state": (n, k), "actuators": (n, len(labels))}
         for name, a in list(arrays.items()):
-            want = {"t": (n,), "controller_state": (n, k), **dict.fromkeys(cls.PATH_ARRAYS, (n,))}.get(name, (n, 3))
+            want = {**shapes, **dict.fromkeys(cls.PATH_ARRAYS, (n,))}.get(name, (n, 3))
             if n == 0 and a.size == 0:  # an unrecorded run: JSON keeps no shape for empty arrays
                 a = a.reshape(want)
             elif a.shape != want:
@@ -555,6 +592,7 @@ class Run:
             "final_xc": meta["final_xc"],
             "arrays": arrays if meta["recorded"] else None,
             "waypoints": meta.get("waypoints"),
+            "actuator_labels": labels,
         }
         run = cls(scenario, raw, meta["wall_time_s"])
         run.saved_with = dict(meta["versions"])
@@ -689,6 +727,14 @@ SIGNALS: dict[str, tuple[tuple[str, str, str], tuple[str, str, str]]] = {
 
 FORMAT = "usvdyn.run"
 FORMAT_VERSION = 1
+
+
+def _actuator_unit(label: str) -> str:
+    if label.endswith("_saturated"):
+        return "1"
+    if label.startswith("tau_alloc"):
+        return "N m" if label.endswith("[2]") else "N"
+    return "rad" if ".delta" in label else "rev/s"
 
 
 def column(array: str, i: int) -> str:
