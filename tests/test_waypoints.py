@@ -151,11 +151,37 @@ def test_sweep_over_guidance_fields() -> None:
 def test_figures(tmp_path: Path) -> None:
     run = usvdyn.simulate(survey(duration=60.0))
     fig = plot.path(run)
-    circles = [p for p in fig.axes[0].patches if type(p).__name__ == "Circle"]
-    assert len(circles) == 6
+    assert acceptance_circles(fig.axes[0]) == 6
+    assert sorted(t.get_text() for t in fig.axes[0].texts) == [str(i) for i in range(6)]
     assert plot.cross_track(run).axes[0].get_ylabel().startswith("$e$ (m)")
     written = plot.save_all(run, tmp_path)
     assert os.path.basename(written[-1]) == "cross_track.png"
+
+
+def acceptance_circles(ax: object) -> int:
+    """How many acceptance circles the path figure drew (one collection per reached state)."""
+    from matplotlib.collections import EllipseCollection
+
+    return sum(len(c.get_offsets()) for c in ax.collections if isinstance(c, EllipseCollection))  # type: ignore[attr-defined]
+
+
+def test_path_figure_of_a_long_survey_draws_every_circle_and_a_few_labels() -> None:
+    # 2000 waypoints: one circle each, in collections (not 2000 patches), and at most 25 labels.
+    pts = [(20.0 * (i // 2), 5.0 * (((i + 1) // 2) % 2)) for i in range(2000)]
+    run = usvdyn.simulate(survey(reference=usvdyn.WaypointsReference(points=pts), duration=2.0))
+    ax = plot.path(run).axes[0]
+    assert acceptance_circles(ax) == 2000
+    assert not [p for p in ax.patches if type(p).__name__ == "Circle"]
+    labels = [int(t.get_text()) for t in ax.texts if t.get_text().isdigit()]
+    assert len(labels) == 25 and labels[0] == 0 and labels[-1] == 1999
+
+
+def test_too_many_waypoints_are_refused_before_each_point_is_checked() -> None:
+    n = usvdyn._core.MAX_WAYPOINTS + 1
+    pts: list[object] = [(float(i), 0.0) for i in range(n)]
+    pts[7] = ("not", "a point")  # would be the error if the points were checked one by one first
+    with pytest.raises(usvdyn.InvalidParameterError, match=r"reference\.points.*at most 100000 waypoints"):
+        usvdyn.WaypointsReference(points=pts)  # type: ignore[arg-type]
 
 
 # ------------------------------------------------------------------------------- heading error

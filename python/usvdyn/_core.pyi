@@ -11,6 +11,7 @@ _F = npt.NDArray[np.float64]
 __all__ = [
     "MAX_BATCH_RECORD_BYTES",
     "MAX_THREADS",
+    "MAX_WAYPOINTS",
     "VERSION",
     "Plant",
     "PlantBatch",
@@ -38,6 +39,7 @@ __all__ = [
 VERSION: str
 MAX_THREADS: int
 MAX_BATCH_RECORD_BYTES: int
+MAX_WAYPOINTS: int
 
 def simulate(spec: Any, record: bool = True) -> dict[str, Any]: ...
 def simulate_many(

@@ -258,10 +258,12 @@ def path(run: Run, hulls: int = 8) -> Figure:
     return fig
 
 
+#: Waypoint labels drawn at most (the first, the last and evenly spaced ones between).
+_MAX_WAYPOINT_LABELS = 25
+
+
 def _waypoints(ax: Axes, run: Run) -> None:
     """The polyline, its waypoints and their acceptance circles (filled once reached), north up."""
-    from matplotlib.patches import Circle
-
     from .scenario import WaypointsReference
 
     ref = run.scenario.reference
@@ -270,19 +272,35 @@ def _waypoints(ax: Axes, run: Run) -> None:
     pts = np.asarray(ref.points)
     ax.plot(pts[:, 1], pts[:, 0], "-", color="0.55", lw=0.9, zorder=1, label="path (waypoints)")
     reached = run.waypoints_reached or (None,) * len(pts)
-    for i, (p, t) in enumerate(zip(pts, reached, strict=True)):
-        hit = t is not None
-        ax.add_patch(
-            Circle(
-                (float(p[1]), float(p[0])),
-                ref.acceptance_radius,
-                facecolor="tab:green" if hit else "none",
-                alpha=0.25 if hit else 1.0,
-                edgecolor="tab:green" if hit else "tab:red",
-                lw=0.9,
-                zorder=1,
+    hit = np.array([t is not None for t in reached], dtype=bool)
+    # One collection of circles (not a patch per waypoint), so a survey of thousands of waypoints
+    # draws in about the time of a short one; at most _MAX_WAYPOINT_LABELS labels, evenly spread.
+    from matplotlib.collections import EllipseCollection
+
+    d = 2.0 * ref.acceptance_radius
+    for mask, face, alpha, edge in ((hit, "tab:green", 0.25, "tab:green"), (~hit, "none", 1.0, "tab:red")):
+        if mask.any():
+            ax.add_collection(
+                EllipseCollection(
+                    d,
+                    d,
+                    0.0,
+                    units="xy",
+                    offsets=pts[mask][:, ::-1],
+                    offset_transform=ax.transData,
+                    facecolors=face,
+                    edgecolors=edge,
+                    alpha=alpha,
+                    linewidths=0.9,
+                    zorder=1,
+                )
             )
-        )
+    n = len(pts)
+    shown = (
+        range(n) if n <= _MAX_WAYPOINT_LABELS else np.unique(np.linspace(0, n - 1, _MAX_WAYPOINT_LABELS).astype(int))
+    )
+    for i in shown:
+        p = pts[i]
         ax.annotate(str(i), (float(p[1]), float(p[0])), fontsize=7, ha="center", va="center", zorder=3)
     label = f"acceptance circle R = {ref.acceptance_radius:g} m (filled: reached)"
     ax.plot([], [], "o", mfc="tab:green", mec="tab:green", alpha=0.4, label=label)

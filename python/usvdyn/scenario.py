@@ -352,6 +352,8 @@ class WaypointsReference(Section):
             raise bad(path, pts, "must be a list of [x, y] points") from None
         if len(items) < 2:
             raise bad(path, items, f"needs at least two waypoints, got {len(items)}")
+        if len(items) > _core.MAX_WAYPOINTS:  # the core's limit, before checking point by point
+            raise bad(path, f"{len(items)} points", f"at most {_core.MAX_WAYPOINTS} waypoints")
         clean = tuple(_pair(as_vec(f"{path}[{i}]", p, 2)) for i, p in enumerate(items))
         for i in range(1, len(clean)):
             if clean[i] == clean[i - 1]:

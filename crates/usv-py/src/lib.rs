@@ -547,4 +547,8 @@ mod _core {
     /// Largest total recording memory of a recorded batch (bytes).
     #[pymodule_export]
     const MAX_BATCH_RECORD_BYTES: u64 = usv_dyn::batch::MAX_BATCH_RECORD_BYTES;
+
+    /// Most waypoints of a waypoint reference.
+    #[pymodule_export]
+    const MAX_WAYPOINTS: usize = usv_dyn::guidance::path::MAX_WAYPOINTS;
 }
