@@ -542,3 +542,15 @@ def test_an_unknown_vessel_key_does_not_hide_bad_values() -> None:
     d["vessel"] = {**d["vessel"], "zz_unknown": 1, "preset": "nope", "m": "heavy"}
     fields = _problems(lambda: usvdyn.Scenario.from_dict(d))
     assert {"vessel.zz_unknown", "vessel.preset", "vessel.m"} <= set(fields), fields
+
+
+# --------------------------------------------- class 4: batch limits against the memory they take
+def test_a_plant_batch_too_large_for_memory_is_refused_before_it_is_built() -> None:
+    # A vessel holds its disturbance: with a sea about 9 kB, so 600 000 vessels need ~5.6 GB,
+    # which the count limit (10 million) alone would let through to the allocator.
+    sea = usvdyn.SeaDisturbance(waves=usvdyn.Waves(seed=1))
+    with pytest.raises(usvdyn.ResourceLimitError, match=r"memory in bytes of 600000 vessels \(`n`; (\d+) bytes") as e:
+        usvdyn.PlantBatch(600_000, disturbance=sea)
+    assert e.value.needed > e.value.limit
+    per = int(str(e.value).split("; ")[1].split(" bytes")[0])
+    assert per > 8 * 4 * 256  # the waves' four arrays of 256 components are counted

@@ -10,6 +10,31 @@ use crate::disturbance::Disturbance;
 use crate::error::{check, Result, UsvError};
 use crate::plant::{Plant, PlantSnapshot};
 
+/// Most memory the vessels of one batch may take, in bytes. The count of vessels alone does not
+/// bound it: a vessel holds its disturbance inline, kilobytes with a sea.
+pub const MAX_BATCH_BYTES: u64 = 4 << 30;
+
+/// Bytes one vessel of a [`PlantBatch<D>`] takes inline (the plant and its saved snapshot); add
+/// what its disturbance holds on the heap ([`crate::disturbance::AnyDisturbance::heap_bytes`]).
+pub fn bytes_per_vessel<D>() -> usize {
+    std::mem::size_of::<Plant<D>>() + std::mem::size_of::<PlantSnapshot>()
+}
+
+/// Refuse `n` vessels of `per_vessel` bytes each over [`MAX_BATCH_BYTES`], before anything is
+/// allocated (a batch too large for memory would otherwise abort the process in the allocator).
+/// `what` names the argument that sets `n`.
+pub fn check_batch_memory(what: &str, n: usize, per_vessel: usize) -> Result<()> {
+    let needed = (n as u64).saturating_mul(per_vessel as u64);
+    if needed > MAX_BATCH_BYTES {
+        return Err(UsvError::ResourceLimit {
+            what: format!("memory in bytes of {n} vessels (`{what}`; {per_vessel} bytes each)"),
+            needed,
+            limit: MAX_BATCH_BYTES,
+        });
+    }
+    Ok(())
+}
+
 /// `n` plants with their own states, times and disturbances.
 #[derive(Debug, Clone)]
 pub struct PlantBatch<D> {

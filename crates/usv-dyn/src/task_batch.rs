@@ -195,6 +195,12 @@ impl TaskBatch {
         if n == 0 {
             return Err(UsvError::invalid("num_envs", 0, "must be >= 1"));
         }
+        let per_env = crate::plant_batch::bytes_per_vessel::<AnyDisturbance>()
+            + spec.disturbance.build()?.heap_bytes()
+            + std::mem::size_of::<Episode>()
+            + std::mem::size_of::<Option<(PlantSnapshot, EndReason)>>()
+            + std::mem::size_of::<Vector3<f64>>();
+        crate::plant_batch::check_batch_memory("num_envs", n, per_env)?;
         check::positive("control_dt", opts.control_dt)?;
         check::positive("dt", spec.dt)?;
         let substeps = (opts.control_dt / spec.dt * (1.0 - 1e-12)).ceil().max(1.0);

@@ -265,6 +265,13 @@ impl PlantBatch {
         if seeds.is_empty() {
             return Err(invalid(py, "n", "0", "a batch needs at least one vessel"));
         }
+        let heap = model_of(py, &spec, seeds[0])?.disturbance.heap_bytes();
+        usv_dyn::plant_batch::check_batch_memory(
+            "n",
+            seeds.len(),
+            usv_dyn::plant_batch::bytes_per_vessel::<usv_dyn::disturbance::AnyDisturbance>() + heap,
+        )
+        .map_err(|e| usv_error_to_py(py, e))?;
         let mut plants = Vec::with_capacity(seeds.len());
         for s in &seeds {
             let model = model_of(py, &spec, *s)?;

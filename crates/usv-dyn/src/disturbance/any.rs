@@ -24,6 +24,17 @@ pub enum AnyDisturbance {
     Sea(Box<SeaDisturbance>),
 }
 
+impl AnyDisturbance {
+    /// Bytes this disturbance holds on the heap, beyond `size_of::<AnyDisturbance>()` (the boxed
+    /// sea; nothing for the others).
+    pub fn heap_bytes(&self) -> usize {
+        match self {
+            AnyDisturbance::Sea(_) => std::mem::size_of::<SeaDisturbance>(),
+            _ => 0,
+        }
+    }
+}
+
 impl Disturbance for AnyDisturbance {
     #[inline]
     fn force(&mut self, t: f64, eta: &Vector3<f64>, nu: &Vector3<f64>) -> Vector3<f64> {

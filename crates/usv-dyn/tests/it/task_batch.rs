@@ -264,3 +264,31 @@ fn bad_input_is_refused_with_nothing_changed() {
         assert!(e.to_string().contains(field), "{e}");
     }
 }
+
+/// A batch whose vessels would not fit in memory is refused before anything is allocated, with
+/// the argument named (a vessel holds its disturbance inline: kilobytes with a sea), for the
+/// task batch and the plant batch alike.
+#[test]
+fn a_batch_too_large_for_memory_is_refused_up_front() {
+    use usv_dyn::disturbance::AnyDisturbance;
+    use usv_dyn::error::UsvError;
+    use usv_dyn::plant_batch::{bytes_per_vessel, check_batch_memory, MAX_BATCH_BYTES};
+    let per = bytes_per_vessel::<AnyDisturbance>();
+    let n = (MAX_BATCH_BYTES / per as u64) as usize + 1;
+    let task = TrackingTask::new(Vector3::new(4.0, 4.0, 2.5), Vector3::new(4.6, 0.57, 0.14), 0.1, 0.0).unwrap();
+    match TaskBatch::new(&skjetne(), n, task, options(Autoreset::NextStep, true)) {
+        Err(UsvError::ResourceLimit { what, needed, limit }) => {
+            assert!(what.contains("`num_envs`"), "{what}");
+            assert!(needed > limit && limit == MAX_BATCH_BYTES);
+        }
+        other => panic!("expected a resource limit, got {:?}", other.map(|_| ())),
+    }
+    assert!(check_batch_memory("n", n - 1, per).is_ok());
+    let e = check_batch_memory("n", n, per).unwrap_err().to_string();
+    assert!(e.contains("`n`") && e.contains(&format!("{n} vessels")), "{e}");
+    // The Python PlantBatch's own cap (10 million vessels) is above what memory allows.
+    assert!(
+        check_batch_memory("n", 10_000_000, per).is_err(),
+        "{per} bytes per vessel"
+    );
+}
