@@ -453,15 +453,9 @@ fn allocate<'py>(
     Ok(d)
 }
 
-/// `VesselParams::dissipativity` on a box of velocities (a grid check).
-#[pyfunction]
-fn dissipativity<'py>(
-    py: Python<'py>,
-    params: &Bound<'py, PyAny>,
-    half_width: [f64; 3],
-    n: usize,
-) -> PyResult<Bound<'py, PyDict>> {
-    let p: VesselParams = pythonize::depythonize(params).map_err(|e| {
+/// The vessel coefficients of a Python mapping (`Vessel.to_dict()`), not yet validated.
+fn vessel_params_of(py: Python<'_>, params: &Bound<'_, PyAny>) -> PyResult<VesselParams> {
+    pythonize::depythonize(params).map_err(|e| {
         py_error(
             py,
             "InvalidParameterError",
@@ -472,7 +466,18 @@ fn dissipativity<'py>(
                 e.to_string(),
             ),
         )
-    })?;
+    })
+}
+
+/// `VesselParams::dissipativity` on a box of velocities (a grid check).
+#[pyfunction]
+fn dissipativity<'py>(
+    py: Python<'py>,
+    params: &Bound<'py, PyAny>,
+    half_width: [f64; 3],
+    n: usize,
+) -> PyResult<Bound<'py, PyDict>> {
+    let p = vessel_params_of(py, params)?;
     p.validate("vessel.").map_err(|e| usv_error_to_py(py, e))?;
     let r = p
         .dissipativity(&half_width.into(), n)

@@ -9,23 +9,12 @@ use pyo3::prelude::*;
 use pyo3::types::PyDict;
 use usv_dyn::controller::mpc::discrete_step;
 use usv_dyn::plant::{rates, rates_jacobian};
-use usv_dyn::vessel::{CoriolisForm, Vessel, VesselParams};
+use usv_dyn::vessel::{CoriolisForm, Vessel};
 
-use crate::{py_error, usv_error_to_py};
+use crate::{py_error, usv_error_to_py, vessel_params_of};
 
 fn vessel_of(py: Python<'_>, params: &Bound<'_, PyAny>, coriolis: &str) -> PyResult<Vessel> {
-    let p: VesselParams = pythonize::depythonize(params).map_err(|e| {
-        py_error(
-            py,
-            "InvalidParameterError",
-            (
-                format!("invalid vessel: {e}"),
-                "vessel".to_string(),
-                "".to_string(),
-                e.to_string(),
-            ),
-        )
-    })?;
+    let p = vessel_params_of(py, params)?;
     let form = match coriolis {
         "skew_symmetric" => CoriolisForm::SkewSymmetric,
         "printed" => CoriolisForm::Printed,
