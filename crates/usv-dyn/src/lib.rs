@@ -82,6 +82,7 @@ pub mod disturbance;
 pub mod error;
 pub mod guidance;
 pub mod integrator;
+pub mod path_task;
 pub mod plant;
 pub mod plant_batch;
 pub(crate) mod plant_lanes;

@@ -4,7 +4,7 @@
 //! Python package are built on it.
 //!
 //! ```text
-//! tau = clip(a, -1, 1) * tau_max                                   action a in [-1, 1]^3
+//! tau_i = clip(a_i, -1, 1) * (hi_i if a_i >= 0 else -lo_i)         action a in [-1, 1]^3, box [lo, hi]
 //! z1  = [x - x_d, y - y_d, wrap(psi - psi_d)]                      wrap into (-pi, pi]
 //! obs = [ (J^T z1)[0..2], z1[2],  nu - J^T x_d',  J^T x_d' ]       9 numbers, body frame, J = J(psi)
 //! e   = mean(min((z1 / b1)^2, 1))                                tracking error, in [0, 1]
@@ -12,6 +12,11 @@
 //! reward = -penalty                                                 on a step that terminates
 //! outside = any |z1_i| >= b1_i                                      (terminates when asked)
 //! ```
+//!
+//! The force box `[lo, hi]` (`lo_i < 0 < hi_i`) may be asymmetric, as a real vessel's envelope is
+//! (CyberShip II pushes harder ahead than astern); the map is linear on each side of `a_i = 0`,
+//! so the zero action is the zero force and `a_i = -1, 1` are the box's faces. A symmetric box
+//! is `lo = -tau_max`, `hi = tau_max` ([`TrackingTask::new`]).
 //!
 //! Every step that does not end the episode earns at least 0 and a terminating step at most 0,
 //! so no episode that ends early returns more than staying on (however badly) would: the
@@ -35,7 +40,8 @@ pub fn wrap_angle(a: f64) -> f64 {
 /// The task's constants.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct TrackingTask {
-    tau_max: Vector3<f64>,
+    lo: Vector3<f64>,
+    hi: Vector3<f64>,
     b1: Vector3<f64>,
     action_cost: f64,
     penalty: f64,
@@ -53,20 +59,46 @@ impl TrackingTask {
         }
         check::non_negative("termination_penalty", penalty)?;
         Ok(TrackingTask {
-            tau_max,
+            lo: -tau_max,
+            hi: tau_max,
             b1,
             action_cost,
             penalty,
         })
     }
 
-    /// `tau = clip(a, -1, 1) tau_max`; a non-finite action is refused, naming its component.
+    /// The same task with the force box `[lo, hi]` (module docs): finite, `lo_i < 0 < hi_i`.
+    /// Errors name `force_box.lo[i]` / `force_box.hi[i]`.
+    pub fn with_force_box(self, lo: Vector3<f64>, hi: Vector3<f64>) -> Result<Self> {
+        for i in 0..3 {
+            check::finite(&format!("force_box.lo[{i}]"), lo[i])?;
+            check::finite(&format!("force_box.hi[{i}]"), hi[i])?;
+            if lo[i] >= 0.0 {
+                return Err(UsvError::invalid(format!("force_box.lo[{i}]"), lo[i], "must be < 0"));
+            }
+            if hi[i] <= 0.0 {
+                return Err(UsvError::invalid(format!("force_box.hi[{i}]"), hi[i], "must be > 0"));
+            }
+        }
+        Ok(TrackingTask { lo, hi, ..self })
+    }
+
+    /// The force box `(lo, hi)`.
+    pub fn force_box(&self) -> (Vector3<f64>, Vector3<f64>) {
+        (self.lo, self.hi)
+    }
+
+    /// `tau_i = clip(a_i, -1, 1) (hi_i if a_i >= 0 else -lo_i)`; a non-finite action is refused,
+    /// naming its component.
     #[inline]
     pub fn force(&self, a: &Vector3<f64>) -> Result<Vector3<f64>> {
         if let Some(i) = a.iter().position(|v| !v.is_finite()) {
             return Err(UsvError::invalid(format!("action[{i}]"), a[i], "must be finite"));
         }
-        Ok(a.map(|v| v.clamp(-1.0, 1.0)).component_mul(&self.tau_max))
+        Ok(Vector3::from_fn(|i, _| {
+            let v = a[i].clamp(-1.0, 1.0);
+            v * if v >= 0.0 { self.hi[i] } else { -self.lo[i] }
+        }))
     }
 
     /// Observation and `z1` at the plant state `x = [eta, nu]` against the reference `rf`.
@@ -85,11 +117,18 @@ impl TrackingTask {
     /// `z1`, and whether `z1` is outside the set `|z1_i| < b1_i`.
     #[inline]
     pub fn reward(&self, z1: &Vector3<f64>, a: &Vector3<f64>) -> (f64, bool) {
-        let a = a.map(|v| v.clamp(-1.0, 1.0));
-        let e = z1.component_div(&self.b1).map(|v| (v * v).min(1.0)).sum() / 3.0;
+        let q = z1.component_div(&self.b1);
         let outside = (0..3).any(|i| z1[i].abs() >= self.b1[i]);
-        let r = 1.0 - (1.0 - self.action_cost) * e - self.action_cost * (a.norm_squared() / 3.0);
-        (r, outside)
+        (self.shaped(q.as_slice(), a), outside)
+    }
+
+    /// `1 - (1 - c_a) mean(min(q^2, 1)) - c_a mean(clip(a)^2)`, in `[0, 1]`, for errors `q`
+    /// already divided by their bounds (the reward of every task of [`crate::task_batch`]).
+    #[inline]
+    pub fn shaped(&self, q: &[f64], a: &Vector3<f64>) -> f64 {
+        let a = a.map(|v| v.clamp(-1.0, 1.0));
+        let e = q.iter().map(|v| (v * v).min(1.0)).sum::<f64>() / q.len() as f64;
+        1.0 - (1.0 - self.action_cost) * e - self.action_cost * (a.norm_squared() / 3.0)
     }
 
     /// The reward of a step that ends the episode by termination: `-termination_penalty` (<= 0).

@@ -1,6 +1,8 @@
-//! Many episodes of the tracking task ([`crate::task`]) stepped together, with the bookkeeping a
-//! vectorised RL environment needs: the decision period, the ends of episodes and the resets.
-//! The Python package's `usvdyn.gym` and `usvdyn.sb3` environments are thin layers over it.
+//! Many episodes of a task stepped together, with the bookkeeping a vectorised RL environment
+//! needs: the decision period, the ends of episodes and the resets. The task is a [`Goal`]:
+//! tracking the scenario's time reference ([`crate::task`]) or following its waypoint path
+//! ([`crate::path_task`]). The Python package's `usvdyn.gym` and `usvdyn.sb3` environments are
+//! thin layers over it.
 //!
 //! One [`TaskBatch::step`] holds each sub-environment's action for the decision period
 //! `control_dt` while its [`Plant`] integrates `substeps` RK4 steps of `control_dt / substeps`
@@ -19,24 +21,34 @@
 //! A finished sub-environment is reset in this crate (autoreset): at the next step, whose action
 //! it ignores ([`Autoreset::NextStep`], gymnasium's default), or in the same step, its last
 //! observation kept aside ([`Autoreset::SameStep`]). So the batch never fails for a state it
-//! reached; only bad input (a non-finite action) is refused.
+//! reached; only bad input (a non-finite action, a row count that is not `n`, a step before the
+//! first reset) is refused, and a refused call changes nothing: every check, and every draw of
+//! a new episode (pending [`Autoreset::NextStep`] resets, the sub-environments of
+//! [`TaskBatch::reset_many`]), is made before the first sub-environment is touched. The
+//! [`Autoreset::SameStep`] resets, made after the substeps, cannot fail: [`TaskBatch::new`]
+//! refuses the settings under which a draw could (`init_noise` above [`MAX_INIT_NOISE`], a
+//! current to randomise in a disturbance that has none).
 //!
 //! Resets draw from counter-based random numbers ([`crate::random`]): episode `e` of the
 //! sub-environment seeded `s` starts at `x0 + init_noise * N(0, 1)` with the normals
 //! `counter_normal(s, INIT, 6 e + j)`, and its disturbance seed offset is
 //! `counter_u64(s, DISTURBANCE, e)`. With `vessel_spread = x > 0` every coefficient of the
 //! vessel is multiplied by its own factor `1 + x (2 u - 1)`, `u = counter_uniform(s, VESSEL,
-//! 32 e + k)` (`N_dv` kept equal to `Y_dr`, as `M` must be symmetric). An episode depends on
-//! `(s, e)` only, not on the batch.
+//! 32 e + k)` (`N_dv` kept equal to `Y_dr`, as `M` must be symmetric). With a current range
+//! ([`CurrentRange`]) the episode's earth-frame current is `V (cos beta, sin beta)`,
+//! `V = V_lo + (V_hi - V_lo) counter_uniform(s, CURRENT, 2 e)`, `beta = beta_lo + (beta_hi -
+//! beta_lo) counter_uniform(s, CURRENT, 2 e + 1)` (the scenario's slow variation, amplitude and
+//! period, kept). An episode depends on `(s, e)` only, not on the batch.
 
 use nalgebra::{Vector3, Vector6};
 
 use crate::disturbance::AnyDisturbance;
 use crate::error::{check, Result, UsvError};
+use crate::path_task::PathTask;
 use crate::plant::{Plant, PlantSnapshot, MAX_T};
 use crate::random::{counter_normal, counter_u64, counter_uniform};
 use crate::reference::{AnyReference, Reference as _};
-use crate::spec::{DisturbanceSpec, ScenarioSpec};
+use crate::spec::{CurrentSpec, DisturbanceSpec, ReferenceSpec, ScenarioSpec};
 use crate::task::{TrackingTask, OBS_DIM};
 use crate::vessel::{Vessel, VesselParams};
 
@@ -56,8 +68,46 @@ const STREAM_INIT: u64 = 0x1;
 const STREAM_DISTURBANCE: u64 = 0x2;
 /// Random stream of the vessel coefficients' factors.
 const STREAM_VESSEL: u64 = 0x3;
+/// Random stream of the current's speed and direction.
+const STREAM_CURRENT: u64 = 0x4;
 /// Largest `vessel_spread`.
 pub const MAX_VESSEL_SPREAD: f64 = 0.5;
+/// Largest standard deviation of the initial-state noise (m, rad, m/s, rad/s): a counter
+/// normal is at most 8.6 in magnitude, so every start stays finite (and a start this far off
+/// ends its episode as diverged at once).
+pub const MAX_INIT_NOISE: f64 = 1.0e6;
+/// Largest current speed (m/s) of a [`CurrentRange`].
+pub const MAX_CURRENT_SPEED: f64 = 100.0;
+
+/// What the episodes aim at.
+#[derive(Debug, Clone)]
+pub enum Goal {
+    /// Track the scenario's time reference: the observation and reward of [`TrackingTask`].
+    Reference(AnyReference),
+    /// Follow the scenario's waypoint path: the observation and reward of [`PathTask`].
+    Path(PathTask),
+}
+
+impl Goal {
+    /// The goal `spec`'s `[reference]` section gives: [`Goal::Path`] (with the cross-track bound
+    /// `cross_track_limit`, m) for waypoints, [`Goal::Reference`] for a time reference.
+    pub fn of(spec: &ScenarioSpec, cross_track_limit: f64) -> Result<Self> {
+        match &spec.reference {
+            ReferenceSpec::Waypoints(w) => Ok(Goal::Path(PathTask::new(&w.build()?, cross_track_limit)?)),
+            _ => Ok(Goal::Reference(spec.reference()?)),
+        }
+    }
+}
+
+/// Ranges the current of each episode is drawn from, uniformly (module docs).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct CurrentRange {
+    /// `[V_lo, V_hi]` (m/s), `0 <= V_lo <= V_hi <= MAX_CURRENT_SPEED`.
+    pub speed: [f64; 2],
+    /// `[beta_lo, beta_hi]` (rad, earth frame, the direction the current flows towards),
+    /// finite, `beta_lo <= beta_hi`.
+    pub direction: [f64; 2],
+}
 
 /// When a finished sub-environment is reset (gymnasium's `AutoresetMode`).
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -101,6 +151,9 @@ pub struct EpisodeOptions {
     /// Relative spread `x` in `[0, MAX_VESSEL_SPREAD]` of each vessel coefficient per episode
     /// (domain randomisation; 0: the scenario's vessel every episode).
     pub vessel_spread: f64,
+    /// Draw each episode's current from these ranges (domain randomisation; `None`: the
+    /// scenario's current every episode).
+    pub current: Option<CurrentRange>,
     /// When finished sub-environments are reset.
     pub autoreset: Autoreset,
 }
@@ -115,6 +168,15 @@ struct Episode {
     /// Finished, to be reset at the next step ([`Autoreset::NextStep`]).
     pending: bool,
     ready: bool,
+    /// The active segment ([`Goal::Path`]).
+    segment: usize,
+}
+
+/// A new episode of one sub-environment, drawn before anything is changed.
+#[derive(Debug)]
+struct Start {
+    plant: Plant<AnyDisturbance>,
+    episode: Episode,
 }
 
 /// What one sub-environment's step gave: written into the caller's buffers.
@@ -173,7 +235,7 @@ impl StepBuffers<'_> {
 #[derive(Debug, Clone)]
 pub struct TaskBatch {
     task: TrackingTask,
-    reference: AnyReference,
+    goal: Goal,
     disturbance: DisturbanceSpec,
     vessel: Vessel,
     opts: EpisodeOptions,
@@ -189,9 +251,9 @@ pub struct TaskBatch {
 }
 
 impl TaskBatch {
-    /// `n` sub-environments on `spec`'s plant and time reference, with the task `task`; each
-    /// needs a [`TaskBatch::reset`] before its first step.
-    pub fn new(spec: &ScenarioSpec, n: usize, task: TrackingTask, opts: EpisodeOptions) -> Result<Self> {
+    /// `n` sub-environments on `spec`'s plant with the action map and reward of `task`,
+    /// towards `goal`; each needs a [`TaskBatch::reset`] before its first step.
+    pub fn new(spec: &ScenarioSpec, n: usize, task: TrackingTask, goal: Goal, opts: EpisodeOptions) -> Result<Self> {
         if n == 0 {
             return Err(UsvError::invalid("num_envs", 0, "must be >= 1"));
         }
@@ -225,7 +287,17 @@ impl TaskBatch {
             ));
         }
         for j in 0..6 {
-            check::non_negative(&format!("init_noise[{j}]"), opts.init_noise[j])?;
+            let name = format!("init_noise[{j}]");
+            if check::non_negative(&name, opts.init_noise[j])? > MAX_INIT_NOISE {
+                return Err(UsvError::invalid(
+                    name,
+                    opts.init_noise[j],
+                    format!("must not exceed {MAX_INIT_NOISE:e}"),
+                ));
+            }
+        }
+        if let Some(c) = opts.current {
+            check_current(&c, &spec.disturbance)?;
         }
         check::positive3("nu_limit", &opts.nu_limit)?;
         check::non_negative("randomize_vessel", opts.vessel_spread)?;
@@ -236,14 +308,13 @@ impl TaskBatch {
                 format!("must be in [0, {MAX_VESSEL_SPREAD}]"),
             ));
         }
-        let reference = spec.reference()?;
         let model = spec.plant_model(0)?;
         let vessel = model.vessel;
         let (eta, nu) = (Vector3::from(spec.initial.eta), Vector3::from(spec.initial.nu));
         let plant = Plant::new(model, eta, nu, 0.0)?;
         Ok(TaskBatch {
             task,
-            reference,
+            goal,
             disturbance: spec.disturbance,
             vessel,
             opts,
@@ -288,59 +359,126 @@ impl TaskBatch {
     }
 
     /// Start a new episode of sub-environment `i` (`i < len()`): with `seed`, its stream is
-    /// restarted at `seed` (episode 0); without, it draws its next episode.
+    /// restarted at `seed` (episode 0); without, it draws its next episode. Refused with
+    /// nothing changed.
     pub fn reset(&mut self, i: usize, seed: Option<u64>) -> Result<()> {
         let n = self.plants.len();
         if i >= n {
             return Err(UsvError::invalid("index", i, format!("must be < num_envs = {n}")));
         }
-        let ep = &mut self.episodes[i];
-        if let Some(s) = seed {
-            (ep.seed, ep.count) = (s, 0);
+        let start = self.draw(i, seed)?;
+        self.begin(i, start);
+        Ok(())
+    }
+
+    /// Reset every sub-environment `i` with `mask[i]`, with `seeds[i]` as [`TaskBatch::reset`];
+    /// all or nothing: every new episode is drawn before the first is started.
+    pub fn reset_many(&mut self, mask: &[bool], seeds: &[Option<u64>]) -> Result<()> {
+        let n = self.plants.len();
+        if mask.len() != n || seeds.len() != n {
+            return Err(UsvError::invalid(
+                "reset_mask",
+                format!("{} flags and {} seeds", mask.len(), seeds.len()),
+                format!("must have one per sub-environment ({n})"),
+            ));
         }
-        let (s, e) = (ep.seed, ep.count);
+        let starts = (0..n)
+            .filter(|&i| mask[i])
+            .map(|i| Ok((i, self.draw(i, seeds[i])?)))
+            .collect::<Result<Vec<_>>>()?;
+        for (i, start) in starts {
+            self.begin(i, start);
+        }
+        Ok(())
+    }
+
+    /// The next episode of sub-environment `i` (episode 0 of `seed` when given), changing
+    /// nothing: its plant at the drawn start, with the episode's vessel and disturbance.
+    fn draw(&self, i: usize, seed: Option<u64>) -> Result<Start> {
+        let ep = &self.episodes[i];
+        let (s, e) = seed.map_or((ep.seed, ep.count), |s| (s, 0));
         let mut x = self.x0;
         for j in 0..6 {
             if self.opts.init_noise[j] > 0.0 {
                 x[j] += self.opts.init_noise[j] * counter_normal(s, STREAM_INIT, 6 * e + j as u64);
             }
         }
-        let p = &mut self.plants[i];
+        let mut p = self.plants[i].clone();
         if self.opts.vessel_spread > 0.0 {
             let q = perturbed(self.vessel.params(), self.opts.vessel_spread, s, e);
             // A draw the vessel's validation refuses keeps the scenario's vessel (none does for
             // the CyberShip II sets at spreads up to MAX_VESSEL_SPREAD: M stays positive definite).
             p.model_mut().vessel = Vessel::with_coriolis(q, self.vessel.coriolis_form()).unwrap_or(self.vessel);
         }
-        if self.opts.randomize_disturbance && self.disturbance != DisturbanceSpec::None {
-            p.model_mut().disturbance = self
-                .disturbance
-                .reseeded(counter_u64(s, STREAM_DISTURBANCE, e))
-                .build()?;
+        let mut d = self.disturbance;
+        if self.opts.randomize_disturbance {
+            d = d.reseeded(counter_u64(s, STREAM_DISTURBANCE, e));
+        }
+        if let Some(c) = &self.opts.current {
+            let u = |k| counter_uniform(s, STREAM_CURRENT, 2 * e + k);
+            let speed = c.speed[0] + (c.speed[1] - c.speed[0]) * u(0);
+            let beta = c.direction[0] + (c.direction[1] - c.direction[0]) * u(1);
+            d = with_current(d, [speed * beta.cos(), speed * beta.sin()])?;
+        }
+        let randomized = self.opts.randomize_disturbance && self.disturbance != DisturbanceSpec::None;
+        if randomized || self.opts.current.is_some() {
+            p.model_mut().disturbance = d.build()?;
         }
         p.reset(
             x.fixed_rows::<3>(0).into_owned(),
             x.fixed_rows::<3>(3).into_owned(),
             0.0,
         )?;
-        *ep = Episode {
-            seed: s,
-            count: e + 1,
-            elapsed: 0,
-            pending: false,
-            ready: true,
+        let segment = match &self.goal {
+            Goal::Path(path) => path.advance(0, p.state()),
+            Goal::Reference(_) => 0,
         };
-        Ok(())
+        Ok(Start {
+            plant: p,
+            episode: Episode {
+                seed: s,
+                count: e + 1,
+                elapsed: 0,
+                pending: false,
+                ready: true,
+                segment,
+            },
+        })
     }
 
-    /// Observation and `z1` of sub-environment `i` now (`obs` has `OBS_DIM` numbers).
-    pub fn observe(&self, i: usize, obs: &mut [f32], z1: &mut [f64]) {
-        let p = &self.plants[i];
-        let (o, z) = self.task.observe(p.state(), &self.reference.sample(p.t()));
+    /// Start the drawn episode.
+    fn begin(&mut self, i: usize, start: Start) {
+        self.plants[i] = start.plant;
+        self.episodes[i] = start.episode;
+    }
+
+    /// Observation and errors of sub-environment `i` now (`obs` has `OBS_DIM` numbers,
+    /// `errors` 3: `z1` for [`Goal::Reference`], `[e, chi_e, v_p - U_d]` for [`Goal::Path`]).
+    pub fn observe(&self, i: usize, obs: &mut [f32], errors: &mut [f64]) {
+        let (o, z) = self.observation(i);
         for (dst, src) in obs.iter_mut().zip(o) {
-            *dst = src as f32;
+            *dst = src.clamp(-OBS_LIMIT, OBS_LIMIT) as f32;
         }
-        z1.copy_from_slice(z.as_slice());
+        errors.copy_from_slice(z.as_slice());
+    }
+
+    /// The goal's observation and errors of sub-environment `i` (unclipped).
+    #[inline]
+    fn observation(&self, i: usize) -> ([f64; OBS_DIM], Vector3<f64>) {
+        let p = &self.plants[i];
+        match &self.goal {
+            Goal::Reference(r) => self.task.observe(p.state(), &r.sample(p.t())),
+            Goal::Path(path) => path.observe(self.episodes[i].segment, p.state()),
+        }
+    }
+
+    /// The goal's reward and constraint flag for `errors` after the action `a`.
+    #[inline]
+    fn reward(&self, errors: &Vector3<f64>, a: &Vector3<f64>) -> (f64, bool) {
+        match &self.goal {
+            Goal::Reference(_) => self.task.reward(errors, a),
+            Goal::Path(path) => path.reward(&self.task, errors, a),
+        }
     }
 
     /// One decision period of every sub-environment under `actions[i]` (in `[-1, 1]^3`, clipped;
@@ -373,12 +511,15 @@ impl TaskBatch {
                 other => other,
             })?;
         }
-        // NEXT_STEP: the finished ones start over now and stand still during this step.
-        for i in 0..n {
-            if self.episodes[i].pending {
-                self.reset(i, None)?;
-                self.hold[i] = Some((self.plants[i].snapshot(), EndReason::None));
-            }
+        // NEXT_STEP: the finished ones start over now and stand still during this step. All
+        // drawn first, so that a refusal leaves every sub-environment as it was.
+        let starts = (0..n)
+            .filter(|&i| self.episodes[i].pending)
+            .map(|i| Ok((i, self.draw(i, None)?)))
+            .collect::<Result<Vec<_>>>()?;
+        for (i, start) in starts {
+            self.begin(i, start);
+            self.hold[i] = Some((self.plants[i].snapshot(), EndReason::None));
         }
         let (h, limit) = (self.h, self.opts.nu_limit);
         // A chunk of vessels takes all its substeps while it is in cache, then the next.
@@ -430,11 +571,14 @@ impl TaskBatch {
                 return Ok(());
             }
         }
+        if let Goal::Path(path) = &self.goal {
+            self.episodes[i].segment = path.advance(self.episodes[i].segment, self.plants[i].state());
+        }
+        let (obs, z1) = self.observation(i);
+        let (r, outside) = self.reward(&z1, action);
         let ep = &mut self.episodes[i];
         ep.elapsed += 1;
         let p = &self.plants[i];
-        let (obs, z1) = self.task.observe(p.state(), &self.reference.sample(p.t()));
-        let (r, outside) = self.task.reward(&z1, action);
         let nu = p.nu();
         let reason = if let Some((_, reason)) = held {
             reason
@@ -462,7 +606,9 @@ impl TaskBatch {
                     out.final_obs[o.clone()].copy_from_slice(&out.obs[o.clone()]);
                     out.final_z1[z.clone()].copy_from_slice(&out.z1[z.clone()]);
                     out.final_t[i] = out.t[i];
-                    self.reset(i, None)?;
+                    // Cannot fail: `new` refused every setting under which a draw could.
+                    let start = self.draw(i, None)?;
+                    self.begin(i, start);
                     self.observe(i, &mut out.obs[o], &mut out.z1[z]);
                     out.t[i] = self.plants[i].t();
                 }
@@ -504,4 +650,74 @@ fn perturbed(p: &VesselParams, spread: f64, seed: u64, episode: u64) -> VesselPa
     }
     q.n_dv = q.y_dr;
     q
+}
+
+/// Refuse a current range that is out of bounds or that `d` cannot carry.
+fn check_current(c: &CurrentRange, d: &DisturbanceSpec) -> Result<()> {
+    let [lo, hi] = c.speed;
+    check::non_negative("randomize_current.speed[0]", lo)?;
+    check::non_negative("randomize_current.speed[1]", hi)?;
+    if lo > hi || hi > MAX_CURRENT_SPEED {
+        return Err(UsvError::invalid(
+            "randomize_current.speed",
+            format!("[{lo}, {hi}]"),
+            format!("must be a range [lo, hi] with 0 <= lo <= hi <= {MAX_CURRENT_SPEED} m/s"),
+        ));
+    }
+    let [a, b] = c.direction;
+    check::finite("randomize_current.direction[0]", a)?;
+    check::finite("randomize_current.direction[1]", b)?;
+    if a > b || (b - a).abs() > 1.0e3 {
+        return Err(UsvError::invalid(
+            "randomize_current.direction",
+            format!("[{a}, {b}]"),
+            "must be a range [lo, hi] (rad) with lo <= hi and hi - lo <= 1000",
+        ));
+    }
+    with_current(*d, [hi, 0.0])?.build().map(|_| ())
+}
+
+/// `d` with the earth-frame current `velocity` (m/s): the sea's current replaced (its slow
+/// variation kept) or added (constant); none and a random force become a sea with a current.
+fn with_current(d: DisturbanceSpec, velocity: [f64; 2]) -> Result<DisturbanceSpec> {
+    let current = |c: Option<CurrentSpec>| {
+        Some(match c {
+            Some(c) => CurrentSpec { velocity, ..c },
+            None => CurrentSpec {
+                velocity,
+                amplitude: 0.0,
+                period: 1.0,
+            },
+        })
+    };
+    match d {
+        DisturbanceSpec::Sea {
+            current: c,
+            waves,
+            random,
+            wind,
+        } => Ok(DisturbanceSpec::Sea {
+            current: current(c),
+            waves,
+            random,
+            wind,
+        }),
+        DisturbanceSpec::None => Ok(DisturbanceSpec::Sea {
+            current: current(None),
+            waves: None,
+            random: None,
+            wind: None,
+        }),
+        DisturbanceSpec::GaussMarkov(g) => Ok(DisturbanceSpec::Sea {
+            current: current(None),
+            waves: None,
+            random: Some(g),
+            wind: None,
+        }),
+        DisturbanceSpec::Constant { .. } | DisturbanceSpec::Sinusoidal { .. } => Err(UsvError::invalid(
+            "randomize_current",
+            "a constant or sinusoidal disturbance",
+            "a current is part of the sea: needs a disturbance of kind none, gauss_markov or sea",
+        )),
+    }
 }

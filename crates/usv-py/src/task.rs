@@ -7,7 +7,7 @@ use numpy::ndarray::{Array1, Array2};
 use numpy::{IntoPyArray, PyArray1, PyArray2, PyReadonlyArray1, PyReadonlyArray2};
 use pyo3::prelude::*;
 use usv_dyn::task::{TrackingTask, OBS_DIM};
-use usv_dyn::task_batch::{Autoreset, EpisodeOptions, StepBuffers, TaskBatch as CoreTaskBatch};
+use usv_dyn::task_batch::{Autoreset, CurrentRange, EpisodeOptions, Goal, StepBuffers, TaskBatch as CoreTaskBatch};
 
 use crate::plant::invalid;
 use crate::{parse_spec, usv_error_to_py};
@@ -42,7 +42,7 @@ pub struct TaskBatch {
 impl TaskBatch {
     #[new]
     #[allow(clippy::too_many_arguments)]
-    #[pyo3(signature = (spec, n, control_dt, max_steps, terminate_on_constraint, init_noise, randomize_disturbance, nu_limit, vessel_spread, action_cost, termination_penalty, same_step))]
+    #[pyo3(signature = (spec, n, control_dt, max_steps, terminate_on_constraint, init_noise, randomize_disturbance, nu_limit, vessel_spread, action_cost, termination_penalty, same_step, force_box=None, cross_track_limit=1.0, current=None))]
     fn new(
         py: Python<'_>,
         spec: &Bound<'_, PyAny>,
@@ -57,11 +57,20 @@ impl TaskBatch {
         action_cost: f64,
         termination_penalty: f64,
         same_step: bool,
+        force_box: Option<([f64; 3], [f64; 3])>,
+        cross_track_limit: f64,
+        current: Option<([f64; 2], [f64; 2])>,
     ) -> PyResult<Self> {
         let spec = parse_spec(py, spec, "scenario")?;
         let (b1, _) = spec.monitor_bounds();
-        let task = TrackingTask::new(spec.saturation.tau_max.into(), b1, action_cost, termination_penalty)
+        let mut task = TrackingTask::new(spec.saturation.tau_max.into(), b1, action_cost, termination_penalty)
             .map_err(|e| usv_error_to_py(py, e))?;
+        if let Some((lo, hi)) = force_box {
+            task = task
+                .with_force_box(lo.into(), hi.into())
+                .map_err(|e| usv_error_to_py(py, e))?;
+        }
+        let goal = Goal::of(&spec, cross_track_limit).map_err(|e| usv_error_to_py(py, e))?;
         let opts = EpisodeOptions {
             control_dt,
             max_steps,
@@ -70,18 +79,20 @@ impl TaskBatch {
             randomize_disturbance,
             nu_limit: Vector3::from(nu_limit),
             vessel_spread,
+            current: current.map(|(speed, direction)| CurrentRange { speed, direction }),
             autoreset: if same_step {
                 Autoreset::SameStep
             } else {
                 Autoreset::NextStep
             },
         };
-        let inner = CoreTaskBatch::new(&spec, n, task, opts).map_err(|e| usv_error_to_py(py, e))?;
+        let inner = CoreTaskBatch::new(&spec, n, task, goal, opts).map_err(|e| usv_error_to_py(py, e))?;
         Ok(TaskBatch { inner })
     }
 
     /// Reset the sub-environments where `mask` (bool, `(n,)`) is set; where `seeded` is set too,
-    /// restart its random stream at `seeds[i]`. Returns `(obs, z1, t)` of every sub-environment.
+    /// restart its random stream at `seeds[i]` (all or nothing). Returns `(obs, errors, t)` of
+    /// every sub-environment.
     fn reset<'py>(
         &mut self,
         py: Python<'py>,
@@ -99,12 +110,11 @@ impl TaskBatch {
                 &format!("mask, seeds and seeded must have length num_envs = {n}"),
             ));
         }
-        for i in 0..n {
-            if mask[i] {
-                let seed = seeded[i].then_some(seeds[i]);
-                self.inner.reset(i, seed).map_err(|e| usv_error_to_py(py, e))?;
-            }
-        }
+        let flags: Vec<bool> = mask.iter().copied().collect();
+        let seeds: Vec<Option<u64>> = (0..n).map(|i| seeded[i].then_some(seeds[i])).collect();
+        self.inner
+            .reset_many(&flags, &seeds)
+            .map_err(|e| usv_error_to_py(py, e))?;
         let mut obs = Array2::<f32>::zeros((n, OBS_DIM));
         let mut z1 = Array2::<f64>::zeros((n, 3));
         for i in 0..n {

@@ -54,6 +54,13 @@ impl SpeedProfile {
         Ok(self)
     }
 
+    /// `U`, the speed before any slow-down (m/s).
+    pub fn nominal(&self) -> f64 {
+        match *self {
+            SpeedProfile::Constant { speed } | SpeedProfile::SlowDown { speed, .. } => speed,
+        }
+    }
+
     /// `s'` at arc length `s` on a path of length `l`.
     #[inline]
     pub fn rate(&self, s: f64, l: f64) -> f64 {
@@ -83,6 +90,24 @@ pub enum Switching {
     /// When the along-track distance reaches `L_k - R` (the vessel's projection enters the
     /// circle), whatever the cross-track error.
     AlongTrack,
+}
+
+impl Switching {
+    /// Whether a vessel at `p` is done with segment `k` of `path` (acceptance radius `radius`):
+    /// inside the circle of waypoint `k + 1` or past its normal ([`Switching::Circle`]), or
+    /// along-track within `radius` of its end ([`Switching::AlongTrack`]).
+    #[inline]
+    pub fn leg_done(self, path: &Path, k: usize, p: [f64; 2], radius: f64) -> bool {
+        let (s_e, _) = path.frame(k, p);
+        let len = path.segment_length(k);
+        match self {
+            Switching::Circle => {
+                let q = path.points()[k + 1];
+                (p[0] - q[0]).hypot(p[1] - q[1]) <= radius || s_e >= len
+            }
+            Switching::AlongTrack => s_e >= len - radius,
+        }
+    }
 }
 
 /// Waypoints, speed, LOS and reference model. Implements [`Guidance`].
@@ -132,6 +157,16 @@ impl WaypointGuidance {
     /// The waypoint polyline.
     pub fn path(&self) -> &Path {
         &self.path
+    }
+
+    /// The target's speed profile.
+    pub fn speed(&self) -> SpeedProfile {
+        self.speed
+    }
+
+    /// The acceptance radius (m) and the switching rule.
+    pub fn switching(&self) -> (f64, Switching) {
+        (self.radius, self.switching)
     }
 
     /// Index of the active segment.
@@ -219,13 +254,8 @@ impl Guidance for WaypointGuidance {
             if self.finished.is_some() {
                 return;
             }
-            let (s_e, _) = self.path.frame(k, p);
-            let len = self.path.segment_length(k);
-            let done = match self.switching {
-                Switching::Circle => self.reached[k + 1].is_finite() || s_e >= len,
-                Switching::AlongTrack => s_e >= len - self.radius,
-            };
-            if !done {
+            // (`mark` above has just recorded k + 1 if the vessel is in its circle now.)
+            if !self.switching.leg_done(&self.path, k, p, self.radius) {
                 return;
             }
             if k == last {

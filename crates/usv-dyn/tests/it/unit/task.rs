@@ -69,3 +69,33 @@ fn a_step_that_goes_on_never_earns_less_than_one_that_terminates() {
         }
     }
 }
+
+#[test]
+fn an_asymmetric_force_box_maps_each_side_of_zero_to_its_face() {
+    let task = TrackingTask::new(Vector3::repeat(1.0), Vector3::repeat(1.0), 0.1, 0.0)
+        .unwrap()
+        .with_force_box(Vector3::new(-4.0, -4.0, -2.5), Vector3::new(8.0, 4.0, 2.5))
+        .unwrap();
+    assert_eq!(
+        task.force(&Vector3::new(1.0, -1.0, 0.0)).unwrap(),
+        Vector3::new(8.0, -4.0, 0.0)
+    );
+    assert_eq!(
+        task.force(&Vector3::new(-0.5, 0.25, -7.0)).unwrap(),
+        Vector3::new(-2.0, 1.0, -2.5)
+    );
+    assert_eq!(task.force(&Vector3::zeros()).unwrap(), Vector3::zeros());
+    let base = TrackingTask::new(Vector3::repeat(1.0), Vector3::repeat(1.0), 0.1, 0.0).unwrap();
+    for (lo, hi, field) in [
+        (Vector3::new(0.0, -1.0, -1.0), Vector3::repeat(1.0), "force_box.lo[0]"),
+        (Vector3::repeat(-1.0), Vector3::new(1.0, -1.0, 1.0), "force_box.hi[1]"),
+        (
+            Vector3::repeat(-1.0),
+            Vector3::new(1.0, 1.0, f64::INFINITY),
+            "force_box.hi[2]",
+        ),
+    ] {
+        let e = base.with_force_box(lo, hi).unwrap_err().to_string();
+        assert!(e.contains(field), "{e}");
+    }
+}
