@@ -16,7 +16,14 @@ from gymnasium.vector import AutoresetMode, SyncVectorEnv  # noqa: E402
 
 import usvdyn  # noqa: E402
 import usvdyn.gym  # noqa: E402
-from usvdyn.gym import REASONS, TrackingEnv, TrackingVectorEnv, tracking_scenario  # noqa: E402
+from usvdyn.gym import (  # noqa: E402
+    CS2_FORCE_BOX,
+    REASONS,
+    TrackingEnv,
+    TrackingVectorEnv,
+    path_scenario,
+    tracking_scenario,
+)
 
 CS2 = tracking_scenario("cs2")
 # Eight wave components (the default 64 cost about 10 us per vessel step: 40x the still-water plant).
@@ -49,7 +56,7 @@ def test_the_single_environment_passes_gymnasiums_checker(config: str) -> None:
 def test_the_default_is_cyberShip_ii_with_cs2_limits_and_the_paper_is_one_option_away() -> None:
     env = TrackingEnv()
     assert env.scenario.vessel == usvdyn.Vessel.skjetne2004()
-    assert env.scenario.saturation.tau_max == (4.0, 4.0, 2.5)
+    assert env.scenario.saturation.tau_max == (8.0, 4.0, 2.5)
     assert env.control_dt == 0.2 and env._core.substeps == (2, 0.1)
     assert env.max_episode_steps == 300
     # Damped on every axis (the paper's printed set is anti-damped in sway and yaw).
@@ -145,7 +152,7 @@ def test_ending_early_never_pays() -> None:
 
 def test_randomize_vessel_changes_the_dynamics_per_episode() -> None:
     def drift(**kw: Any) -> list[float]:
-        env = TrackingEnv(init_noise=0.0, **kw)
+        env = TrackingEnv(init_noise=0.0, terminate_on_constraint=False, **kw)
         out = []
         for seed in (1, 2):
             env.reset(seed=seed)
@@ -322,3 +329,145 @@ def test_bad_inputs() -> None:
     with pytest.raises(usvdyn.InvalidParameterError, match=r"action\[1, 2\]"):
         vec.step(np.array([[0, 0, 0], [0, 0, np.inf]], dtype=np.float32))
     vec.step(np.zeros((2, 3), dtype=np.float64))  # still usable
+
+
+def _held_force(env: TrackingEnv, a: np.ndarray) -> np.ndarray:
+    """The force the env applied for one step of action ``a`` from its reset, found by replaying
+    candidate forces on a Plant (exact: the same RK4)."""
+    env.reset(seed=0)
+    start = env.state.copy()
+    env.step(a.astype(np.float32))
+    plant = usvdyn.Plant(env.scenario)
+    substeps, h = env._core.substeps
+    lo, hi = (np.array(v) for v in CS2_FORCE_BOX)
+    tau = np.where(a >= 0, a * hi, -a * lo)
+    plant.reset(eta=start[:3], nu=start[3:])
+    for _ in range(substeps):
+        plant.step(tau, dt=h)
+    np.testing.assert_allclose(plant.state, env.state, rtol=0, atol=1e-12)
+    return tau
+
+
+def test_the_default_force_box_is_cs2s_envelope_and_asymmetric() -> None:
+    env = TrackingEnv(init_noise=0.0, terminate_on_constraint=False)
+    np.testing.assert_array_equal(_held_force(env, np.array([1.0, 1.0, 1.0])), [8.0, 4.0, 2.5])
+    np.testing.assert_array_equal(_held_force(env, np.array([-1.0, -0.5, -1.0])), [-4.0, -2.0, -2.5])
+    # The box against the actuator model at rest: full ahead makes X = 8 N (within 2 %), full
+    # astern more than the box's 4 N (the box stays inside what the devices reach).
+    acts = usvdyn.Actuators.cs2(allocator="qp")
+    reach = []
+    for sign in (1.0, -1.0):
+        prev = None
+        for _ in range(10):  # the rudders' slipstream follows the propellers' command
+            out = acts.allocate((100.0 * sign, 0.0, 0.0), period=10.0, previous=prev)
+            prev = list(out["commands"])
+        reach.append(float(out["tau"][0]))
+    assert reach[0] == pytest.approx(CS2_FORCE_BOX[1][0], rel=0.02)
+    assert reach[1] < CS2_FORCE_BOX[0][0]
+    # A scenario with its own limits keeps its symmetric box; an explicit box is taken as given.
+    assert env.force_box == CS2_FORCE_BOX
+    assert TrackingEnv(config="paper").force_box == ((-300.0, -350.0, -350.0), (300.0, 350.0, 350.0))
+    custom = TrackingEnv(force_box=((-1.0, -2.0, -0.5), (3.0, 2.0, 0.5)))
+    assert custom.force_box == ((-1.0, -2.0, -0.5), (3.0, 2.0, 0.5))
+    for box, field in [
+        (((0.0, -1.0, -1.0), (1.0, 1.0, 1.0)), "force_box.lo[0]"),
+        (((-1.0, -1.0, -1.0), (1.0, True, 1.0)), "force_box.hi[1]"),
+        (((-1.0, -1.0), (1.0, 1.0, 1.0)), "force_box.lo"),
+        ("cs2", "force_box"),
+        ([(-1.0, -1.0, -1.0)], "force_box"),
+    ]:
+        with pytest.raises(usvdyn.InvalidParameterError) as e:
+            TrackingEnv(force_box=box)
+        assert e.value.field == field, (box, str(e.value))
+
+
+def test_randomize_current_draws_a_current_per_episode() -> None:
+    def drift(**kw: Any) -> list[np.ndarray]:
+        env = TrackingEnv(init_noise=0.0, terminate_on_constraint=False, randomize_disturbance=False, **kw)
+        out = []
+        for seed in (1, 1, 2):
+            env.reset(seed=seed)
+            for _ in range(25):
+                env.step(np.zeros(3, dtype=np.float32))
+            out.append(env.state[:2].copy())
+        return out
+
+    still = drift()
+    moved = drift(randomize_current={"speed": (0.1, 0.2), "direction": (0.0, np.pi / 2)})
+    np.testing.assert_array_equal(moved[0], moved[1])  # the same seed, the same current
+    assert not np.array_equal(moved[0], moved[2])
+    for m in moved:  # the zero-thrust vessel drifts with the current (5 s at 0.1-0.2 m/s; its inertia lags)
+        d = m - still[0]
+        assert 0.05 < np.hypot(*d) < 1.0 and -0.3 < np.arctan2(d[1], d[0]) < np.pi / 2 + 0.3, d
+    for value, field in [
+        ({"speed": (0.2, 0.1)}, "randomize_current.speed"),
+        ({"speed": (0.0, True)}, "randomize_current.speed[1]"),
+        ({"speed": 0.1}, "randomize_current.speed"),
+        ({"speed": (0.0, 0.1), "heading": (0, 1)}, "randomize_current.heading"),
+        ({"direction": (0.0, 1.0)}, "randomize_current.speed"),
+        ((0.0, 0.1), "randomize_current"),
+    ]:
+        with pytest.raises(usvdyn.InvalidParameterError) as e:
+            TrackingEnv(randomize_current=value)
+        assert e.value.field == field, (value, str(e.value))
+    constant = dataclasses.replace(CS2, disturbance=usvdyn.ConstantDisturbance(value=(1.0, 0.0, 0.0)))
+    with pytest.raises(usvdyn.InvalidParameterError, match="randomize_current"):
+        TrackingEnv(constant, randomize_current={"speed": (0.0, 0.1)})
+
+
+@pytest.mark.parametrize("mode", [AutoresetMode.NEXT_STEP, AutoresetMode.SAME_STEP])
+def test_randomized_currents_equal_sync_vector_env(mode: AutoresetMode) -> None:
+    n, kw = 6, {"randomize_current": {"speed": (0.0, 0.3)}, "scenario": dataclasses.replace(CS2, disturbance=SEA)}
+    sync = SyncVectorEnv([lambda: TrackingEnv(**kw) for _ in range(n)], autoreset_mode=mode)
+    vec = TrackingVectorEnv(n, autoreset_mode=mode, **kw)
+    assert _compare(sync, vec, n, 120, mode == AutoresetMode.SAME_STEP) > 5
+
+
+def test_path_following_observes_the_path_errors_and_pays_for_progress() -> None:
+    env = gymnasium.make("usvdyn/PathFollowing-v0")
+    assert env.unwrapped.task == "path" and env.unwrapped.scenario == path_scenario()
+    _quiet_check(TrackingEnv(task="path"))
+    raw = TrackingEnv(task="path", init_noise=0.0, terminate_on_constraint=False, action_cost=0.0)
+    obs, info = raw.reset(seed=0)
+    # At the first waypoint, along the first leg at the commanded 0.4 m/s: no error, 12 m to go,
+    # then a +90 deg turn.
+    np.testing.assert_allclose(obs, [0, 0, 0, 0.4, 0, 0, 0, 12.0, np.pi / 2], atol=1e-6)
+    np.testing.assert_array_equal(info["path_errors"], obs[:3])
+    obs, r, *_, info = raw.step(np.zeros(3, dtype=np.float32))
+    e, chi, dv = info["path_errors"]
+    assert r == pytest.approx(1 - np.mean([min(e**2, 1), min((dv / 0.4) ** 2, 1)]), rel=1e-9)
+    # Pushing ahead along the path earns more than drifting to a stop.
+    def ret(a: tuple[float, float, float]) -> float:
+        raw.reset(seed=0)
+        return sum(raw.step(np.array(a, dtype=np.float32))[1] for _ in range(40))
+
+    assert ret((0.1, 0.0, 0.0)) > ret((0.0, 0.0, 0.0))
+    # A vessel pushed sideways leaves the 1-m corridor: the episode ends ("constraint").
+    env2 = TrackingEnv(task="path")
+    env2.reset(seed=1)
+    for _ in range(200):
+        *_, term, _, info = env2.step(np.array([0.0, 1.0, 0.0], dtype=np.float32))
+        if term:
+            break
+    assert term and info["reason"] == "constraint" and abs(info["path_errors"][0]) >= 1.0
+    for kwargs, field in [
+        ({"task": "paths"}, "task"),
+        ({"task": "path", "config": "paper"}, "config"),
+        ({"task": "path", "scenario": CS2}, "reference"),
+        ({"scenario": path_scenario()}, "reference"),
+        ({"task": "path", "cross_track_limit": 0.0}, "cross_track_limit"),
+        ({"task": "path", "cross_track_limit": True}, "cross_track_limit"),
+    ]:
+        with pytest.raises(usvdyn.InvalidParameterError) as err:
+            TrackingEnv(**kwargs)
+        assert err.value.field == field, (kwargs, str(err.value))
+
+
+@pytest.mark.parametrize("mode", [AutoresetMode.NEXT_STEP, AutoresetMode.SAME_STEP])
+def test_path_following_vector_env_equals_sync_vector_env(mode: AutoresetMode) -> None:
+    n = 6
+    sync = SyncVectorEnv([lambda: TrackingEnv(task="path") for _ in range(n)], autoreset_mode=mode)
+    vec = gymnasium.make_vec("usvdyn/PathFollowing-v0", num_envs=n, vectorization_mode="vector_entry_point",
+                             autoreset_mode=mode)  # fmt: skip
+    assert vec.unwrapped.task == "path"
+    assert _compare(sync, vec, n, 150, mode == AutoresetMode.SAME_STEP) > 3

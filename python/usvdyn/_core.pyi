@@ -126,6 +126,9 @@ class TaskBatch:
         action_cost: float,
         termination_penalty: float,
         same_step: bool,
+        force_box: tuple[list[float], list[float]] | None = None,
+        cross_track_limit: float = 1.0,
+        current: tuple[list[float], list[float]] | None = None,
     ) -> TaskBatch: ...
     def reset(self, mask: _B, seeds: npt.NDArray[np.uint64], seeded: _B) -> tuple[_F32, _F, _F]: ...
     def step(

@@ -74,7 +74,7 @@ sub-environments selected.
 
 from __future__ import annotations
 
-from collections.abc import Sequence
+from collections.abc import Mapping, Sequence, Set
 from typing import Any
 
 import gymnasium
@@ -84,7 +84,7 @@ from gymnasium import spaces
 from gymnasium.vector import AutoresetMode, VectorEnv
 
 from . import _core
-from ._fields import as_array, as_bool, as_choice, as_float, as_int, bad
+from ._fields import as_array, as_bool, as_choice, as_float, as_int, as_vec, bad, check_keys
 from .errors import StateError
 from .scenario import (
     BacksteppingController,
@@ -93,10 +93,21 @@ from .scenario import (
     Saturation,
     Scenario,
     Vessel,
+    WaypointsReference,
     _TimeReference,
 )
 
-__all__ = ["CONFIGS", "REASONS", "TrackingEnv", "TrackingVectorEnv", "tracking_reward", "tracking_scenario"]
+__all__ = [
+    "CONFIGS",
+    "CS2_FORCE_BOX",
+    "REASONS",
+    "TASKS",
+    "TrackingEnv",
+    "TrackingVectorEnv",
+    "path_scenario",
+    "tracking_reward",
+    "tracking_scenario",
+]
 
 F32 = npt.NDArray[np.float32]
 F64 = npt.NDArray[np.float64]
@@ -105,9 +116,18 @@ F64 = npt.NDArray[np.float64]
 CONFIGS = ("cs2", "paper")
 #: ``info["reason"]`` of a step: index = the core's end code (0: not terminated).
 REASONS = np.array(["", "constraint", "diverged", "non_finite"])
-#: CyberShip II force limits ``(X, Y, N)`` until the actuator model lands (issue 20): the
-#: symmetric part of the colav-simulator's CS2 envelope ``X in [-4, 8] N, Y +-4 N, N +-2.5 N m``.
-CS2_TAU_MAX = (4.0, 4.0, 2.5)
+#: The tasks: ``"tracking"`` (a time reference) and ``"path"`` (follow a waypoint path).
+TASKS = ("tracking", "path")
+#: CyberShip II's generalized force box ``(lo, hi)`` of ``(X, Y, N)`` (N, N, N m): the
+#: colav-simulator's CS2 envelope ``X in [-4, 8] N, Y +-4 N, N +-2.5 N m``, which the actuator
+#: model (``usvdyn.Actuators.cs2()``) was calibrated to: ``X = 8`` is its two propellers at 2000 rpm
+#: at rest (8.11 N), ``|Y| = 4`` its two rudders at full slipstream plus the bow thruster (2 x 1.25
+#: + 1.57 N), ``|N| = 2.5`` their moments. Astern the propellers could give -11.3 N at rest; the
+#: box keeps the published -4 N (no rudder lift astern; docs "Reinforcement learning").
+CS2_FORCE_BOX = ((-4.0, -4.0, -2.5), (8.0, 4.0, 2.5))
+#: The plant's symmetric saturation box of the ``"cs2"`` scenarios: the force box's largest
+#: magnitude per axis, so that the plant never clips inside the force box.
+CS2_TAU_MAX = (8.0, 4.0, 2.5)
 #: Per configuration: decision period (s), initial-state noise.
 _DEFAULTS: dict[str, tuple[float, tuple[float, ...]]] = {
     "cs2": (0.2, (0.2, 0.2, 0.1, 0.05, 0.05, 0.02)),
@@ -135,6 +155,27 @@ def tracking_scenario(config: str = "cs2") -> Scenario:
     )
 
 
+def path_scenario(config: str = "cs2") -> Scenario:
+    """The scenario of the path-following task (``task="path"``): CyberShip II (as
+    :func:`tracking_scenario`) on the lawnmower survey of :class:`usvdyn.WaypointsReference`
+    (six waypoints, three 12-m legs 3 m apart, 0.4 m/s slowing down over the last 2 m, acceptance
+    radius 0.5 m), starting at the first waypoint along the first leg at 0.4 m/s; 60-s episodes.
+    Only ``"cs2"``: the paper's vessel and limits have no path of their own."""
+    config = as_choice("config", config, ("cs2",))
+    base = tracking_scenario(config)
+    reference = WaypointsReference()
+    return Scenario(
+        name="cs2-lawnmower",
+        duration=60.0,
+        dt=base.dt,
+        vessel=base.vessel,
+        saturation=base.saturation,
+        reference=reference,
+        initial=Initial(eta=(*reference.points[0], 0.0), nu=(reference.speed, 0.0, 0.0)),
+        controller=base.controller,
+    )
+
+
 def tracking_reward(
     scenario: Scenario, z1: npt.ArrayLike, actions: npt.ArrayLike, action_cost: float = 0.1
 ) -> tuple[F64, npt.NDArray[np.bool_]]:
@@ -144,8 +185,8 @@ def tracking_reward(
     (e.g. the BLF law's) on the same scale as an agent."""
     if not isinstance(scenario, Scenario):
         raise bad("scenario", scenario, "must be a usvdyn.Scenario")
-    z = np.ascontiguousarray(z1, dtype=np.float64)
-    a = np.ascontiguousarray(actions, dtype=np.float64)
+    z = np.ascontiguousarray(as_array("z1", z1))
+    a = np.ascontiguousarray(as_array("actions", actions))
     for name, v in (("z1", z), ("actions", a)):
         if v.ndim != 2 or v.shape[1] != 3:
             raise bad(name, f"array of shape {v.shape}", "must have shape (k, 3)")
@@ -168,15 +209,33 @@ class _Settings:
         randomize_disturbance: bool,
         nu_limit: Sequence[float],
         randomize_vessel: float,
+        task: str = "tracking",
+        force_box: Sequence[Sequence[float]] | None = None,
+        cross_track_limit: float = 1.0,
+        randomize_current: Mapping[str, Sequence[float]] | None = None,
     ) -> None:
+        self.task = as_choice("task", task, TASKS)
         config = as_choice("config", config, CONFIGS)
         if scenario is None:
-            scenario = tracking_scenario(config)
+            scenario = path_scenario(config) if self.task == "path" else tracking_scenario(config)
         elif not isinstance(scenario, Scenario):
-            raise bad("scenario", scenario, "must be a usvdyn.Scenario (or None for tracking_scenario(config))")
-        if not isinstance(scenario.reference, _TimeReference):
-            raise bad("reference", scenario.reference, "the tracking environment needs a reference of time only")
+            raise bad("scenario", scenario, "must be a usvdyn.Scenario (or None for the config's scenario)")
+        if self.task == "tracking" and not isinstance(scenario.reference, _TimeReference):
+            raise bad("reference", scenario.reference, "the tracking task needs a reference of time only")
+        if self.task == "path" and not isinstance(scenario.reference, WaypointsReference):
+            raise bad("reference", scenario.reference, 'task="path" needs a waypoints reference (its path)')
         self.scenario = scenario
+        if force_box is None:
+            # The CS2 box for a plant saturated at CS2's limits (the "cs2" scenarios), else the
+            # plant's own symmetric box.
+            tau_max = tuple(scenario.saturation.tau_max)
+            force_box = CS2_FORCE_BOX if tau_max == CS2_TAU_MAX else None
+        #: An explicit box for the core (``None``: ``+-saturation.tau_max``, checked by the core).
+        self.force_box = None if force_box is None else _force_box(force_box)
+        lo, hi = self.force_box or ([-v for v in scenario.saturation.tau_max], list(scenario.saturation.tau_max))
+        self.box = (tuple(lo), tuple(hi))
+        self.cross_track_limit = as_float("cross_track_limit", cross_track_limit)
+        self.current = None if randomize_current is None else _current_range(randomize_current)
         default_dt, default_noise = _DEFAULTS[config]
         self.control_dt = as_float("control_dt", default_dt if control_dt is None else control_dt)
         if not self.control_dt > 0:
@@ -188,12 +247,12 @@ class _Settings:
         self.action_cost = as_float("action_cost", action_cost)
         self.penalty = as_float("termination_penalty", termination_penalty)
         self.terminate = as_bool("terminate_on_constraint", terminate_on_constraint)
-        noise = np.asarray(default_noise if init_noise is None else init_noise, dtype=np.float64)
+        noise = as_array("init_noise", default_noise if init_noise is None else init_noise)
         if noise.shape not in ((), (6,)) or not np.all(np.isfinite(noise)) or np.any(noise < 0):
             raise bad("init_noise", init_noise, "must be one or six finite numbers >= 0")
         self.noise = np.broadcast_to(noise, (6,)).copy()
         self.randomize = as_bool("randomize_disturbance", randomize_disturbance)
-        limit = np.asarray(nu_limit, dtype=np.float64)
+        limit = as_array("nu_limit", nu_limit)
         if limit.shape != (3,) or not np.all(np.isfinite(limit)) or np.any(limit <= 0):
             raise bad("nu_limit", nu_limit, "must be three finite numbers > 0 (m/s, m/s, rad/s)")
         self.nu_limit = limit
@@ -203,8 +262,32 @@ class _Settings:
         return _core.TaskBatch(
             self.scenario._to_core(), n, self.control_dt, self.max_steps, self.terminate,
             [float(v) for v in self.noise], self.randomize, [float(v) for v in self.nu_limit],
-            self.vessel_spread, self.action_cost, self.penalty, same_step,
+            self.vessel_spread, self.action_cost, self.penalty, same_step, self.force_box,
+            self.cross_track_limit, self.current,
         )  # fmt: skip
+
+    @property
+    def errors_key(self) -> str:
+        """The ``info`` key of the task's error vector."""
+        return "z1" if self.task == "tracking" else "path_errors"
+
+
+def _force_box(box: object) -> tuple[list[float], list[float]]:
+    """``(lo, hi)``, each three numbers (the core checks ``lo < 0 < hi``)."""
+    if isinstance(box, (str, bytes, Mapping, Set)) or not isinstance(box, Sequence) or len(box) != 2:
+        raise bad("force_box", box, "must be a pair (lo, hi) of three numbers each (N, N, N m)")
+    return list(as_vec("force_box.lo", box[0], 3)), list(as_vec("force_box.hi", box[1], 3))
+
+
+def _current_range(spec: object) -> tuple[list[float], list[float]]:
+    """``randomize_current = {"speed": (lo, hi), "direction": (lo, hi)}`` (direction optional)."""
+    name = "randomize_current"
+    if not isinstance(spec, Mapping):
+        raise bad(name, spec, 'must be a mapping {"speed": (lo, hi), "direction": (lo, hi)} or None')
+    check_keys(spec, name, required=["speed"], optional=["direction"])
+    speed = list(as_vec(f"{name}.speed", spec["speed"], 2))
+    direction = list(as_vec(f"{name}.direction", spec.get("direction", (-np.pi, np.pi)), 2))
+    return speed, direction
 
 
 def _spaces() -> tuple[spaces.Box, spaces.Box]:
@@ -249,6 +332,10 @@ class TrackingEnv(gymnasium.Env[Any, Any]):
         randomize_disturbance: bool = True,
         nu_limit: Sequence[float] = (10.0, 10.0, 10.0),
         randomize_vessel: float = 0.0,
+        randomize_current: Mapping[str, Sequence[float]] | None = None,
+        task: str = "tracking",
+        force_box: Sequence[Sequence[float]] | None = None,
+        cross_track_limit: float = 1.0,
         render_mode: str | None = None,
     ) -> None:
         if render_mode is not None:
@@ -256,8 +343,12 @@ class TrackingEnv(gymnasium.Env[Any, Any]):
         s = _Settings(
             scenario, config, control_dt, max_episode_steps, action_cost, termination_penalty,
             terminate_on_constraint, init_noise, randomize_disturbance, nu_limit, randomize_vessel,
+            task, force_box, cross_track_limit, randomize_current,
         )  # fmt: skip
         self.scenario, self.control_dt, self.max_episode_steps = s.scenario, s.control_dt, s.max_steps
+        self.task, self._errors = s.task, s.errors_key
+        #: The force box ``(lo, hi)`` of ``(X, Y, N)`` the actions are scaled to (module docs).
+        self.force_box = s.box
         self._core = s.batch(1, same_step=False)
         self.observation_space, self.action_space = _spaces()
         self._state = "new"  # new | running | done
@@ -273,7 +364,7 @@ class TrackingEnv(gymnasium.Env[Any, Any]):
         s = np.array([0 if seed is None else seed], dtype=np.uint64)
         obs, z1, t = self._core.reset(np.ones(1, np.bool_), s, np.array([seed is not None]))
         self._state = "running"
-        return obs[0], {"t": float(t[0]), "z1": z1[0], "reason": ""}
+        return obs[0], {"t": float(t[0]), self._errors: z1[0], "reason": ""}
 
     def step(self, action: F32) -> tuple[F32, float, bool, bool, dict[str, Any]]:
         if self._state != "running":
@@ -286,7 +377,7 @@ class TrackingEnv(gymnasium.Env[Any, Any]):
         terminated, truncated = bool(term[0]), bool(trunc[0])
         if terminated or truncated:
             self._state = "done"
-        info = {"t": float(t[0]), "z1": z1[0], "reason": str(REASONS[reason[0]])}
+        info = {"t": float(t[0]), self._errors: z1[0], "reason": str(REASONS[reason[0]])}
         return obs[0], float(reward[0]), terminated, truncated, info
 
     @property
@@ -319,6 +410,10 @@ class TrackingVectorEnv(VectorEnv[Any, Any, Any]):
         randomize_disturbance: bool = True,
         nu_limit: Sequence[float] = (10.0, 10.0, 10.0),
         randomize_vessel: float = 0.0,
+        randomize_current: Mapping[str, Sequence[float]] | None = None,
+        task: str = "tracking",
+        force_box: Sequence[Sequence[float]] | None = None,
+        cross_track_limit: float = 1.0,
         autoreset_mode: AutoresetMode | str = AutoresetMode.NEXT_STEP,
         render_mode: str | None = None,
     ) -> None:
@@ -332,8 +427,12 @@ class TrackingVectorEnv(VectorEnv[Any, Any, Any]):
         s = _Settings(
             scenario, config, control_dt, max_episode_steps, action_cost, termination_penalty,
             terminate_on_constraint, init_noise, randomize_disturbance, nu_limit, randomize_vessel,
+            task, force_box, cross_track_limit, randomize_current,
         )  # fmt: skip
         self.scenario, self.control_dt, self.max_episode_steps = s.scenario, s.control_dt, s.max_steps
+        self.task, self._errors = s.task, s.errors_key
+        #: The force box ``(lo, hi)`` of ``(X, Y, N)`` the actions are scaled to (module docs).
+        self.force_box = s.box
         self._core = s.batch(self.num_envs, same_step=self.autoreset_mode == AutoresetMode.SAME_STEP)
         self.single_observation_space, self.single_action_space = _spaces()
         self.observation_space = gymnasium.vector.utils.batch_space(self.single_observation_space, self.num_envs)
@@ -358,7 +457,10 @@ class TrackingVectorEnv(VectorEnv[Any, Any, Any]):
             if first + n - 1 >= 2**64:
                 raise bad("seed", seed, f"seed + num_envs - 1 must be < 2**64 (num_envs = {n})")
             return np.arange(n, dtype=np.uint64) + np.uint64(first), np.ones(n, dtype=np.bool_)
-        if isinstance(seed, (str, bytes)) or not hasattr(seed, "__len__"):
+        if isinstance(seed, np.ndarray) and seed.ndim == 0:
+            return self._seeds(seed.item())  # one number (a 0-d float or bool is refused there)
+        unordered = isinstance(seed, (str, bytes, Mapping, Set))  # a dict's keys are no seeds
+        if unordered or not hasattr(seed, "__len__") or (isinstance(seed, np.ndarray) and seed.ndim != 1):
             raise bad("seed", seed, "must be None, an int or one int-or-None per sub-environment")
         listed: list[Any] = list(seed)
         if len(listed) != n:
@@ -392,7 +494,7 @@ class TrackingVectorEnv(VectorEnv[Any, Any, Any]):
         obs, z1, t = self._core.reset(mask, seeds, given & mask)
         self._seeded |= mask
         self._ready = True
-        return obs, {"t": t, "z1": z1, "reason": REASONS[np.zeros(n, dtype=np.intp)]}
+        return obs, {"t": t, self._errors: z1, "reason": REASONS[np.zeros(n, dtype=np.intp)]}
 
     def step(self, actions: F32) -> tuple[F32, F64, npt.NDArray[np.bool_], npt.NDArray[np.bool_], dict[str, Any]]:
         if not self._ready:
@@ -403,10 +505,10 @@ class TrackingVectorEnv(VectorEnv[Any, Any, Any]):
             else as_array("actions", actions, keep_float32=True, floats_only=True)
         )
         if self.autoreset_mode == AutoresetMode.NEXT_STEP:
-            return obs, reward, terminated, truncated, {"t": t, "z1": z1, "reason": REASONS[reason]}
+            return obs, reward, terminated, truncated, {"t": t, self._errors: z1, "reason": REASONS[reason]}
         done = terminated | truncated
-        final = {"t": final_t, "z1": final_z1, "reason": REASONS[reason]}
-        info: dict[str, Any] = {"t": t, "z1": z1, "reason": REASONS[reason * ~done]}
+        final = {"t": final_t, self._errors: final_z1, "reason": REASONS[reason]}
+        info: dict[str, Any] = {"t": t, self._errors: z1, "reason": REASONS[reason * ~done]}
         info.update(final_obs=final_obs, _final_obs=done, final_info=final, _final_info=done)
         return obs, reward, terminated, truncated, info
 
@@ -415,4 +517,10 @@ gymnasium.register(
     id="usvdyn/Tracking-v0",
     entry_point="usvdyn.gym:TrackingEnv",
     vector_entry_point="usvdyn.gym:TrackingVectorEnv",
+)
+gymnasium.register(
+    id="usvdyn/PathFollowing-v0",
+    entry_point="usvdyn.gym:TrackingEnv",
+    vector_entry_point="usvdyn.gym:TrackingVectorEnv",
+    kwargs={"task": "path"},
 )
