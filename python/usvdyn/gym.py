@@ -235,6 +235,8 @@ class _Settings:
         lo, hi = self.force_box or ([-v for v in scenario.saturation.tau_max], list(scenario.saturation.tau_max))
         self.box = (tuple(lo), tuple(hi))
         self.cross_track_limit = as_float("cross_track_limit", cross_track_limit)
+        if not self.cross_track_limit > 0:  # checked for either task (the core uses it for "path")
+            raise bad("cross_track_limit", cross_track_limit, "must be > 0 (m)")
         self.current = None if randomize_current is None else _current_range(randomize_current)
         default_dt, default_noise = _DEFAULTS[config]
         self.control_dt = as_float("control_dt", default_dt if control_dt is None else control_dt)
