@@ -1,8 +1,8 @@
 """Train PPO (stable-baselines3) on the default tracking task and compare it with the zero action
 and with the paper's BLF law as an expert (``pip install "usv-dyn[sb3]"``).
 
-The task is ``usvdyn/Tracking-v0``'s default: CyberShip II (Skjetne et al. 2004) with
-``tau_max = (4 N, 4 N, 2.5 N m)`` on a 3-m circle at 0.3 m/s, an action every 0.2 s, 60-s
+The task is ``usvdyn/Tracking-v0``'s default: CyberShip II (Skjetne et al. 2004) in its force
+envelope ``usvdyn.gym.CS2_FORCE_BOX`` on a 3-m circle at 0.3 m/s, an action every 0.2 s, 60-s
 episodes (300 decisions), reward in ``[0, 1]`` per step (``usvdyn.gym`` module docs), so an
 episode returns at most 300.
 
@@ -13,7 +13,8 @@ the BLF law on the same evaluation episodes), and prints the evaluation table.
 The BLF law (corrected eps/delta sign, evaluated continuously, integrated at ``dt = 0.01``: no
 decision period, a reference rather than a rival) runs closed loop from each evaluation episode's
 initial state; its run is scored with :func:`usvdyn.gym.tracking_reward` at the decision instants,
-ending where the agent's episode would (``|z1_i| >= b1_i``).
+ending where the agent's episode would (``|z1_i| >= b1_i``). Its force is limited by the plant's
+symmetric box ``(8, 4, 2.5)``, so it may push astern harder than the agent's ``-4 N``.
 
     python examples/ppo_tracking.py --steps 300000 --out docs/figures
 """
@@ -77,7 +78,9 @@ def blf_return(env: TrackingEnv, x0: np.ndarray) -> float:
     initial = usvdyn.Initial(eta=tuple(x0[:3]), nu=tuple(x0[3:]))
     run = usvdyn.simulate(dataclasses.replace(s, controller=law, dt=dt, record_every=every, initial=initial))
     k = env.max_episode_steps
-    z1, a = run.z1[1 : k + 1], run.tau_sat[1 : k + 1] / np.array(s.saturation.tau_max)
+    lo, hi = (np.array(v) for v in env.force_box)
+    tau = run.tau_sat[1 : k + 1]
+    z1, a = run.z1[1 : k + 1], np.where(tau >= 0, tau / hi, tau / -lo)  # the action that gives tau
     r, outside = tracking_reward(s, z1, a)
     end = int(np.argmax(outside)) if outside.any() else len(r)
     return float(r[:end].sum())
@@ -132,7 +135,7 @@ def main() -> None:
     ax.axhline(np.mean(blf), color="C3", ls=":", label=f"BLF law, continuous ({np.mean(blf):.0f})")
     ax.axhline(np.mean(ppo), color="C0", ls="-.", label=f"PPO final, deterministic ({np.mean(ppo):.0f})")
     ax.set(xlabel="timesteps", ylabel="episode return (max 300)", ylim=(0, 310))
-    ax.set_title("usvdyn/Tracking-v0 (CyberShip II, 4 N, 0.2 s decisions)")
+    ax.set_title("usvdyn/Tracking-v0 (CyberShip II envelope, 0.2 s decisions)")
     ax.legend(loc="lower right", fontsize=8)
     fig.tight_layout()
     fig.savefig(out / "ppo_learning.png", dpi=110)

@@ -434,8 +434,9 @@ def test_path_following_observes_the_path_errors_and_pays_for_progress() -> None
     np.testing.assert_allclose(obs, [0, 0, 0, 0.4, 0, 0, 0, 12.0, np.pi / 2], atol=1e-6)
     np.testing.assert_array_equal(info["path_errors"], obs[:3])
     obs, r, *_, info = raw.step(np.zeros(3, dtype=np.float32))
-    e, chi, dv = info["path_errors"]
+    e, _chi, dv = info["path_errors"]
     assert r == pytest.approx(1 - np.mean([min(e**2, 1), min((dv / 0.4) ** 2, 1)]), rel=1e-9)
+
     # Pushing ahead along the path earns more than drifting to a stop.
     def ret(a: tuple[float, float, float]) -> float:
         raw.reset(seed=0)

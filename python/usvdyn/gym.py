@@ -1,13 +1,14 @@
 """Gymnasium environments: trajectory tracking on the engine's plant (``pip install "usv-dyn[rl]"``).
 
-Importing this module registers ``usvdyn/Tracking-v0``::
+Importing this module registers ``usvdyn/Tracking-v0`` and ``usvdyn/PathFollowing-v0``::
 
     import gymnasium
     import usvdyn.gym  # registers the environments
 
-    env = gymnasium.make("usvdyn/Tracking-v0")                    # CyberShip II, 4 N, acts every 0.2 s
+    env = gymnasium.make("usvdyn/Tracking-v0")                    # CyberShip II's envelope, acts every 0.2 s
     envs = gymnasium.make_vec("usvdyn/Tracking-v0", num_envs=256, vectorization_mode="vector_entry_point")
     paper = gymnasium.make("usvdyn/Tracking-v0", config="paper")  # the paper's vessel, limits, reference
+    path = gymnasium.make("usvdyn/PathFollowing-v0")              # task="path": follow waypoints
 
 Both environments step the scenario's plant (vessel, saturation, disturbance: eqs. (4)-(5), the
 same Rust code as every simulation) along the scenario's time reference. The core's
@@ -18,18 +19,24 @@ same Rust code as every simulation) along the scenario's time reference. The cor
 
 **Configurations** (:func:`tracking_scenario`): ``config="cs2"`` (default) is the CyberShip II
 model of Skjetne, Smogeli and Fossen (2004) (``Vessel.skjetne2004()``, 1:70 model ship, 23.8 kg)
-with ``tau_max = (4 N, 4 N, 2.5 N m)``, the symmetric part of the colav-simulator's CS2 limits
-``X in [-4, 8] N, Y in [-4, 4] N, N in [-2.5, 2.5] N m`` (to be replaced by the CS2 actuator
-envelope, issue 20), on a circle of radius 3 m at 0.3 m/s, ``control_dt = 0.2`` s integrated in two RK4 substeps
-(``dt = 0.1`` s: over a 60-s episode of random actions it stays within 0.11 mm and 1.3e-5 rad of
-a 1-ms integration), 60-s episodes (300 decisions), termination bounds ``b1 = (1 m, 1 m, 0.8
+with CyberShip II's force envelope :data:`CS2_FORCE_BOX` ``X in [-4, 8] N, Y in [-4, 4] N, N in
+[-2.5, 2.5] N m`` (the colav-simulator's CS2 box, which the actuator model
+``usvdyn.Actuators.cs2()`` reproduces ahead and abeam; the plant's own box is ``(8, 4, 2.5)``),
+on a circle of radius 3 m at 0.3 m/s, ``control_dt = 0.2`` s integrated in two RK4 substeps
+(``dt = 0.1`` s: a 60-s episode of random actions in the force box ends within 0.15 mm and 6e-5
+rad of a 1-ms integration, worst of 5), 60-s episodes (300 decisions), termination bounds ``b1 = (1 m, 1 m, 0.8
 rad)``.
 ``config="paper"`` is :meth:`usvdyn.Scenario.paper` (the paper's vessel, ``tau_max = (300, 350,
 350)``, reference (21)-(22), ``b1``, ``dt = 1e-3``) with ``control_dt = 0.05`` s. With ``scenario=``
 given, ``config`` only chooses the defaults of ``control_dt`` and ``init_noise``.
 
-**Action** ``a`` in ``[-1, 1]^3`` (float32): ``tau = clip(a, -1, 1) * tau_max`` (the scenario's
-``saturation.tau_max``, which must be finite).
+**Action** ``a`` in ``[-1, 1]^3`` (float32), scaled to the force box ``force_box = (lo, hi)``
+(``lo_i < 0 < hi_i``): ``tau_i = clip(a_i, -1, 1) * (hi_i if a_i >= 0 else -lo_i)``, linear on each
+side of 0, so the zero action is the zero force and ``+-1`` are the box's faces (an affine map
+of ``[-1, 1]`` onto ``[lo, hi]`` would make ``a = 0`` push 2 N ahead). Default: :data:`CS2_FORCE_BOX`
+for a scenario whose ``saturation.tau_max`` is :data:`CS2_TAU_MAX` (the ``"cs2"`` scenarios),
+else the symmetric ``+-saturation.tau_max`` (which must then be finite). The plant still applies
+its own saturation (eq. (1)) to the force.
 
 **Observation** (float32, 9 numbers), all in the body frame of the vessel, with
 ``J = J(psi)`` and ``x_d, x_d'`` the reference at the vessel's time::
@@ -54,12 +61,36 @@ staying on, however badly: every step it gives up is worth at least 0.
 finite state). The environment stays usable: nothing it reaches raises.
 **Truncation**: after ``max_episode_steps`` steps (default ``round(duration / control_dt)``).
 
+**Path following** (``task="path"``, ``usvdyn/PathFollowing-v0``, :func:`path_scenario`): follow
+the polyline of the scenario's :class:`usvdyn.WaypointsReference` (its points, ``speed`` and speed
+profile, ``acceptance_radius``, ``switching``; its LOS law and reference model are not used: the
+agent steers). With the active segment ``k`` (path angle ``gamma_k``, length ``L_k``), the
+vessel's along- and cross-track coordinates ``(s_e, e)`` on it, its speed along the path
+``v_p`` and the profile's speed ``U_d`` at the vessel's arc length, the observation is::
+
+    [ e, wrap(psi - gamma_k), v_p - U_d,      cross-track (m), heading from the path (rad), speed error (m/s)
+      u, v, r,                               body velocities
+      cross-track rate (m/s), L_k - s_e,     distance to the segment's end (m)
+      wrap(gamma_{k+1} - gamma_k) ]          the next turn (rad; 0 on the last segment)
+
+and the reward ``1 - (1 - action_cost) mean(min((e / b_e)^2, 1), min(((v_p - U_d) / U)^2, 1)) -
+action_cost mean(clip(a)^2)`` with ``b_e = cross_track_limit`` (default 1 m) and ``U`` the nominal
+speed: a reward on the cross-track error alone would pay for stopping on the path. ``"constraint"``
+ends an episode when ``|e| >= b_e``. The segment moves on after a step when the vessel is inside the
+next waypoint's acceptance circle or past it (the guidance's switching rule); past the last
+waypoint the profile asks for 0 m/s. ``info["path_errors"]`` holds ``[e, wrap(psi - gamma_k),
+v_p - U_d]`` (``info["z1"]`` in the tracking task).
+
 **Reset**: the scenario's initial state plus ``init_noise * N(0, 1)`` per component (default
 ``(0.2 m, 0.2 m, 0.1 rad, 0.05 m/s, 0.05 m/s, 0.02 rad/s)`` for ``"cs2"``, none for ``"paper"``),
 at ``t = 0``; with ``randomize_disturbance`` (default) each episode draws a new seed offset for a
 seeded disturbance; with ``randomize_vessel = x`` (in ``[0, 0.5]``, default 0) every coefficient of
 the vessel is multiplied by its own factor drawn uniformly in ``[1 - x, 1 + x]`` each episode
-(domain randomisation; ``N_dv`` stays equal to ``Y_dr``). Episode ``e`` after ``reset(seed=s)``
+(domain randomisation; ``N_dv`` stays equal to ``Y_dr``); with ``randomize_current={"speed":
+(lo, hi), "direction": (lo, hi)}`` (m/s, rad towards which it flows, earth frame; direction
+default ``(-pi, pi)``) each episode draws its current speed and direction uniformly (the
+scenario's sea keeps its other parts and the current's slow variation; no disturbance or a random
+force becomes a sea with that current; not observed: the agent infers it). Episode ``e`` after ``reset(seed=s)``
 is a pure function of ``(s, e)`` (counter-based draws in the core), the same in the single and the
 vector environment.
 
@@ -69,7 +100,9 @@ vector environment.
 returns reward 0) or ``SAME_STEP`` (the step that ends it returns the new episode's first
 observation, the last one in ``info["final_obs"]``), exactly as ``SyncVectorEnv`` over
 :class:`TrackingEnv` with the same seeds. ``reset(options={"reset_mask": mask})`` resets only the
-sub-environments selected.
+sub-environments selected. A refused ``step`` or ``reset`` (bad input: a NaN action, a wrong
+shape or dtype, a bad seed or mask) changes nothing, also when episodes have just ended: every
+check, and every new episode's draw, comes before the first sub-environment is touched.
 """
 
 from __future__ import annotations
@@ -145,7 +178,7 @@ def tracking_scenario(config: str = "cs2") -> Scenario:
     return Scenario(
         name="cs2-circle",
         duration=60.0,
-        dt=0.1,  # RK4 within 0.11 mm of dt = 1e-3 over 60 s of random actions (module docs)
+        dt=0.1,  # RK4 within 0.15 mm of dt = 1e-3 over 60 s of random actions (module docs)
         vessel=Vessel.skjetne2004(),
         saturation=Saturation(tau_max=CS2_TAU_MAX),
         reference=CircleReference(center=(0.0, 0.0), radius=radius, omega=omega),
