@@ -356,7 +356,7 @@ fn settings_under_which_a_reset_could_fail_are_refused_up_front() {
     let spec = skjetne();
     let task = TrackingTask::new(Vector3::repeat(1.0), Vector3::repeat(1.0), 0.1, 0.0).unwrap();
     let mut opts = options(Autoreset::SameStep, true);
-    opts.init_noise[2] = 1e300; // 1e300 * a normal of up to 8.6: not finite for some draws
+    opts.init_noise[2] = 1e308; // 1e308 * a normal beyond 1.8: not finite for some draws
     let e = TaskBatch::new(&spec, 1, task, goal(&spec), opts)
         .unwrap_err()
         .to_string();
