@@ -9,6 +9,7 @@ sub-environment, autoreset in the core)::
 
     env = TrackingVecEnv(16)                  # the defaults of usvdyn.gym.TrackingEnv
     model = PPO("MlpPolicy", env, seed=0).learn(100_000)
+    path = TrackingVecEnv(16, task="path")    # any TrackingEnv argument: here the path task
 
 It behaves as SB3's ``DummyVecEnv`` over :class:`usvdyn.gym.TrackingEnv` with the same seeds
 (``env.seed(s)`` seeds sub-environment ``i`` with ``s + i``): ``reset()`` returns the
