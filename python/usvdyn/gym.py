@@ -197,6 +197,7 @@ def path_scenario(config: str = "cs2") -> Scenario:
     config = as_choice("config", config, ("cs2",))
     base = tracking_scenario(config)
     reference = WaypointsReference()
+    (x0, y0), (x1, y1) = reference.points[:2]
     return Scenario(
         name="cs2-lawnmower",
         duration=60.0,
@@ -204,7 +205,7 @@ def path_scenario(config: str = "cs2") -> Scenario:
         vessel=base.vessel,
         saturation=base.saturation,
         reference=reference,
-        initial=Initial(eta=(*reference.points[0], 0.0), nu=(reference.speed, 0.0, 0.0)),
+        initial=Initial(eta=(x0, y0, float(np.arctan2(y1 - y0, x1 - x0))), nu=(reference.speed, 0.0, 0.0)),
         controller=base.controller,
     )
 
@@ -212,10 +213,11 @@ def path_scenario(config: str = "cs2") -> Scenario:
 def tracking_reward(
     scenario: Scenario, z1: npt.ArrayLike, actions: npt.ArrayLike, action_cost: float = 0.1
 ) -> tuple[F64, npt.NDArray[np.bool_]]:
-    """The environments' per-step reward (module docs; the core's own function) and the flag
-    ``any |z1_i| >= b1_i`` for rows of ``z1`` (m, m, rad) and actions ``a = tau / tau_max``
-    (``(k, 3)`` each), with the scenario's ``b1`` and ``tau_max``: to score any controller's run
-    (e.g. the BLF law's) on the same scale as an agent."""
+    """The tracking task's per-step reward (module docs; the core's own function) and the flag
+    ``any |z1_i| >= b1_i`` for rows of ``z1`` (m, m, rad) and actions ``a`` (``(k, 3)`` each; the
+    action that gives a force ``tau`` is ``tau_i / hi_i`` or ``tau_i / -lo_i`` by its sign, with the
+    env's ``force_box``), with the scenario's ``b1``: to score any controller's run (e.g. the BLF
+    law's) on the same scale as an agent."""
     if not isinstance(scenario, Scenario):
         raise bad("scenario", scenario, "must be a usvdyn.Scenario")
     z = np.ascontiguousarray(as_array("z1", z1))
