@@ -7,6 +7,7 @@ use std::alloc::{GlobalAlloc, Layout, System};
 use std::cell::Cell;
 use std::sync::atomic::{AtomicUsize, Ordering};
 
+use crate::common::{paper_ref, sampled, still};
 use nalgebra::Vector3;
 use usv_dyn::prelude::*;
 
@@ -59,7 +60,7 @@ fn allocations_during<T>(f: impl FnOnce() -> T) -> (usize, T) {
     (ALLOCATIONS.load(Ordering::SeqCst) - before, out)
 }
 
-type PaperSim = Simulation<BlfController, PaperReference, GaussMarkovDisturbance>;
+type PaperSim = Simulation<BlfController, AnyReference, AnyDisturbance>;
 
 fn paper_simulation(config: SimConfig) -> PaperSim {
     let vessel = Vessel::new(VesselParams::cybership2_paper()).unwrap();
@@ -73,8 +74,8 @@ fn paper_simulation(config: SimConfig) -> PaperSim {
         vessel,
         Saturation::paper(),
         controller,
-        PaperReference::paper(),
-        disturbance,
+        paper_ref(),
+        AnyDisturbance::GaussMarkov(disturbance),
     );
     Simulation::new(system, InitialState::paper(), config).unwrap()
 }
@@ -172,13 +173,7 @@ fn a_sampled_law_in_the_loop_allocates_nothing() {
     let law = |_t: f64, eta: &Vector3<f64>, nu: &Vector3<f64>, r: &RefSample| -> usv_dyn::Result<Vector3<f64>> {
         Ok((r.pos - eta) * 30.0 - nu * 10.0)
     };
-    let system = ClosedLoop::new(
-        vessel,
-        Saturation::paper(),
-        Sampled::new(law),
-        PaperReference::paper(),
-        NoDisturbance,
-    );
+    let system = ClosedLoop::new(vessel, Saturation::paper(), sampled(law), paper_ref(), still());
     let config = SimConfig::new(1e-3, 10.0);
     let mut sim = Simulation::new(system, InitialState::paper(), config).unwrap();
     let mut rec = Recording::for_config(&config, 0).unwrap();
@@ -204,7 +199,7 @@ fn guided_run_allocates_nothing() {
         ..Default::default()
     };
     let controller = BlfController::new(vessel, BlfGains::paper(), options).unwrap();
-    let system = ClosedLoop::new(vessel, Saturation::paper(), controller, wp, NoDisturbance);
+    let system = ClosedLoop::new(vessel, Saturation::paper(), controller, wp, still());
     let initial = InitialState {
         eta: Vector3::zeros(),
         nu: Vector3::zeros(),

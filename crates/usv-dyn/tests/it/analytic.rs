@@ -4,7 +4,7 @@ use nalgebra::Vector3;
 use usv_dyn::prelude::*;
 use usv_dyn::Result;
 
-use crate::common::ConstantController;
+use crate::common::{paper_ref, still, ConstantController};
 
 /// Skjetne's CyberShip II masses with every damping coefficient set to zero.
 fn undamped() -> VesselParams {
@@ -49,8 +49,8 @@ fn pure_surge_decay_matches_closed_form() {
         vessel,
         Saturation::unlimited(),
         ConstantController::zero(),
-        PaperReference::paper(),
-        NoDisturbance,
+        paper_ref(),
+        still(),
     );
     let initial = InitialState {
         eta: Vector3::zeros(),
@@ -160,13 +160,7 @@ fn constant_turn_through_the_closed_loop() {
         tau0: vessel.forces(&nu0),
     };
     assert!(vessel.acceleration(&nu0, &controller.tau0, &Vector3::zeros()).norm() == 0.0);
-    let system = ClosedLoop::new(
-        vessel,
-        Saturation::unlimited(),
-        controller,
-        PaperReference::paper(),
-        NoDisturbance,
-    );
+    let system = ClosedLoop::new(vessel, Saturation::unlimited(), controller, paper_ref(), still());
     let period = std::f64::consts::TAU / nu0[2];
     let dt = 1e-3;
     let config = SimConfig::new(dt, period).record_every(100);
@@ -207,8 +201,8 @@ fn undamped_skew_symmetric_plant_conserves_kinetic_energy() {
         vessel,
         Saturation::unlimited(),
         ConstantController::zero(),
-        PaperReference::paper(),
-        NoDisturbance,
+        paper_ref(),
+        still(),
     );
     let config = SimConfig::new(1e-3, 10.0).record_every(500);
     let mut sim = Simulation::new(
@@ -245,8 +239,8 @@ fn undamped_skew_symmetric_plant_conserves_kinetic_energy() {
         vessel,
         Saturation::unlimited(),
         ConstantController::zero(),
-        PaperReference::paper(),
-        NoDisturbance,
+        paper_ref(),
+        still(),
     );
     let mut sim = Simulation::new(
         system,

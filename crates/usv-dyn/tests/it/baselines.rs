@@ -8,6 +8,7 @@
 //! 4. Closed-loop convergence inside the constraints (QLF with the corrected sign, PID).
 //! 5. Integral action rejects a constant body-frame disturbance; without it an offset remains.
 
+use crate::common::{paper_ref, still};
 use nalgebra::{Matrix3, Vector2, Vector3};
 use proptest::prelude::*;
 use usv_dyn::controller::{AntiWindup, PidController, PidGains};
@@ -708,18 +709,12 @@ fn near_start() -> InitialState {
     }
 }
 
-fn run_closed_loop<C: Controller, D: Disturbance>(
+fn run_closed_loop<C: Controller>(
     ctrl: C,
-    disturbance: D,
+    disturbance: AnyDisturbance,
     initial: InitialState,
 ) -> (Recording, Outcome<C::State>) {
-    let system = ClosedLoop::new(
-        skjetne(),
-        Saturation::paper(),
-        ctrl,
-        PaperReference::paper(),
-        disturbance,
-    );
+    let system = ClosedLoop::new(skjetne(), Saturation::paper(), ctrl, paper_ref(), disturbance);
     let mut sim = Simulation::new(system, initial, SimConfig::new(1e-3, T_END)).unwrap();
     sim.run_recorded().unwrap()
 }
@@ -772,7 +767,7 @@ fn qlf(sign: EpsDeltaSign, pseudo_inverse: PseudoInverse) -> BlfController {
 #[test]
 fn qlf_with_the_corrected_sign_converges_inside_the_constraints() {
     for (pi, max_ratio) in [(PseudoInverse::Damped { rho: 0.1 }, 0.1), (PseudoInverse::Exact, 0.5)] {
-        let (rec, out) = run_closed_loop(qlf(EpsDeltaSign::Corrected, pi), NoDisturbance, near_start());
+        let (rec, out) = run_closed_loop(qlf(EpsDeltaSign::Corrected, pi), still(), near_start());
         let name = format!("QLF corrected {pi:?}");
         assert_no_event(&name, &out);
         let z0 = z1_norm(&rec, 0);
@@ -799,11 +794,7 @@ fn qlf_with_the_corrected_sign_converges_inside_the_constraints() {
 #[test]
 fn qlf_with_the_printed_sign_keeps_a_residual() {
     let g = BlfGains::paper();
-    let (rec, _) = run_closed_loop(
-        qlf(EpsDeltaSign::Printed, PseudoInverse::Exact),
-        NoDisturbance,
-        near_start(),
-    );
+    let (rec, _) = run_closed_loop(qlf(EpsDeltaSign::Printed, PseudoInverse::Exact), still(), near_start());
     let c = 1.5 * (g.eps * g.eps + g.delta * g.delta);
     let (mut lo, mut hi, mut min_z2) = (f64::INFINITY, 0.0f64, f64::INFINITY);
     for k in tail(&rec, TAIL_FROM) {
@@ -835,7 +826,7 @@ fn paper_pid(gains: PidGains) -> PidController {
 /// 0.0046 |z1(0)| (max |z2| over the last 5 s 4.0e-4).
 #[test]
 fn pid_converges_inside_the_constraints() {
-    let (rec, out) = run_closed_loop(paper_pid(PidGains::cybership2(5.0)), NoDisturbance, near_start());
+    let (rec, out) = run_closed_loop(paper_pid(PidGains::cybership2(5.0)), still(), near_start());
     assert_no_event("PID", &out);
     assert_eq!(out.metrics.saturation_fraction, Vector3::zeros());
     let z0 = z1_norm(&rec, 0);
@@ -869,7 +860,7 @@ fn pid_integral_action_rejects_a_constant_disturbance() {
         ki: Vector3::zeros(),
         ..with
     };
-    let disturbance = || ConstantDisturbance::new(h, Frame::Body).unwrap();
+    let disturbance = || AnyDisturbance::Constant(ConstantDisturbance::new(h, Frame::Body).unwrap());
     let (rec_i, out_i) = run_closed_loop(paper_pid(with), disturbance(), on_reference);
     let (rec_0, out_0) = run_closed_loop(paper_pid(without), disturbance(), on_reference);
     for (name, out) in [("with Ki", &out_i), ("Ki = 0", &out_0)] {

@@ -6,6 +6,7 @@
 //! disturbance, and a start close to the reference. Final state after 2 s at dt, dt/2, dt/4
 //! against dt/64.
 
+use crate::common::{paper_ref, still};
 use nalgebra::{Vector2, Vector3};
 use usv_dyn::prelude::*;
 
@@ -24,13 +25,7 @@ fn options(quadratic: bool) -> BlfOptions {
 fn run(options: BlfOptions, dt: f64, timing: ControlTiming) -> Outcome<Vector2<f64>> {
     let vessel = Vessel::new(VesselParams::cybership2_skjetne2004()).unwrap();
     let ctrl = BlfController::new(vessel, BlfGains::paper(), options).unwrap();
-    let system = ClosedLoop::new(
-        vessel,
-        Saturation::unlimited(),
-        ctrl,
-        PaperReference::paper(),
-        NoDisturbance,
-    );
+    let system = ClosedLoop::new(vessel, Saturation::unlimited(), ctrl, paper_ref(), still());
     let rf = PaperReference::paper().sample(0.0);
     let eta = rf.pos + Vector3::new(0.02, -0.01, 0.005);
     let nu = rotation(rf.pos[2]).transpose() * rf.vel + Vector3::new(0.01, 0.0, -0.02);

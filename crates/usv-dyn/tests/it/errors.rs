@@ -6,7 +6,7 @@ use usv_dyn::controller::{ControlOutput, Controller};
 use usv_dyn::prelude::*;
 use usv_dyn::Result;
 
-use crate::common::ConstantController;
+use crate::common::{paper_ref, still, ConstantController};
 use usv_dyn::sim::{DEFAULT_MAX_RECORD_BYTES, MAX_STEPS};
 
 /// Like [`assert_invalid`], for names whose path prefix is still being settled upstream: the name
@@ -202,13 +202,7 @@ fn sim_config_is_validated_by_name() {
     // Simulation::new validates the same way.
     let system = || {
         let ctrl = BlfController::new(paper_vessel(), BlfGains::paper(), guarded()).unwrap();
-        ClosedLoop::new(
-            paper_vessel(),
-            Saturation::paper(),
-            ctrl,
-            PaperReference::paper(),
-            NoDisturbance,
-        )
+        ClosedLoop::new(paper_vessel(), Saturation::paper(), ctrl, paper_ref(), still())
     };
     assert_invalid(
         Simulation::new(system(), InitialState::paper(), SimConfig::new(0.0, 1.0)),
@@ -240,16 +234,10 @@ fn sim_config_is_validated_by_name() {
     );
 }
 
-fn strict_system() -> ClosedLoop<BlfController, PaperReference, NoDisturbance> {
+fn strict_system() -> ClosedLoop<BlfController, AnyReference, AnyDisturbance> {
     let ctrl = BlfController::new(paper_vessel(), BlfGains::paper(), BlfOptions::default()).unwrap();
     assert_eq!(ctrl.options().barrier, BarrierMode::Strict);
-    ClosedLoop::new(
-        paper_vessel(),
-        Saturation::paper(),
-        ctrl,
-        PaperReference::paper(),
-        NoDisturbance,
-    )
+    ClosedLoop::new(paper_vessel(), Saturation::paper(), ctrl, paper_ref(), still())
 }
 
 #[test]
@@ -277,13 +265,7 @@ fn strict_mode_rejects_an_initial_state_outside_the_barrier() {
     );
     // Guarded mode accepts the same states.
     let ctrl = BlfController::new(paper_vessel(), BlfGains::paper(), guarded()).unwrap();
-    let sys = ClosedLoop::new(
-        paper_vessel(),
-        Saturation::paper(),
-        ctrl,
-        PaperReference::paper(),
-        NoDisturbance,
-    );
+    let sys = ClosedLoop::new(paper_vessel(), Saturation::paper(), ctrl, paper_ref(), still());
     assert!(Simulation::new(sys, init, SimConfig::new(1e-3, 1.0)).is_ok());
 }
 
@@ -354,13 +336,7 @@ fn oversized_recording_is_a_resource_limit() {
     assert_eq!(Recording::for_config(&config, 2).unwrap().t.capacity(), 1001);
     config.max_record_bytes -= 1;
     let ctrl = BlfController::new(paper_vessel(), BlfGains::paper(), guarded()).unwrap();
-    let sys = ClosedLoop::new(
-        paper_vessel(),
-        Saturation::paper(),
-        ctrl,
-        PaperReference::paper(),
-        NoDisturbance,
-    );
+    let sys = ClosedLoop::new(paper_vessel(), Saturation::paper(), ctrl, paper_ref(), still());
     let mut sim = Simulation::new(sys, InitialState::paper(), config).unwrap();
     assert!(matches!(sim.run_recorded(), Err(UsvError::ResourceLimit { .. })));
 }
@@ -395,18 +371,18 @@ impl Controller for NanAfter {
     }
 }
 
-fn nan_sim_result(from: f64, saturation: Saturation) -> Result<Simulation<NanAfter, PaperReference, NoDisturbance>> {
+fn nan_sim_result(from: f64, saturation: Saturation) -> Result<Simulation<NanAfter, AnyReference, AnyDisturbance>> {
     let sys = ClosedLoop::new(
         Vessel::new(VesselParams::cybership2_skjetne2004()).unwrap(),
         saturation,
         NanAfter { from },
-        PaperReference::paper(),
-        NoDisturbance,
+        paper_ref(),
+        still(),
     );
     Simulation::new(sys, InitialState::paper(), SimConfig::new(1e-2, 3.0))
 }
 
-fn nan_sim(from: f64, saturation: Saturation) -> Simulation<NanAfter, PaperReference, NoDisturbance> {
+fn nan_sim(from: f64, saturation: Saturation) -> Simulation<NanAfter, AnyReference, AnyDisturbance> {
     nan_sim_result(from, saturation).unwrap()
 }
 
@@ -447,8 +423,8 @@ fn divergent_plant_ends_in_non_finite_not_in_silent_nan() {
         Vessel::new(absurd_vessel()).unwrap(),
         Saturation::unlimited(),
         ConstantController::zero(),
-        PaperReference::paper(),
-        NoDisturbance,
+        paper_ref(),
+        still(),
     );
     let mut sim = Simulation::new(sys, InitialState::paper(), SimConfig::new(1e-3, 1.0)).unwrap();
     let mut rec = Recording::for_config(&sim.config, 1).unwrap();
@@ -482,8 +458,8 @@ fn blf_on_a_mismatched_absurd_plant_fails_loudly_or_stays_finite() {
             Vessel::new(absurd_vessel()).unwrap(),
             Saturation::paper(),
             ctrl,
-            PaperReference::paper(),
-            NoDisturbance,
+            paper_ref(),
+            still(),
         );
         let mut sim = Simulation::new(sys, InitialState::paper(), SimConfig::new(1e-3, 2.0)).unwrap();
         match sim.run(&mut NoRecording, None) {
@@ -502,13 +478,7 @@ fn blf_on_a_mismatched_absurd_plant_fails_loudly_or_stays_finite() {
 fn cancel_flag_stops_the_run() {
     let flag = std::sync::atomic::AtomicBool::new(true);
     let ctrl = BlfController::new(paper_vessel(), BlfGains::paper(), guarded()).unwrap();
-    let sys = ClosedLoop::new(
-        paper_vessel(),
-        Saturation::paper(),
-        ctrl,
-        PaperReference::paper(),
-        NoDisturbance,
-    );
+    let sys = ClosedLoop::new(paper_vessel(), Saturation::paper(), ctrl, paper_ref(), still());
     let mut sim = Simulation::new(sys, InitialState::paper(), SimConfig::new(1e-3, 1.0)).unwrap();
     assert_eq!(
         sim.run(&mut NoRecording, Some(&flag)),

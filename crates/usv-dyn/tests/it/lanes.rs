@@ -127,15 +127,23 @@ fn every_lane_count_gives_the_scalar_driver_bits() {
             assert_eq!(fingerprint(r), want[k], "{what}: scenario {k}");
         }
     };
+    // The portable kernel at three lane counts: 1 (the scalar path of the kernel), 3 (not a
+    // SIMD width, so refills leave odd lanes idle) and 8 (the widest in use); the ISA kernels at
+    // 4 and 8 lanes are checked on every CPU path below. Each count is one more compiled copy of
+    // the kernel (N = 16 alone cost 8 % of this binary's LLVM time: issue 25), so "more lanes
+    // than runs" is checked with 8 lanes on 5 runs instead of 16 lanes on 12.
     check(run_lanes_exact::<1, _, _>(sims(&specs), &record), "1 lane");
-    check(run_lanes_exact::<2, _, _>(sims(&specs), &record), "2 lanes");
     check(run_lanes_exact::<3, _, _>(sims(&specs), &record), "3 lanes");
-    check(run_lanes_exact::<4, _, _>(sims(&specs), &record), "4 lanes");
     check(run_lanes_exact::<8, _, _>(sims(&specs), &record), "8 lanes");
-    check(
-        run_lanes_exact::<16, _, _>(sims(&specs), &record),
-        "16 lanes (more lanes than runs)",
-    );
+    let few = run_lanes_exact::<8, _, _>(sims(&specs[..5]), &record[..5]);
+    assert_eq!(few.len(), 5, "8 lanes on 5 runs");
+    for (k, r) in lanes_to_spec(few).iter().enumerate() {
+        assert_eq!(
+            fingerprint(r),
+            want[k],
+            "8 lanes on 5 runs (more lanes than runs): scenario {k}"
+        );
+    }
     for path in CpuPath::available() {
         check(
             run_lanes(sims(&specs), &record, Some(path), None, None),

@@ -4,6 +4,7 @@
 use std::cell::Cell;
 use std::rc::Rc;
 
+use crate::common::{paper_ref, sampled, still};
 use nalgebra::{Vector2, Vector3, Vector6};
 use usv_dyn::disturbance::AnyDisturbance;
 use usv_dyn::prelude::*;
@@ -40,13 +41,7 @@ fn plant_and_closed_loop_share_the_physics_bit_for_bit() {
     let dt = 1e-2;
     let law =
         |t: f64, _eta: &Vector3<f64>, _nu: &Vector3<f64>, _r: &RefSample| -> Result<Vector3<f64>> { Ok(schedule(t)) };
-    let system = ClosedLoop::new(
-        skjetne(),
-        Saturation::paper(),
-        Sampled::new(law),
-        PaperReference::paper(),
-        dist.clone(),
-    );
+    let system = ClosedLoop::new(skjetne(), Saturation::paper(), sampled(law), paper_ref(), dist.clone());
     let init = InitialState::paper();
     let config = SimConfig::new(dt, 20.0);
     let mut sim = Simulation::new(system, init, config).unwrap();
@@ -255,9 +250,9 @@ fn a_sampled_law_is_called_once_per_step_and_held() {
     let system = ClosedLoop::new(
         skjetne(),
         Saturation::paper(),
-        Sampled::new(law).with_monitor_bounds(Vector3::new(4.6, 0.57, 0.14), Vector3::new(5.8, 5.0, 8.0)),
-        StraightLine::new([0.0, 0.0], 0.0, 0.2).unwrap(),
-        NoDisturbance,
+        sampled(law).with_monitor_bounds(Vector3::new(4.6, 0.57, 0.14), Vector3::new(5.8, 5.0, 8.0)),
+        AnyReference::Line(StraightLine::new([0.0, 0.0], 0.0, 0.2).unwrap()),
+        still(),
     );
     // Continuous timing is asked for, but a sampled law is always held.
     let config = SimConfig::new(0.01, 30.0).timing(ControlTiming::Continuous);
@@ -291,13 +286,7 @@ fn an_error_from_a_sampled_law_stops_the_run() {
             Ok(Vector3::zeros())
         }
     };
-    let system = ClosedLoop::new(
-        skjetne(),
-        Saturation::paper(),
-        Sampled::new(law),
-        PaperReference::paper(),
-        NoDisturbance,
-    );
+    let system = ClosedLoop::new(skjetne(), Saturation::paper(), sampled(law), paper_ref(), still());
     let mut sim = Simulation::new(system, InitialState::paper(), SimConfig::new(0.01, 2.0)).unwrap();
     match sim.run(&mut NoRecording, None) {
         Err(UsvError::InvalidParameter { name, .. }) => assert_eq!(name, "my_law"),

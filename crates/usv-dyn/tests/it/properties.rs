@@ -1,5 +1,6 @@
 //! Property tests (proptest) of the building blocks and of the control law.
 
+use crate::common::{paper_ref, still};
 use nalgebra::{Matrix3, Vector2, Vector3};
 use proptest::prelude::*;
 use usv_dyn::prelude::*;
@@ -411,8 +412,8 @@ fn disturbed_run(seed: u64) -> Recording {
         vessel,
         Saturation::paper(),
         ctrl,
-        PaperReference::paper(),
-        gauss_markov(seed),
+        paper_ref(),
+        AnyDisturbance::GaussMarkov(gauss_markov(seed)),
     );
     let mut sim = Simulation::new(system, InitialState::paper(), SimConfig::new(1e-3, 2.0)).unwrap();
     sim.run_recorded().unwrap().0
@@ -441,8 +442,8 @@ fn same_seed_same_run_bit_for_bit() {
         vessel,
         Saturation::paper(),
         ctrl,
-        PaperReference::paper(),
-        gauss_markov(42),
+        paper_ref(),
+        AnyDisturbance::GaussMarkov(gauss_markov(42)),
     );
     let mut sim = Simulation::new(system, InitialState::paper(), SimConfig::new(1e-3, 2.0)).unwrap();
     let first = sim.run_recorded().unwrap().0;
@@ -459,13 +460,7 @@ fn same_seed_same_run_bit_for_bit() {
         ..Default::default()
     };
     let ctrl = BlfController::new(vessel, BlfGains::paper(), options).unwrap();
-    let system = ClosedLoop::new(
-        vessel,
-        Saturation::paper(),
-        ctrl,
-        PaperReference::paper(),
-        NoDisturbance,
-    );
+    let system = ClosedLoop::new(vessel, Saturation::paper(), ctrl, paper_ref(), still());
     let mut sim = Simulation::new(system, InitialState::paper(), SimConfig::new(1e-3, 2.0)).unwrap();
     let clean = sim.run_recorded().unwrap().0;
     assert_ne!(a.nu, clean.nu);

@@ -4,7 +4,7 @@
 use nalgebra::Vector3;
 use usv_dyn::prelude::*;
 
-use crate::common::ConstantController;
+use crate::common::{paper_ref, ConstantController};
 use usv_dyn::sea::{Current, Spectrum, Waves};
 
 fn waves(spectrum: Spectrum, seed: u64) -> Waves {
@@ -155,7 +155,7 @@ fn a_vessel_without_thrust_drifts_with_the_current() {
         vessel,
         Saturation::unlimited(),
         ConstantController::zero(),
-        PaperReference::paper(),
+        paper_ref(),
         AnyDisturbance::Sea(Box::new(sea)),
     );
     let initial = InitialState {

@@ -6,6 +6,35 @@ use usv_dyn::controller::{ControlOutput, Controller};
 use usv_dyn::prelude::*;
 use usv_dyn::Result;
 
+// The closed loops of these tests are built from the types the scenario layer runs with
+// (`AnyReference`, `AnyDisturbance`, one boxed closure type for sampled laws), not from a
+// concrete type per test: at the test profile's opt-level 1 rustc shares generic code with the
+// library, so a test reuses the library's compiled driver loop instead of compiling (and
+// optimising) one more copy of it, with its AVX2 twin, per type (issue 25: about 45 % of the
+// integration binary's LLVM time before). The physics is the same code: `AnyReference::Paper`
+// dispatches to `PaperReference`, and so on.
+
+/// The paper's reference, eqs. (21)-(22), as the scenario layer holds it.
+pub fn paper_ref() -> AnyReference {
+    AnyReference::Paper(PaperReference::paper())
+}
+
+/// Still water, `H = 0`, as the scenario layer holds it.
+pub fn still() -> AnyDisturbance {
+    AnyDisturbance::None(NoDisturbance)
+}
+
+/// A sampled law `tau = f(t, eta, nu, x_d)` behind one boxed closure type, so every test's law
+/// shares one compiled copy of the loop.
+pub type Law<'a> = Box<dyn FnMut(f64, &Vector3<f64>, &Vector3<f64>, &RefSample) -> Result<Vector3<f64>> + 'a>;
+
+/// [`Sampled`] over a [`Law`].
+pub fn sampled<'a>(
+    law: impl FnMut(f64, &Vector3<f64>, &Vector3<f64>, &RefSample) -> Result<Vector3<f64>> + 'a,
+) -> Sampled<Law<'a>> {
+    Sampled::new(Box::new(law))
+}
+
 /// `tau = tau0` (constant), no controller state, `z1 = eta - x_d`, `z2 = nu`, `alpha = 0`.
 #[derive(Debug, Clone, Copy)]
 pub struct ConstantController {
