@@ -35,12 +35,16 @@ fn main() -> Result<()> {
         ..Default::default()
     };
     let controller = BlfController::new(vessel, BlfGains::paper(), options)?;
+    // `AnyReference` / `AnyDisturbance` are the types the scenario layer runs with, so this
+    // example reuses the library's compiled copy of the loop; `PaperReference::paper()` and
+    // `NoDisturbance` directly give the same bits and compile one more copy (tens of seconds
+    // in a debug build).
     let system = ClosedLoop::new(
         vessel,
         Saturation::paper(),
         controller,
-        PaperReference::paper(),
-        NoDisturbance,
+        AnyReference::Paper(PaperReference::paper()),
+        AnyDisturbance::None(NoDisturbance),
     );
     let mut sim = Simulation::new(system, InitialState::paper(), SimConfig::new(dt, dur).record_every(100))?;
     let (rec, out) = sim.run_recorded()?;
