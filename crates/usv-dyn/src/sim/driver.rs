@@ -16,6 +16,7 @@ use crate::error::{check, Result, Signal, UsvError};
 use crate::guidance::Guidance;
 use crate::integrator::{ControllerState, OdeState, Rk4};
 use crate::plant::STATE_NAMES;
+use crate::reference::RefSample;
 use crate::trig::CpuPath;
 use crate::vessel::{rotation, Rot};
 
@@ -46,7 +47,7 @@ const ACTUATOR_RECORD: usize = 3 * MAX_ACTUATORS + 3;
 
 /// A complete simulation: the closed loop, its initial state and its time grid.
 #[derive(Debug, Clone)]
-pub struct Simulation<C: Controller, R: Guidance, D, A = Direct> {
+pub struct Simulation<C: Controller, R: Guidance, D, A: Actuation = Direct> {
     /// The closed loop to integrate.
     pub system: ClosedLoop<C, R, D, A>,
     /// The plant's initial state `eta(0)`, `nu(0)`, validated by [`Simulation::new`].
@@ -55,6 +56,65 @@ pub struct Simulation<C: Controller, R: Guidance, D, A = Direct> {
     /// it; a later change is not validated again.
     pub config: SimConfig,
     steps: u64,
+    phase: RunPhase<C::State, R::State, A::State>,
+}
+
+/// Where a run stands between two calls of [`Simulation::advance`].
+#[derive(Debug, Clone, Copy)]
+struct Cursor<S, G, X> {
+    /// The closed-loop state at `step`.
+    x: ClosedLoopState<S, G, X>,
+    /// The metrics of the samples taken so far.
+    acc: Accumulator,
+    /// Steps taken. The sample of this step is taken by the next call (at the end: already).
+    step: u64,
+}
+
+/// The life of one run.
+#[derive(Debug, Clone, Copy)]
+enum RunPhase<S, G, X> {
+    /// Not started ([`Simulation::start`] starts it; [`Simulation::advance`] does too).
+    Idle,
+    /// Part way: the next step starts at the cursor.
+    Running(Cursor<S, G, X>),
+    /// The last step's sample is taken: [`Simulation::outcome`] is ready.
+    Done(Cursor<S, G, X>),
+    /// A step failed: the run cannot go on until it is started again.
+    Failed,
+}
+
+/// Where a run is after [`Simulation::advance`].
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Progress {
+    /// Steps taken by this call.
+    pub taken: u64,
+    /// Steps taken since the start of the run (the state is at `t0 + step dt`).
+    pub step: u64,
+    /// Time (s) of the state, `t0 + step dt`.
+    pub t: f64,
+    /// The run reached its last step (and took its sample): [`Simulation::outcome`] is ready.
+    pub done: bool,
+}
+
+/// The closed loop evaluated at the current state of a run, without changing it
+/// ([`Simulation::evaluate`]): what the next step's first stage will use.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Evaluation<S> {
+    /// Time (s).
+    pub t: f64,
+    /// `eta` (m, m, rad), earth frame.
+    pub eta: Vector3<f64>,
+    /// `nu` (m/s, m/s, rad/s), body frame.
+    pub nu: Vector3<f64>,
+    /// `x_d, x_d', x_d''` as the law sees it (heading moved to the branch of
+    /// [`SimConfig::heading_error`]).
+    pub reference: RefSample,
+    /// The law's output: `tau`, the errors `z1`, `z2`, `alpha` and the controller state's rate.
+    pub control: ControlOutput<S>,
+    /// `sat(tau)`, eq. (1): the force on the hull over the next step.
+    pub tau_sat: Vector3<f64>,
+    /// The controller's own state (`[kappa_hat, mu_hat]` of (16) for the BLF law).
+    pub xc: S,
 }
 
 impl<C: Controller, R: Guidance, D: Disturbance, A: Actuation> Simulation<C, R, D, A> {
@@ -135,6 +195,7 @@ impl<C: Controller, R: Guidance, D: Disturbance, A: Actuation> Simulation<C, R, 
             initial,
             config,
             steps,
+            phase: RunPhase::Idle,
         })
     }
 
@@ -156,8 +217,10 @@ impl<C: Controller, R: Guidance, D: Disturbance, A: Actuation> Simulation<C, R, 
         Ok((rec, out))
     }
 
-    /// Run from the initial state. Samples go to `observer`; the run stops with
-    /// [`UsvError::Cancelled`] soon after `cancel` becomes true.
+    /// Run from the initial state to the end. Samples go to `observer`; the run stops with
+    /// [`UsvError::Cancelled`] soon after `cancel` becomes true. The same as
+    /// [`Simulation::start`], then [`Simulation::advance`] to the end, then
+    /// [`Simulation::outcome`].
     ///
     /// For a law with [`Controller::AVX2_LOOP`] (the built-in ones), on an x86-64 CPU with AVX2,
     /// the loop runs in a copy of itself compiled for AVX2 (chosen at run time, so the default
@@ -182,47 +245,15 @@ impl<C: Controller, R: Guidance, D: Disturbance, A: Actuation> Simulation<C, R, 
         observer: &mut O,
         cancel: Option<&AtomicBool>,
     ) -> Result<RunOutcome<C, R, A>> {
-        self.run_dyn(path, observer, cancel)
+        self.start()?;
+        self.advance_on(path, u64::MAX, observer, cancel)?;
+        self.outcome().ok_or_else(|| UsvError::invalid("simulation", "running", "the run did not reach its end"))
     }
 
-    /// [`Simulation::run_on`] with the observer behind a `dyn` reference: one copy of the loop
-    /// per law and reference, whatever the observer (it is called once per recorded sample).
-    fn run_dyn(
-        &mut self,
-        path: CpuPath,
-        observer: &mut dyn Observer<C::State>,
-        cancel: Option<&AtomicBool>,
-    ) -> Result<RunOutcome<C, R, A>> {
-        #[cfg(target_arch = "x86_64")]
-        if C::AVX2_LOOP && path != CpuPath::Baseline && std::arch::is_x86_feature_detected!("avx2") {
-            // SAFETY: the CPU has AVX2 (detected just above).
-            return unsafe { self.run_avx2(observer, cancel) };
-        }
-        let _ = path;
-        self.run_loop(observer, cancel)
-    }
-
-    /// [`Simulation::run`] compiled for AVX2: everything the loop inlines is compiled for it too.
-    ///
-    /// # Safety
-    /// The CPU must support AVX2.
-    #[cfg(target_arch = "x86_64")]
-    #[target_feature(enable = "avx2")]
-    unsafe fn run_avx2(
-        &mut self,
-        observer: &mut dyn Observer<C::State>,
-        cancel: Option<&AtomicBool>,
-    ) -> Result<RunOutcome<C, R, A>> {
-        self.run_loop(observer, cancel)
-    }
-
-    /// The loop of [`Simulation::run`].
-    #[inline(always)]
-    fn run_loop(
-        &mut self,
-        observer: &mut dyn Observer<C::State>,
-        cancel: Option<&AtomicBool>,
-    ) -> Result<RunOutcome<C, R, A>> {
+    /// Start a run (again): every part reset, the state at the initial state, no step taken.
+    /// [`Simulation::advance`] then takes its steps; [`Simulation::run`] does both.
+    pub fn start(&mut self) -> Result<()> {
+        self.phase = RunPhase::Failed; // until the start succeeds
         let cfg = self.config;
         let sys = &mut self.system;
         sys.timing = if sys.controller.is_sampled() {
@@ -250,24 +281,188 @@ impl<C: Controller, R: Guidance, D: Disturbance, A: Actuation> Simulation<C, R, 
             xg: sys.reference.initial_state(cfg.t0, &self.initial.eta, &self.initial.nu),
             xa: sys.actuation.initial_state(),
         };
+        sys.controller
+            .observe(cfg.t0, &self.initial.eta, &self.initial.nu, &Vector3::zeros());
+        sys.reference.observe(cfg.t0, &self.initial.eta, &mut x.xg);
+        let acc = Accumulator::new(sys.controller.constraint_bounds(), sys.controller.guard_bounds());
+        self.phase = RunPhase::Running(Cursor { x, acc, step: 0 });
+        Ok(())
+    }
+
+    /// Take up to `max_steps` steps of the run (starting it first if it is not started), with
+    /// everything that carries over between steps kept for the next call: the closed-loop state
+    /// (plant, controller, guidance, actuators), the controller's, reference's and
+    /// disturbance's memory and the metrics. Calls of any sizes give the same samples, state and
+    /// outcome, bit for bit, as one [`Simulation::run`]; a step allocates nothing.
+    ///
+    /// The run ends at its last step ([`Progress::done`]; later calls take no step). After an
+    /// error the run cannot go on: [`Simulation::start`] starts it again.
+    pub fn advance<O: Observer<C::State>>(
+        &mut self,
+        max_steps: u64,
+        observer: &mut O,
+        cancel: Option<&AtomicBool>,
+    ) -> Result<Progress> {
+        self.advance_on(CpuPath::detect(), max_steps, observer, cancel)
+    }
+
+    /// Take steps until the state is at time `t` or later (at most to the end of the run): the
+    /// first `t0 + k dt >= t`, to a relative 1e-9 of the step (so a whole multiple of `dt` given
+    /// in decimal lands on its step). Otherwise as [`Simulation::advance`].
+    pub fn advance_to<O: Observer<C::State>>(
+        &mut self,
+        t: f64,
+        observer: &mut O,
+        cancel: Option<&AtomicBool>,
+    ) -> Result<Progress> {
+        check::finite("t", t)?;
+        if let RunPhase::Idle = self.phase {
+            self.start()?;
+        }
+        let target = ((t - self.config.t0) / self.config.dt - 1e-9).ceil().max(0.0);
+        let target = if target >= self.steps as f64 { self.steps } else { target as u64 };
+        let now = self.progress()?.step;
+        self.advance(target.saturating_sub(now), observer, cancel)
+    }
+
+    /// Where the run is (`taken` = 0). [`UsvError::InvalidParameter`] (`simulation`) when it
+    /// is not started or has failed.
+    pub fn progress(&self) -> Result<Progress> {
+        let (cur, done) = self.cursor()?;
+        Ok(Progress {
+            taken: 0,
+            step: cur.step,
+            t: self.config.t0 + (cur.step as f64) * self.config.dt,
+            done,
+        })
+    }
+
+    /// The closed-loop state of the run (plant, controller, guidance and actuator states).
+    pub fn state(&self) -> Result<ClosedLoopState<C::State, R::State, A::State>> {
+        Ok(self.cursor()?.0.x)
+    }
+
+    /// The outcome, once the run has reached its end ([`Progress::done`]); `None` before.
+    pub fn outcome(&self) -> Option<RunOutcome<C, R, A>> {
+        let RunPhase::Done(cur) = &self.phase else {
+            return None;
+        };
+        let (metrics, events) = cur.acc.finish();
+        let n = self.steps;
+        Some(Outcome {
+            t_end: self.config.t0 + (n as f64) * self.config.dt,
+            steps: n,
+            final_state: cur.x,
+            metrics,
+            events,
+        })
+    }
+
+    fn cursor(&self) -> Result<(&Cursor<C::State, R::State, A::State>, bool)> {
+        match &self.phase {
+            RunPhase::Running(c) => Ok((c, false)),
+            RunPhase::Done(c) => Ok((c, true)),
+            RunPhase::Idle => Err(UsvError::invalid("simulation", "idle", "the run is not started")),
+            RunPhase::Failed => Err(failed()),
+        }
+    }
+
+    /// As [`Simulation::advance`], with the loop compiled for `path` (as [`Simulation::run_on`]).
+    pub fn advance_on<O: Observer<C::State>>(
+        &mut self,
+        path: CpuPath,
+        max_steps: u64,
+        observer: &mut O,
+        cancel: Option<&AtomicBool>,
+    ) -> Result<Progress> {
+        if let RunPhase::Idle = self.phase {
+            self.start()?;
+        }
+        let cur = match std::mem::replace(&mut self.phase, RunPhase::Failed) {
+            RunPhase::Running(c) => c,
+            RunPhase::Done(c) => {
+                self.phase = RunPhase::Done(c);
+                return self.progress();
+            }
+            RunPhase::Idle | RunPhase::Failed => return Err(failed()),
+        };
+        let from = cur.step;
+        // On an error the phase stays `Failed`.
+        let (cur, done) = self.advance_dyn(path, cur, max_steps, observer, cancel)?;
+        self.phase = if done { RunPhase::Done(cur) } else { RunPhase::Running(cur) };
+        Ok(Progress {
+            taken: cur.step - from,
+            ..self.progress()?
+        })
+    }
+
+    /// [`Simulation::advance_on`] with the observer behind a `dyn` reference: one copy of the
+    /// loop per law and reference, whatever the observer (it is called once per recorded sample).
+    fn advance_dyn(
+        &mut self,
+        path: CpuPath,
+        cur: Cursor<C::State, R::State, A::State>,
+        max_steps: u64,
+        observer: &mut dyn Observer<C::State>,
+        cancel: Option<&AtomicBool>,
+    ) -> Result<(Cursor<C::State, R::State, A::State>, bool)> {
+        #[cfg(target_arch = "x86_64")]
+        if C::AVX2_LOOP && path != CpuPath::Baseline && std::arch::is_x86_feature_detected!("avx2") {
+            // SAFETY: the CPU has AVX2 (detected just above).
+            return unsafe { self.advance_avx2(cur, max_steps, observer, cancel) };
+        }
+        let _ = path;
+        self.advance_loop(cur, max_steps, observer, cancel)
+    }
+
+    /// [`Simulation::advance`] compiled for AVX2: everything the loop inlines is compiled for it
+    /// too.
+    ///
+    /// # Safety
+    /// The CPU must support AVX2.
+    #[cfg(target_arch = "x86_64")]
+    #[target_feature(enable = "avx2")]
+    unsafe fn advance_avx2(
+        &mut self,
+        cur: Cursor<C::State, R::State, A::State>,
+        max_steps: u64,
+        observer: &mut dyn Observer<C::State>,
+        cancel: Option<&AtomicBool>,
+    ) -> Result<(Cursor<C::State, R::State, A::State>, bool)> {
+        self.advance_loop(cur, max_steps, observer, cancel)
+    }
+
+    /// The driver loop: up to `max_steps` steps from `cur`; `true` when the last step's sample
+    /// is taken. Each step: the law at the step's start, its sample and metrics, one RK4 step.
+    #[inline(always)]
+    fn advance_loop(
+        &mut self,
+        cur: Cursor<C::State, R::State, A::State>,
+        max_steps: u64,
+        observer: &mut dyn Observer<C::State>,
+        cancel: Option<&AtomicBool>,
+    ) -> Result<(Cursor<C::State, R::State, A::State>, bool)> {
+        let cfg = self.config;
+        let sys = &mut self.system;
+        let Cursor { mut x, mut acc, mut step } = cur;
         let mut actuator_record = [0.0; ACTUATOR_RECORD];
         let n_record = if A::ACTUATED && observer.wants_samples() {
             sampled_record_len(&sys.actuation)
         } else {
             0
         };
-        sys.controller
-            .observe(cfg.t0, &self.initial.eta, &self.initial.nu, &Vector3::zeros());
-        sys.reference.observe(cfg.t0, &self.initial.eta, &mut x.xg);
-        let mut acc = Accumulator::new(sys.controller.constraint_bounds(), sys.controller.guard_bounds());
         let mut rk4 = Rk4::new();
         let mut k1 = ClosedLoopState::zero();
         let n = self.steps;
         let t_half = cfg.t0 + 0.5 * (n as f64) * cfg.dt;
         let k = cfg.record_every;
         let sampled = observer.wants_samples();
-        let mut step: u64 = 0;
-        loop {
+        let stop = step.saturating_add(max_steps);
+        let done = loop {
+            // Reaching the last step takes its sample too: the run is then done.
+            if step == stop && step != n {
+                break false;
+            }
             let t = cfg.t0 + (step as f64) * cfg.dt;
             let eta = x.eta();
             let nu = x.nu();
@@ -318,7 +513,7 @@ impl<C: Controller, R: Guidance, D: Disturbance, A: Actuation> Simulation<C, R, 
                 });
             }
             if last {
-                break;
+                break true;
             }
             if step.is_multiple_of(CANCEL_CHECK_EVERY) {
                 if let Some(flag) = cancel {
@@ -364,18 +559,49 @@ impl<C: Controller, R: Guidance, D: Disturbance, A: Actuation> Simulation<C, R, 
             }
             sys.controller.observe(t_next, &x.eta(), &x.nu(), &tau_sat);
             sys.reference.observe(t_next, &x.eta(), &mut x.xg);
-        }
+        };
         sys.held = None;
         sys.rot_base.0 = f64::NAN;
-        let (metrics, events) = acc.finish();
-        Ok(Outcome {
-            t_end: cfg.t0 + (n as f64) * cfg.dt,
-            steps: n,
-            final_state: x,
-            metrics,
-            events,
+        Ok((Cursor { x, acc, step }, done))
+    }
+}
+
+impl<C: Controller, R: Guidance, D: Disturbance> Simulation<C, R, D, Direct> {
+    /// The closed loop at the current state of the run, evaluated as the next step's first stage
+    /// will evaluate it (the same bits), without changing the run: the reference, the law's
+    /// output and `sat(tau)`. At the end of the run: the last sample. For the paper's direct
+    /// force; a sampled law (which may have side effects) is refused.
+    pub fn evaluate(&mut self) -> Result<Evaluation<C::State>> {
+        if self.system.controller.is_sampled() {
+            return Err(UsvError::invalid(
+                "controller",
+                "sampled",
+                "a sampled law is evaluated only inside the run (it may have side effects)",
+            ));
+        }
+        let (cur, _) = self.cursor()?;
+        let x = cur.x;
+        let t = self.config.t0 + (cur.step as f64) * self.config.dt;
+        let sys = &mut self.system;
+        let (eta, nu) = (x.eta(), x.nu());
+        let rf = sys.reference_at(t, &x, &mut R::State::zero());
+        let j = Rot::new(eta[2]).matrix();
+        let (out, _) = sys.controller.control_with_forces(t, &eta, &nu, &j, &x.xc, &rf)?;
+        check_output(t, &out)?;
+        Ok(Evaluation {
+            t,
+            eta,
+            nu,
+            reference: rf,
+            control: out,
+            tau_sat: sys.plant.saturation.apply(&out.tau),
+            xc: x.xc,
         })
     }
+}
+
+fn failed() -> UsvError {
+    UsvError::invalid("simulation", "failed", "the run stopped with an error; start it again")
 }
 
 /// How many values [`Actuation::record`] writes per sample.

@@ -19,6 +19,6 @@ pub mod recording;
 
 pub use closed_loop::{ClosedLoop, ClosedLoopState, NoGuidanceState};
 pub use config::{ControlTiming, InitialState, SimConfig, DEFAULT_MAX_RECORD_BYTES, MAX_STEPS, MAX_T0};
-pub use driver::{Outcome, RunOutcome, Simulation};
+pub use driver::{Evaluation, Outcome, Progress, RunOutcome, Simulation};
 pub use metrics::{ConstraintEvent, Metrics, PathMetrics};
 pub use recording::{NoRecording, Observer, Recording, Sample};

@@ -141,6 +141,27 @@ fn metrics_only_run_allocates_nothing() {
 }
 
 #[test]
+fn advancing_in_chunks_allocates_nothing() {
+    let config = SimConfig::new(1e-3, 5.0).record_every(3);
+    let mut sim = paper_simulation(config);
+    let mut rec = Recording::for_config(&config, 2).unwrap();
+    sim.start().unwrap();
+    let (n, out) = allocations_during(|| {
+        let mut evaluated = 0.0;
+        loop {
+            let p = sim.advance(10, &mut rec, None)?;
+            evaluated += sim.evaluate()?.control.tau[0];
+            if p.done {
+                return Ok::<_, UsvError>(evaluated);
+            }
+        }
+    });
+    assert!(out.unwrap().is_finite());
+    assert_eq!(n, 0, "{n} allocations while advancing 10 steps at a time");
+    assert_eq!(rec.len() as u64, config.samples().unwrap());
+}
+
+#[test]
 fn plant_steps_allocate_nothing() {
     let vessel = Vessel::new(VesselParams::cybership2_skjetne2004()).unwrap();
     let sea = SeaDisturbance {

@@ -5,6 +5,7 @@
 mod common;
 
 mod actuators;
+mod advance;
 mod alloc;
 mod analytic;
 mod baselines;
