@@ -9,7 +9,9 @@
 use std::ffi::{c_char, c_int, CStr, CString};
 use std::fmt::Write as _;
 
-use crate::model::{guid, Model};
+use crate::closed_loop::ClosedLoopFmu;
+use crate::model::{guid, Model, Setup};
+use crate::reference::ReferenceFmu;
 use crate::start_values;
 use crate::variables::{format_value, Causality, Kind, Values, UNITS};
 use crate::vessel::VesselFmu;
@@ -138,23 +140,9 @@ pub fn model_description<M: Model>(values: &Values, exp: Experiment) -> String {
     x
 }
 
-/// The OSP-IS variable groups of the vessel: `(element, group name, variables)`.
-const VESSEL_GROUPS: &[(&str, &str, &[&str])] = &[
-    ("Force", "thrust_force", &["tau[0]", "tau[1]"]),
-    ("Torque", "thrust_torque", &["tau[2]"]),
-    ("Force", "external_force", &["force[0]", "force[1]"]),
-    ("Torque", "external_torque", &["force[2]"]),
-    ("LinearDisplacement", "position", &["eta[0]", "eta[1]"]),
-    ("AngularDisplacement", "heading", &["eta[2]"]),
-    ("LinearVelocity", "linear_velocity", &["nu[0]", "nu[1]"]),
-    ("AngularVelocity", "angular_velocity", &["nu[2]"]),
-    ("Force", "applied_thrust_force", &["tau_sat[0]", "tau_sat[1]"]),
-    ("Torque", "applied_thrust_torque", &["tau_sat[2]"]),
-];
-
-/// `OspModelDescription.xml` of the vessel FMU (OSP-IS 1.0).
-pub fn osp_model_description_vessel() -> String {
-    let table = VesselFmu::VARIABLES;
+/// `OspModelDescription.xml` of `M` (OSP-IS 1.0): its variable groups with units.
+pub fn osp_model_description<M: Model>() -> String {
+    let table = M::VARIABLES;
     let unit_of = |name: &str| {
         table
             .iter()
@@ -168,11 +156,11 @@ pub fn osp_model_description_vessel() -> String {
         "<OspModelDescription xmlns=\"https://open-simulation-platform.com/OspModelDescription/1.0.0\" version=\"1.0\">\n",
     );
     unit_definitions(
-        VESSEL_GROUPS.iter().flat_map(|g| g.2.iter()).map(|n| unit_of(n)),
+        M::GROUPS.iter().flat_map(|g| g.2.iter()).map(|n| unit_of(n)),
         &mut x,
     );
     x.push_str("  <VariableGroups>\n");
-    for (element, name, vars) in VESSEL_GROUPS {
+    for (element, name, vars) in M::GROUPS {
         let _ = writeln!(x, "    <{element} name=\"{name}\">");
         for v in *vars {
             let _ = writeln!(x, "      <Variable ref=\"{}\" unit=\"{}\"/>", esc(v), esc(unit_of(v)));
@@ -192,56 +180,79 @@ pub enum Document {
     OspModelDescription,
 }
 
-/// The document `doc` of the model `identifier` with the start values `start_text`, which are
-/// checked as the FMU will check them: applied to the defaults, then the model is built from
-/// them (so a start value the FMU would refuse at initialization is refused here, by name).
-/// `step_size`: the default communication step (`None`: 10 internal steps).
+/// The identifiers of the models this library serves.
+pub const MODELS: &[&str] = &[
+    VesselFmu::INFO.identifier,
+    ClosedLoopFmu::INFO.identifier,
+    ReferenceFmu::INFO.identifier,
+];
+
+/// The document `doc` of the model `identifier` with the start values `start_text` (and, for a
+/// model that reads one, the scenario JSON `scenario`), which are checked as the FMU will check
+/// them: applied to the defaults, then the model is built from them (so a start value the FMU
+/// would refuse at initialization is refused here, by name). `step_size`: the default
+/// communication step (`None`: the model's, e.g. 10 internal steps).
 pub fn describe(
     identifier: &str,
     start_text: &str,
+    scenario: Option<&str>,
     stop_time: Option<f64>,
     step_size: Option<f64>,
     doc: Document,
 ) -> Result<String, String> {
-    if identifier != VesselFmu::INFO.identifier {
-        return Err(format!(
-            "no model `{identifier}` (this library has `{}`)",
-            VesselFmu::INFO.identifier
-        ));
+    let args = (start_text, scenario, stop_time, step_size, doc);
+    if identifier == VesselFmu::INFO.identifier {
+        describe_model::<VesselFmu>(args)
+    } else if identifier == ClosedLoopFmu::INFO.identifier {
+        describe_model::<ClosedLoopFmu>(args)
+    } else if identifier == ReferenceFmu::INFO.identifier {
+        describe_model::<ReferenceFmu>(args)
+    } else {
+        Err(format!(
+            "no model `{identifier}` (this library has {})",
+            MODELS.iter().map(|m| format!("`{m}`")).collect::<Vec<_>>().join(", ")
+        ))
     }
-    let mut values = VesselFmu::defaults();
-    start_values::apply(VesselFmu::VARIABLES, start_text, &mut values)?;
-    VesselFmu::build(&mut values.clone(), 0.0)?;
-    VesselFmu::preview_outputs(&mut values);
-    let dt = values[crate::vessel::DT];
-    let step_size = step_size.unwrap_or(10.0 * dt);
+}
+
+type DescribeArgs<'a> = (&'a str, Option<&'a str>, Option<f64>, Option<f64>, Document);
+
+fn describe_model<M: Model>((start_text, scenario, stop_time, step_size, doc): DescribeArgs) -> Result<String, String> {
     if let Some(t) = stop_time {
         if !(t.is_finite() && t > 0.0) {
             return Err(format!("stop_time = {t:?}: must be a positive finite number"));
         }
     }
-    let rule = if values[crate::vessel::STEP_RULE] == 0.0 {
-        crate::vessel::StepRule::Exact
-    } else {
-        crate::vessel::StepRule::Split
+    let mut values = M::defaults_for(scenario)?;
+    start_values::apply(M::VARIABLES, start_text, &mut values)?;
+    let setup = Setup {
+        t0: 0.0,
+        stop_time,
+        scenario,
     };
-    rule.substeps(step_size, dt).map_err(|e| format!("step_size: {e}"))?;
+    M::build(&mut values.clone(), &setup)?;
+    M::preview_outputs(&mut values);
+    let step_size = step_size.unwrap_or_else(|| M::default_step_size(&values));
+    M::check_step_size(&values, step_size).map_err(|e| format!("step_size: {e}"))?;
     Ok(match doc {
-        Document::ModelDescription => model_description::<VesselFmu>(&values, Experiment { stop_time, step_size }),
-        Document::OspModelDescription => osp_model_description_vessel(),
+        Document::ModelDescription => model_description::<M>(&values, Experiment { stop_time, step_size }),
+        Document::OspModelDescription => osp_model_description::<M>(),
     })
 }
 
 /// C entry of [`describe`] for packagers: `which` 0 = `modelDescription.xml`, 1 =
-/// `OspModelDescription.xml`; `stop_time`, `step_size` NaN = not given. Returns 0 and the
-/// document in `*out`, or 1 and the reason in `*out`; free `*out` with [`usvfmu_free`].
+/// `OspModelDescription.xml`; `scenario` null = none; `stop_time`, `step_size` NaN = not given.
+/// Returns 0 and the document in `*out`, or 1 and the reason in `*out`; free `*out` with
+/// [`usvfmu_free`].
 ///
 /// # Safety
-/// `identifier` and `start_text` are NUL-terminated strings; `out` points to writable storage.
+/// `identifier`, `start_text` and `scenario` (if not null) are NUL-terminated strings; `out`
+/// points to writable storage.
 #[no_mangle]
 pub unsafe extern "C" fn usvfmu_describe(
     identifier: *const c_char,
     start_text: *const c_char,
+    scenario: *const c_char,
     stop_time: f64,
     step_size: f64,
     which: c_int,
@@ -254,13 +265,14 @@ pub unsafe extern "C" fn usvfmu_describe(
         // SAFETY: NUL-terminated strings (the contract above).
         let id = unsafe { CStr::from_ptr(identifier) }.to_string_lossy();
         let text = unsafe { CStr::from_ptr(start_text) }.to_string_lossy();
+        let scenario = (!scenario.is_null()).then(|| unsafe { CStr::from_ptr(scenario) }.to_string_lossy());
         let doc = match which {
             0 => Document::ModelDescription,
             1 => Document::OspModelDescription,
             _ => return Err(format!("which = {which}: must be 0 or 1")),
         };
         let opt = |x: f64| (!x.is_nan()).then_some(x);
-        describe(&id, &text, opt(stop_time), opt(step_size), doc)
+        describe(&id, &text, scenario.as_deref(), opt(stop_time), opt(step_size), doc)
     })
     .unwrap_or_else(|_| Err("internal error (a panic in usv-fmu)".into()));
     let (code, s) = match r {
@@ -293,6 +305,7 @@ mod tests {
         let x = describe(
             "usv_dyn_vessel",
             "dt = 0.01\nsaturation.tau_max[2] = inf",
+            None,
             Some(40.0),
             None,
             Document::ModelDescription,
@@ -315,27 +328,32 @@ mod tests {
             ("dt = -1", "`dt`"),
             ("nope = 1", "no variable `nope`"),
         ] {
-            let e = describe("usv_dyn_vessel", text, None, None, Document::ModelDescription).unwrap_err();
+            let e = describe("usv_dyn_vessel", text, None, None, None, Document::ModelDescription).unwrap_err();
             assert!(e.contains(says), "{text}: {e}");
         }
         assert!(
-            describe("usv_dyn_vessel", "", None, Some(0.0105), Document::ModelDescription)
+            describe("usv_dyn_vessel", "", None, None, Some(0.0105), Document::ModelDescription)
                 .unwrap_err()
                 .contains("not an integer multiple")
         );
-        assert!(describe("other", "", None, None, Document::ModelDescription)
+        assert!(describe("other", "", None, None, None, Document::ModelDescription)
             .unwrap_err()
             .contains("no model"));
     }
 
     #[test]
     fn osp_groups_name_real_variables() {
-        let x = osp_model_description_vessel();
-        for (_, _, vars) in VESSEL_GROUPS {
-            for v in *vars {
-                assert!(crate::variables::find(VesselFmu::VARIABLES, v).is_some(), "{v}");
+        fn names_exist<M: Model>() {
+            for (_, _, vars) in M::GROUPS {
+                for v in *vars {
+                    assert!(crate::variables::find(M::VARIABLES, v).is_some(), "{v}");
+                }
             }
         }
+        names_exist::<VesselFmu>();
+        names_exist::<ClosedLoopFmu>();
+        names_exist::<ReferenceFmu>();
+        let x = osp_model_description::<VesselFmu>();
         assert!(x.contains("<Force name=\"thrust_force\">"));
         assert!(x.contains("<Variable ref=\"nu[2]\" unit=\"rad/s\"/>"));
         assert!(x.contains("<Unit name=\"N\"><BaseUnit kg=\"1\" m=\"1\" s=\"-2\"/></Unit>"));

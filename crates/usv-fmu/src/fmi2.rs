@@ -12,8 +12,10 @@
 use std::ffi::{c_char, c_int, c_uint, c_void, CStr, CString};
 use std::panic::{catch_unwind, AssertUnwindSafe};
 
-use crate::instance::Instance;
+use crate::closed_loop::ClosedLoopFmu;
+use crate::instance::{AnyInstance, Instance};
 use crate::model::{guid, Model};
+use crate::reference::ReferenceFmu;
 use crate::start_values;
 use crate::vessel::VesselFmu;
 
@@ -61,9 +63,6 @@ pub const TERMINATED: c_int = 3;
 /// `fmi2LastSuccessfulTime` in `fmi2StatusKind`.
 pub const LAST_SUCCESSFUL_TIME: c_int = 2;
 
-/// The model this library serves.
-type Served = VesselFmu;
-
 /// The master's logger, the instance name it is called with and whether info messages are on.
 struct Log {
     callbacks: Option<CallbackFunctions>,
@@ -109,7 +108,7 @@ impl Log {
 
 /// What `fmi2Instantiate` returns: an instance and its logger.
 pub struct Component {
-    instance: Instance<Served>,
+    instance: Box<dyn AnyInstance>,
     log: Log,
 }
 
@@ -147,10 +146,10 @@ unsafe fn with(c: *mut c_void, f: impl FnOnce(&mut Component) -> Status) -> c_in
 }
 
 /// Run `f` on the instance of `c` and report its refusal as `fmi2Error`.
-unsafe fn call(c: *mut c_void, f: impl FnOnce(&mut Instance<Served>) -> Result<(), String>) -> c_int {
+unsafe fn call(c: *mut c_void, f: impl FnOnce(&mut dyn AnyInstance) -> Result<(), String>) -> c_int {
     unsafe {
         with(c, |comp| {
-            let r = f(&mut comp.instance);
+            let r = f(&mut *comp.instance);
             comp.report(r)
         })
     }
@@ -227,41 +226,27 @@ pub unsafe extern "C" fn fmi2Instantiate(
         };
         if fmu_type != CO_SIMULATION {
             return refuse(format!(
-                "fmuType = {fmu_type}: {} is a co-simulation FMU only",
-                Served::INFO.identifier
+                "fmuType = {fmu_type}: the usv-dyn FMUs are co-simulation FMUs only"
             ));
         }
-        let expected = guid::<Served>();
-        match unsafe { text(fmu_guid) } {
-            Some(g) if g == expected => {}
-            g => {
-                return refuse(format!(
-                    "fmuGUID = {g:?} is not this binary's {expected} (modelDescription.xml and binary from different builds?)"
-                ))
-            }
-        }
-        // The start values of an export. Without them the defaults (the paper's scenario) hold,
-        // which may differ from the description's start attributes: say so.
         let location = unsafe { text(fmu_resource_location) };
-        let start_text = match location.as_deref().and_then(start_values::resource_dir) {
-            Some(dir) => match std::fs::read_to_string(dir.join(start_values::FILE)) {
-                Ok(t) => Some(t),
-                Err(e) if e.kind() == std::io::ErrorKind::NotFound => {
-                    let msg = format!("no resources/{}: the built-in defaults hold", start_values::FILE);
-                    log.log(Status::Warning, &format!("fmi2Instantiate: {msg}"));
-                    None
-                }
-                Err(e) => return refuse(format!("cannot read resources/{}: {e}", start_values::FILE)),
-            },
-            None => {
-                if let Some(l) = location.filter(|l| !l.is_empty()) {
-                    let msg = format!("fmuResourceLocation {l:?} is not a file: URI; the built-in defaults hold");
-                    log.log(Status::Warning, &format!("fmi2Instantiate: {msg}"));
-                }
-                None
-            }
+        let g = unsafe { text(fmu_guid) };
+        let made = match g.as_deref() {
+            Some(g) if g == guid::<VesselFmu>() => instantiate::<VesselFmu>(location.as_deref(), &log),
+            Some(g) if g == guid::<ClosedLoopFmu>() => instantiate::<ClosedLoopFmu>(location.as_deref(), &log),
+            Some(g) if g == guid::<ReferenceFmu>() => instantiate::<ReferenceFmu>(location.as_deref(), &log),
+            g => Err(format!(
+                "fmuGUID = {g:?} is none of this binary's models ({}: {}, {}: {}, {}: {}); \
+                 modelDescription.xml and binary from different builds?",
+                VesselFmu::INFO.identifier,
+                guid::<VesselFmu>(),
+                ClosedLoopFmu::INFO.identifier,
+                guid::<ClosedLoopFmu>(),
+                ReferenceFmu::INFO.identifier,
+                guid::<ReferenceFmu>(),
+            )),
         };
-        let instance = match Instance::new(start_text.as_deref()) {
+        let instance = match made {
             Ok(i) => i,
             Err(e) => return refuse(e),
         };
@@ -269,6 +254,46 @@ pub unsafe extern "C" fn fmi2Instantiate(
         Box::into_raw(comp) as *mut c_void
     });
     r.unwrap_or(std::ptr::null_mut())
+}
+
+/// A new instance of `M` with the start values (and the scenario, for a model that reads one)
+/// found in the resources at `location`. A missing start-value file or a location that is not a
+/// `file:` URI log a warning: the built-in defaults hold. A model that needs its scenario and
+/// has none is refused.
+fn instantiate<M: Model + 'static>(location: Option<&str>, log: &Log) -> Result<Box<dyn AnyInstance>, String> {
+    let dir = location.and_then(start_values::resource_dir);
+    if dir.is_none() {
+        if let Some(l) = location.filter(|l| !l.is_empty()) {
+            let msg = format!("fmuResourceLocation {l:?} is not a file: URI; the built-in defaults hold");
+            log.log(Status::Warning, &format!("fmi2Instantiate: {msg}"));
+        }
+    }
+    let read = |file: &str| -> Result<Option<String>, String> {
+        let Some(dir) = &dir else { return Ok(None) };
+        match std::fs::read_to_string(dir.join(file)) {
+            Ok(t) => Ok(Some(t)),
+            Err(e) if e.kind() == std::io::ErrorKind::NotFound => Ok(None),
+            Err(e) => Err(format!("cannot read resources/{file}: {e}")),
+        }
+    };
+    // The start values of an export. Without them the defaults (the paper's scenario) hold,
+    // which may differ from the description's start attributes: say so.
+    let start_text = read(start_values::FILE)?;
+    if start_text.is_none() && dir.is_some() {
+        let msg = format!("no resources/{}: the built-in defaults hold", start_values::FILE);
+        log.log(Status::Warning, &format!("fmi2Instantiate: {msg}"));
+    }
+    let scenario = if M::SCENARIO {
+        let s = read(start_values::SCENARIO_FILE)?;
+        if s.is_none() {
+            let msg = format!("no resources/{}: the paper's scenario holds", start_values::SCENARIO_FILE);
+            log.log(Status::Warning, &format!("fmi2Instantiate: {msg}"));
+        }
+        s
+    } else {
+        None
+    };
+    Ok(Box::new(Instance::<M>::new(start_text.as_deref(), scenario)?))
 }
 
 /// `fmi2FreeInstance`: Free an instance (null: nothing).
@@ -296,17 +321,18 @@ pub unsafe extern "C" fn fmi2SetDebugLogging(
     }
 }
 
-/// `fmi2SetupExperiment`: Set the start time (tolerance and stop time are not used).
+/// `fmi2SetupExperiment`: Set the start time and, if defined, the stop time (the tolerance is not used).
 #[no_mangle]
 pub unsafe extern "C" fn fmi2SetupExperiment(
     c: *mut c_void,
     _tolerance_defined: c_int,
     _tolerance: f64,
     start_time: f64,
-    _stop_time_defined: c_int,
-    _stop_time: f64,
+    stop_time_defined: c_int,
+    stop_time: f64,
 ) -> c_int {
-    unsafe { call(c, |i| i.setup_experiment(start_time)) }
+    let stop = (stop_time_defined != 0).then_some(stop_time);
+    unsafe { call(c, |i| i.setup_experiment(start_time, stop)) }
 }
 
 /// `fmi2EnterInitializationMode`: Enter initialization mode.
@@ -456,7 +482,7 @@ pub unsafe extern "C" fn fmi2SetString(
     unsafe { no_such(c, "fmi2SetString", nvr) }
 }
 
-type State = crate::instance::Snapshot<Served>;
+type State = Box<dyn std::any::Any>;
 
 /// `fmi2GetFMUstate`: Store the whole state (a new one, or over a state this instance returned before).
 #[no_mangle]
@@ -466,7 +492,7 @@ pub unsafe extern "C" fn fmi2GetFMUstate(c: *mut c_void, state: *mut *mut c_void
             if state.is_null() {
                 return comp.report(Err("fmi2GetFMUstate: FMUstate is null".into()));
             }
-            let s = comp.instance.snapshot();
+            let s = comp.instance.snapshot_any();
             // SAFETY: `*state` is null or a state this instance returned before (FMI contract).
             let old = *state as *mut State;
             if old.is_null() {
@@ -487,8 +513,8 @@ pub unsafe extern "C" fn fmi2SetFMUstate(c: *mut c_void, state: *mut c_void) -> 
             // SAFETY: a state from fmi2GetFMUstate of this model (FMI contract).
             match (state as *const State).as_ref() {
                 Some(s) => {
-                    comp.instance.restore(s);
-                    Status::Ok
+                    let r = comp.instance.restore_any(&**s);
+                    comp.report(r)
                 }
                 None => comp.report(Err("fmi2SetFMUstate: FMUstate is null".into())),
             }

@@ -2,7 +2,7 @@
 //! The C functions ([`crate::fmi2`]) only convert pointers and call these methods. Every refusal
 //! is an `Err(message)` that the caller logs with `fmi2Error`; a refused call changes nothing.
 
-use crate::model::Model;
+use crate::model::{Model, Setup};
 use crate::start_values;
 use crate::variables::{check_value, format_value, Causality, Kind, Values};
 
@@ -27,6 +27,7 @@ pub struct Snapshot<M> {
     model: Option<M>,
     time: f64,
     t0: f64,
+    stop_time: Option<f64>,
 }
 
 /// An instance of model `M`.
@@ -35,6 +36,8 @@ pub struct Instance<M> {
     state: Snapshot<M>,
     /// The values after instantiation (defaults and the FMU's start values), for `fmi2Reset`.
     start: Values,
+    /// The scenario baked into the FMU ([`Model::SCENARIO`]).
+    scenario: Option<String>,
 }
 
 /// Relative tolerance on `currentCommunicationPoint` against the instance's time.
@@ -44,21 +47,24 @@ type Res<T = ()> = Result<T, String>;
 
 impl<M: Model> Instance<M> {
     /// A new instance at the defaults with the start values `start_text` applied (the FMU's
-    /// `resources/start_values.txt`; `None`: defaults only).
-    pub fn new(start_text: Option<&str>) -> Res<Self> {
-        let mut values = M::defaults();
+    /// `resources/start_values.txt`; `None`: defaults only), and the scenario `scenario` (the
+    /// FMU's `resources/scenario.json`, for a model that reads one).
+    pub fn new(start_text: Option<&str>, scenario: Option<String>) -> Res<Self> {
+        let mut values = M::defaults_for(scenario.as_deref())?;
         if let Some(text) = start_text {
             start_values::apply(M::VARIABLES, text, &mut values)?;
             M::preview_outputs(&mut values);
         }
         Ok(Instance {
             start: values.clone(),
+            scenario,
             state: Snapshot {
                 phase: Phase::Instantiated,
                 values,
                 model: None,
                 time: 0.0,
                 t0: 0.0,
+                stop_time: None,
             },
         })
     }
@@ -86,8 +92,9 @@ impl<M: Model> Instance<M> {
         }
     }
 
-    /// `fmi2SetupExperiment`: the start time (tolerance and stop time are not used).
-    pub fn setup_experiment(&mut self, start_time: f64) -> Res {
+    /// `fmi2SetupExperiment`: the start time and the stop time if defined (the tolerance is not
+    /// used).
+    pub fn setup_experiment(&mut self, start_time: f64, stop_time: Option<f64>) -> Res {
         self.expect("fmi2SetupExperiment", &[Phase::Instantiated])?;
         if !start_time.is_finite() || start_time.abs() > usv_dyn::plant::MAX_T {
             return Err(format!(
@@ -95,8 +102,16 @@ impl<M: Model> Instance<M> {
                 usv_dyn::plant::MAX_T
             ));
         }
+        if let Some(stop) = stop_time {
+            if !(stop.is_finite() && stop > start_time) {
+                return Err(format!(
+                    "fmi2SetupExperiment: stopTime = {stop:?} must be finite and after startTime = {start_time:?}"
+                ));
+            }
+        }
         self.state.t0 = start_time;
         self.state.time = start_time;
+        self.state.stop_time = stop_time;
         Ok(())
     }
 
@@ -112,7 +127,12 @@ impl<M: Model> Instance<M> {
     pub fn exit_initialization(&mut self) -> Res {
         self.expect("fmi2ExitInitializationMode", &[Phase::Initialization])?;
         let mut values = self.state.values.clone();
-        let model = M::build(&mut values, self.state.t0).map_err(|e| format!("fmi2ExitInitializationMode: {e}"))?;
+        let setup = Setup {
+            t0: self.state.t0,
+            stop_time: self.state.stop_time,
+            scenario: self.scenario.as_deref(),
+        };
+        let model = M::build(&mut values, &setup).map_err(|e| format!("fmi2ExitInitializationMode: {e}"))?;
         self.state.values = values;
         self.state.model = Some(model);
         self.state.phase = Phase::StepMode;
@@ -134,6 +154,7 @@ impl<M: Model> Instance<M> {
             model: None,
             time: 0.0,
             t0: 0.0,
+            stop_time: None,
         };
     }
 
@@ -224,6 +245,74 @@ impl<M: Model> Instance<M> {
     }
 }
 
+/// An [`Instance`] of any model, behind one object-safe trait: what the C ABI holds, so that
+/// one library serves every model (chosen by GUID in `fmi2Instantiate`).
+pub trait AnyInstance {
+    /// [`Instance::setup_experiment`].
+    fn setup_experiment(&mut self, start_time: f64, stop_time: Option<f64>) -> Res;
+    /// [`Instance::enter_initialization`].
+    fn enter_initialization(&mut self) -> Res;
+    /// [`Instance::exit_initialization`].
+    fn exit_initialization(&mut self) -> Res;
+    /// [`Instance::terminate`].
+    fn terminate(&mut self) -> Res;
+    /// [`Instance::reset`].
+    fn reset(&mut self);
+    /// [`Instance::get`].
+    fn get(&self, vrs: &[u32], int: bool) -> Res<Vec<f64>>;
+    /// [`Instance::set`].
+    fn set(&mut self, vrs: &[u32], xs: &[f64], int: bool) -> Res;
+    /// [`Instance::do_step`].
+    fn do_step(&mut self, t: f64, step: f64) -> Res;
+    /// [`Instance::time`].
+    fn time(&self) -> f64;
+    /// [`Instance::snapshot`], boxed.
+    fn snapshot_any(&self) -> Box<dyn std::any::Any>;
+    /// [`Instance::restore`] from a box of [`AnyInstance::snapshot_any`]; `Err` for a state of
+    /// another model.
+    fn restore_any(&mut self, s: &dyn std::any::Any) -> Res;
+}
+
+impl<M: Model + 'static> AnyInstance for Instance<M> {
+    fn setup_experiment(&mut self, start_time: f64, stop_time: Option<f64>) -> Res {
+        Instance::setup_experiment(self, start_time, stop_time)
+    }
+    fn enter_initialization(&mut self) -> Res {
+        Instance::enter_initialization(self)
+    }
+    fn exit_initialization(&mut self) -> Res {
+        Instance::exit_initialization(self)
+    }
+    fn terminate(&mut self) -> Res {
+        Instance::terminate(self)
+    }
+    fn reset(&mut self) {
+        Instance::reset(self)
+    }
+    fn get(&self, vrs: &[u32], int: bool) -> Res<Vec<f64>> {
+        Instance::get(self, vrs, int)
+    }
+    fn set(&mut self, vrs: &[u32], xs: &[f64], int: bool) -> Res {
+        Instance::set(self, vrs, xs, int)
+    }
+    fn do_step(&mut self, t: f64, step: f64) -> Res {
+        Instance::do_step(self, t, step)
+    }
+    fn time(&self) -> f64 {
+        Instance::time(self)
+    }
+    fn snapshot_any(&self) -> Box<dyn std::any::Any> {
+        Box::new(self.snapshot())
+    }
+    fn restore_any(&mut self, s: &dyn std::any::Any) -> Res {
+        let s = s
+            .downcast_ref::<Snapshot<M>>()
+            .ok_or_else(|| format!("fmi2SetFMUstate: a state of another model than {}", M::INFO.identifier))?;
+        self.restore(s);
+        Ok(())
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -232,8 +321,8 @@ mod tests {
     type I = Instance<VesselFmu>;
 
     fn ready() -> I {
-        let mut i = I::new(None).unwrap();
-        i.setup_experiment(0.0).unwrap();
+        let mut i = I::new(None, None).unwrap();
+        i.setup_experiment(0.0, None).unwrap();
         i.enter_initialization().unwrap();
         i.exit_initialization().unwrap();
         i
@@ -241,7 +330,7 @@ mod tests {
 
     #[test]
     fn life_cycle_and_refusals() {
-        let mut i = I::new(Some("dt = 0.01")).unwrap();
+        let mut i = I::new(Some("dt = 0.01"), None).unwrap();
         assert!(i
             .do_step(0.0, 0.1)
             .unwrap_err()

@@ -12,6 +12,20 @@ pub struct ModelInfo {
     pub description: &'static str,
 }
 
+/// What a model is built from at `fmi2ExitInitializationMode`, beside its parameter values.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Setup<'a> {
+    /// The start time (`fmi2SetupExperiment`'s `startTime`).
+    pub t0: f64,
+    /// The stop time, when the master defined one.
+    pub stop_time: Option<f64>,
+    /// The scenario baked into the FMU (`resources/scenario.json`, [`Model::SCENARIO`]).
+    pub scenario: Option<&'a str>,
+}
+
+/// The OSP-IS variable groups of a model: `(element, group name, variables)`.
+pub type Groups = &'static [(&'static str, &'static str, &'static [&'static str])];
+
 /// A co-simulation model. Values live in a [`Values`] vector owned by the caller and indexed by
 /// value reference ([`Model::VARIABLES`]); the model reads its parameters and inputs there and
 /// writes its outputs there. Errors are messages for the FMI logger that name the variable.
@@ -20,14 +34,33 @@ pub trait Model: Clone + Sized {
     const INFO: ModelInfo;
     /// The variable table (value reference = index).
     const VARIABLES: &'static [Variable];
+    /// The OSP-IS variable groups (`OspModelDescription.xml`).
+    const GROUPS: Groups;
+    /// `true`: the model reads the scenario an export bakes into `resources/scenario.json`
+    /// (the parts of it that are not parameters: the reference, the law's options, ...).
+    const SCENARIO: bool = false;
 
     /// Every variable at its default start value (the outputs at what they show before
     /// initialization).
     fn defaults() -> Values;
 
-    /// Build the model from the parameters in `values` at time `t0` (`fmi2ExitInitializationMode`)
+    /// The defaults given the scenario baked into the FMU ([`Model::SCENARIO`]): its values as
+    /// the parameters' start values. Default: [`Model::defaults`].
+    fn defaults_for(scenario: Option<&str>) -> Result<Values, String> {
+        let _ = scenario;
+        Ok(Self::defaults())
+    }
+
+    /// Build the model from the parameters in `values` and `setup` (`fmi2ExitInitializationMode`)
     /// and write the initial outputs. `Err` (nothing built) names the refused parameter.
-    fn build(values: &mut Values, t0: f64) -> Result<Self, String>;
+    fn build(values: &mut Values, setup: &Setup) -> Result<Self, String>;
+
+    /// The default communication step of the description (s), given the start values.
+    fn default_step_size(values: &Values) -> f64;
+
+    /// Refuse a communication step the model cannot take (checked at export for the
+    /// description's default step).
+    fn check_step_size(values: &Values, step: f64) -> Result<(), String>;
 
     /// Show the outputs that follow from the parameters alone (before initialization).
     fn preview_outputs(values: &mut Values);

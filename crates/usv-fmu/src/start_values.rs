@@ -10,6 +10,10 @@ use crate::variables::{check_value, find, Causality, Values, Variable};
 /// The file, relative to the FMU's `resources/` folder.
 pub const FILE: &str = "start_values.txt";
 
+/// The scenario of an export (the core's `ScenarioSpec` as JSON), relative to `resources/`, for
+/// the models that read one ([`crate::model::Model::SCENARIO`]).
+pub const SCENARIO_FILE: &str = "scenario.json";
+
 /// Apply the start values in `text` to `values` (all or nothing). Only parameters and inputs
 /// take start values. `Err` names the line and the variable.
 pub fn apply(table: &[Variable], text: &str, values: &mut Values) -> Result<(), String> {

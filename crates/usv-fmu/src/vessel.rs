@@ -17,7 +17,7 @@ use usv_dyn::saturation::Saturation;
 use usv_dyn::spec::ScenarioSpec;
 use usv_dyn::vessel::{CoriolisForm, Vessel, VesselParams};
 
-use crate::model::{Model, ModelInfo};
+use crate::model::{Groups, Model, ModelInfo, Setup};
 use crate::variables::{Causality, Kind, Values, Variable};
 
 /// Value reference of `tau[0]` (then `tau[1]`, `tau[2]`).
@@ -124,7 +124,7 @@ pub struct VesselFmu {
     rule: StepRule,
 }
 
-const fn var(
+pub(crate) const fn var(
     name: &'static str,
     description: &'static str,
     causality: Causality,
@@ -140,16 +140,28 @@ const fn var(
     }
 }
 
-const IN: Causality = Causality::Input;
-const OUT: Causality = Causality::Output;
-const PAR: Causality = Causality::Parameter;
-const R: Kind = Kind::Real;
+pub(crate) const IN: Causality = Causality::Input;
+pub(crate) const OUT: Causality = Causality::Output;
+pub(crate) const PAR: Causality = Causality::Parameter;
+pub(crate) const R: Kind = Kind::Real;
 
-/// The table (value reference = index) and the copy of the vessel coefficients in and out of it,
-/// from one list of the fields of [`VesselParams`].
-macro_rules! vessel_table {
-    ($($field:ident: $unit:literal, $doc:literal;)*) => {
-        const TABLE: &[Variable] = &[
+/// `a` then `b`, as one table (for tables made of shared parts, e.g. [`VESSEL_ROWS`]).
+pub(crate) const fn concat<const N: usize>(a: &[Variable], b: &[Variable]) -> [Variable; N] {
+    let mut out = [b[0]; N];
+    let mut i = 0;
+    while i < a.len() {
+        out[i] = a[i];
+        i += 1;
+    }
+    while i < N {
+        out[i] = b[i - a.len()];
+        i += 1;
+    }
+    out
+}
+
+/// The rows of the vessel's table before its coefficients.
+const HEAD: &[Variable] = &[
             var("tau[0]", "commanded surge force X (N), saturated by (1)", IN, R, "N"),
             var("tau[1]", "commanded sway force Y (N), saturated by (1)", IN, R, "N"),
             var("tau[2]", "commanded yaw moment N (N m), saturated by (1)", IN, R, "N.m"),
@@ -182,6 +194,17 @@ macro_rules! vessel_table {
                 Kind::Choice(StepRule::NAMES),
                 "",
             ),
+];
+
+/// The table (value reference = index).
+const TABLE: [Variable; HEAD.len() + VESSEL_ROWS.len()] = concat(HEAD, VESSEL_ROWS);
+
+/// The vessel rows of a table (`vessel.coriolis`, then the coefficients) and the copy of the
+/// coefficients in and out of it, from one list of the fields of [`VesselParams`].
+macro_rules! vessel_rows {
+    ($($field:ident: $unit:literal, $doc:literal;)*) => {
+        /// `vessel.coriolis` and the 23 coefficients `vessel.m`, ..., as parameters.
+        pub(crate) const VESSEL_ROWS: &[Variable] = &[
             var(
                 "vessel.coriolis",
                 "Coriolis form: 0 = skew_symmetric (default), 1 = printed (the paper's typos)",
@@ -192,20 +215,22 @@ macro_rules! vessel_table {
             $(var(concat!("vessel.", stringify!($field)), $doc, PAR, R, $unit),)*
         ];
 
-        fn params_from(v: &[f64]) -> VesselParams {
-            let mut i = VESSEL;
+        /// The coefficients at `v[at..]` (`at`: the value reference of `vessel.m`).
+        pub(crate) fn params_from(v: &[f64], at: usize) -> VesselParams {
+            let mut i = at;
             VesselParams { $($field: { i += 1; v[i - 1] },)* }
         }
 
-        fn params_into(p: &VesselParams, v: &mut [f64]) {
-            let mut i = VESSEL;
+        /// Write the coefficients to `v[at..]`.
+        pub(crate) fn params_into(p: &VesselParams, v: &mut [f64], at: usize) {
+            let mut i = at;
             $(v[i] = p.$field; i += 1;)*
-            debug_assert_eq!(i, TABLE.len());
+            debug_assert_eq!(i, at + VESSEL_ROWS.len() - 1);
         }
     };
 }
 
-vessel_table! {
+vessel_rows! {
     m: "kg", "mass m (kg)";
     iz: "kg.m2", "yaw moment of inertia I_z (kg m^2)";
     xg: "m", "longitudinal centre of gravity x_g (m)";
@@ -258,7 +283,19 @@ impl Model for VesselFmu {
         description:
             "3-DOF surface vessel (CyberShip II class), eqs. (4)-(5) with thrust saturation (1), RK4 (usv-dyn)",
     };
-    const VARIABLES: &'static [Variable] = TABLE;
+    const VARIABLES: &'static [Variable] = &TABLE;
+    const GROUPS: Groups = &[
+        ("Force", "thrust_force", &["tau[0]", "tau[1]"]),
+        ("Torque", "thrust_torque", &["tau[2]"]),
+        ("Force", "external_force", &["force[0]", "force[1]"]),
+        ("Torque", "external_torque", &["force[2]"]),
+        ("LinearDisplacement", "position", &["eta[0]", "eta[1]"]),
+        ("AngularDisplacement", "heading", &["eta[2]"]),
+        ("LinearVelocity", "linear_velocity", &["nu[0]", "nu[1]"]),
+        ("AngularVelocity", "angular_velocity", &["nu[2]"]),
+        ("Force", "applied_thrust_force", &["tau_sat[0]", "tau_sat[1]"]),
+        ("Torque", "applied_thrust_torque", &["tau_sat[2]"]),
+    ];
 
     /// The paper's scenario ([`ScenarioSpec::paper`]): CyberShip II as printed, its limits, its
     /// initial state and `dt`; inputs zero; `step_rule` exact.
@@ -274,12 +311,13 @@ impl Model for VesselFmu {
             CoriolisForm::SkewSymmetric => 0.0,
             CoriolisForm::Printed => 1.0,
         };
-        params_into(&spec.vessel.params, &mut v);
+        params_into(&spec.vessel.params, &mut v, VESSEL);
         Self::preview_outputs(&mut v);
         v
     }
 
-    fn build(v: &mut Values, t0: f64) -> Result<Self, String> {
+    fn build(v: &mut Values, setup: &Setup) -> Result<Self, String> {
+        let t0 = setup.t0;
         let coriolis = if v[CORIOLIS] == 0.0 {
             CoriolisForm::SkewSymmetric
         } else {
@@ -296,7 +334,7 @@ impl Model for VesselFmu {
                 "invalid parameter `dt` = {dt:?}: must be a positive finite number"
             ));
         }
-        let vessel = Vessel::with_coriolis(params_from(v), coriolis).map_err(|e| e.to_string())?;
+        let vessel = Vessel::with_coriolis(params_from(v, VESSEL), coriolis).map_err(|e| e.to_string())?;
         let saturation = Saturation::new(vec3(v, TAU_MAX)).map_err(|e| e.to_string())?;
         let force = ExternalForce::default();
         let model = PlantModel::new(vessel, saturation, force.clone());
@@ -304,6 +342,19 @@ impl Model for VesselFmu {
         let fmu = VesselFmu { plant, force, dt, rule };
         fmu.write_outputs(v);
         Ok(fmu)
+    }
+
+    fn default_step_size(v: &Values) -> f64 {
+        10.0 * v[DT]
+    }
+
+    fn check_step_size(v: &Values, step: f64) -> Result<(), String> {
+        let rule = if v[STEP_RULE] == 0.0 {
+            StepRule::Exact
+        } else {
+            StepRule::Split
+        };
+        rule.substeps(step, v[DT]).map(drop)
     }
 
     fn preview_outputs(v: &mut Values) {
@@ -333,6 +384,12 @@ mod tests {
     use super::*;
     use crate::variables::find;
 
+    const T0: Setup = Setup {
+        t0: 0.0,
+        stop_time: None,
+        scenario: None,
+    };
+
     #[test]
     fn table_and_indices_agree() {
         for (at, name) in [
@@ -349,13 +406,13 @@ mod tests {
             (CORIOLIS, "vessel.coriolis"),
             (VESSEL, "vessel.m"),
         ] {
-            assert_eq!(find(TABLE, name), Some(at), "{name}");
+            assert_eq!(find(&TABLE, name), Some(at), "{name}");
         }
-        assert_eq!(find(TABLE, "vessel.n_rr"), Some(TABLE.len() - 1));
+        assert_eq!(find(&TABLE, "vessel.n_rr"), Some(TABLE.len() - 1));
         let p = VesselParams::cybership2_skjetne2004();
         let mut v = VesselFmu::defaults();
-        params_into(&p, &mut v);
-        assert_eq!(params_from(&v), p);
+        params_into(&p, &mut v, VESSEL);
+        assert_eq!(params_from(&v, VESSEL), p);
     }
 
     #[test]
@@ -377,7 +434,7 @@ mod tests {
     #[test]
     fn a_refused_step_leaves_the_vessel_where_it_was() {
         let mut v = VesselFmu::defaults();
-        let mut m = VesselFmu::build(&mut v, 0.0).unwrap();
+        let mut m = VesselFmu::build(&mut v, &T0).unwrap();
         v[TAU] = 100.0;
         m.do_step(&mut v, 0.0, 0.01).unwrap();
         let before = (m.plant.snapshot(), v.clone());
@@ -393,14 +450,14 @@ mod tests {
     fn bad_parameters_are_named() {
         let mut v = VesselFmu::defaults();
         v[VESSEL] = -1.0;
-        assert!(VesselFmu::build(&mut v, 0.0).unwrap_err().contains("vessel.m"));
+        assert!(VesselFmu::build(&mut v, &T0).unwrap_err().contains("vessel.m"));
         let mut v = VesselFmu::defaults();
         v[TAU_MAX + 1] = 0.0;
-        assert!(VesselFmu::build(&mut v, 0.0)
+        assert!(VesselFmu::build(&mut v, &T0)
             .unwrap_err()
             .contains("saturation.tau_max[1]"));
         let mut v = VesselFmu::defaults();
         v[DT] = 0.0;
-        assert!(VesselFmu::build(&mut v, 0.0).unwrap_err().contains("`dt`"));
+        assert!(VesselFmu::build(&mut v, &T0).unwrap_err().contains("`dt`"));
     }
 }

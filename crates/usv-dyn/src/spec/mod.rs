@@ -265,6 +265,61 @@ impl ScenarioSpec {
     }
 }
 
+/// Receives the simulation [`ScenarioSpec::build_with`] builds, whatever the types of its law and
+/// reference (e.g. to box it behind a trait of the caller's).
+pub trait SimulationVisitor {
+    /// What the visitor makes of the simulation.
+    type Output;
+    /// Take the built (validated, not started) simulation.
+    fn visit<C, R>(self, sim: Simulation<C, R, AnyDisturbance>) -> Self::Output
+    where
+        C: Controller + Clone + 'static,
+        R: Guidance + Clone + 'static;
+}
+
+impl ScenarioSpec {
+    /// This scenario built and validated exactly as [`ScenarioSpec::run`] builds it (same
+    /// errors), handed to `visitor`; with `reference` given, that guidance replaces the
+    /// scenario's reference section. For the BLF, QLF and PID laws with the direct force:
+    /// an MPC law (field `controller`) or an actuator set (field `actuators`) is refused.
+    pub fn build_with<G, V>(&self, reference: Option<G>, visitor: V) -> Result<V::Output>
+    where
+        G: Guidance + Clone + 'static,
+        V: SimulationVisitor,
+    {
+        if self.actuators.is_some() {
+            return Err(UsvError::invalid(
+                "actuators",
+                "set",
+                "not offered here: the law's tau acts directly (remove the [actuators] section)",
+            ));
+        }
+        let p = self.parts()?;
+        let c = self.vessel.coriolis;
+        let cfg = self.config();
+        macro_rules! visit {
+            ($law:expr) => {{
+                let law = $law;
+                match (reference, &p.reference) {
+                    (Some(g), _) => Ok(visitor.visit(p.simulation(law, g, cfg)?)),
+                    (None, PartsReference::Time(r)) => Ok(visitor.visit(p.simulation(law, *r, cfg)?)),
+                    (None, PartsReference::Waypoints(w)) => Ok(visitor.visit(p.simulation(law, w.clone(), cfg)?)),
+                }
+            }};
+        }
+        match &self.controller {
+            ControllerSpec::Blf(b) => visit!(b.build(&p.vessel, c, false)?),
+            ControllerSpec::Qlf(b) => visit!(b.build(&p.vessel, c, true)?),
+            ControllerSpec::Pid(b) => visit!(b.build(&p.vessel, c, p.saturation)?),
+            ControllerSpec::Mpc(_) => Err(UsvError::invalid(
+                "controller",
+                "mpc",
+                "not offered here: use blf, qlf or pid",
+            )),
+        }
+    }
+}
+
 impl SpecRun {
     /// The result of a run of a [`BlfSimulation`] (e.g. from the lane kernel).
     pub fn of_blf(recording: Option<Recording>, outcome: RunOutcome<BlfController, AnyReference>) -> Self {
