@@ -440,7 +440,7 @@ def test_the_guide_examples_run(library: Path, tmp_path: Path, monkeypatch: pyte
     """The ``py`` blocks of docs/guide/fmu.md, in order (tests/test_docs.py runs ``python`` blocks,
     which cannot find a built FMU library)."""
     blocks = re.findall(r"```py\n(.*?)```", (ROOT / "docs" / "guide" / "fmu.md").read_text(encoding="utf-8"), re.S)
-    assert len(blocks) == 3
+    assert len(blocks) == 4
     monkeypatch.setenv("USVDYN_FMU_LIBRARY", str(library))
     monkeypatch.chdir(tmp_path)
     shutil.copy(OSP_EXAMPLE, tmp_path / "OspSystemStructure.xml")
@@ -486,3 +486,190 @@ def test_libcosim_couples_two_fmus_through_osp_variable_groups(vessel_fmu: Path,
             then.step([0.0, 0.0, 0.0], 1e-3)
         ref.append(np.concatenate([then.eta, then.nu]))
     assert np.abs(np.array(rows) - np.array(ref)).max() <= 1e-12
+
+
+# ---------------------------------------------------------------------------------------------
+# The closed-loop FMU (the scenario's law with the vessel) and the reference-source FMU.
+
+LOOP = "usv_dyn_closed_loop"
+REFERENCE = "usv_dyn_reference"
+CLOSED_LOOP_SYSTEM = OSP_EXAMPLE.with_name("OspSystemStructure_closed_loop.xml")
+STATE = [f"{s}[{i}]" for s in ("eta", "nu", "tau", "tau_sat", "z1", "z2") for i in range(3)]
+
+
+def short_paper(duration: float = 2.0, **changes: Any) -> usvdyn.Scenario:
+    return usvdyn.Scenario.paper(duration=duration, record_every=10, **changes)
+
+
+def recorded(run: usvdyn.Run) -> np.ndarray:
+    """``simulate``'s samples in the FMU's output order (``STATE``)."""
+    return np.hstack([run.eta, run.nu, run.tau, run.tau_sat, run.z1, run.z2])
+
+
+def loop_trajectory(path: Path, steps: int, h: float = 0.01) -> tuple[np.ndarray, np.ndarray, Slave]:
+    """Step the closed-loop FMU ``steps`` times by ``h`` through FMPy: ``STATE`` and ``xc`` at
+    t = 0 and after each step."""
+    s = Slave(path)
+    s.fmu.setupExperiment(startTime=0.0)
+    s.fmu.enterInitializationMode()
+    s.fmu.exitInitializationMode()
+    rows, xc = [s.real(*STATE)], [s.real("xc[0]", "xc[1]", "xc[2]")]
+    for k in range(steps):
+        s.fmu.doStep(k * h, h)
+        rows.append(s.real(*STATE))
+        xc.append(s.real("xc[0]", "xc[1]", "xc[2]"))
+    return np.array(rows), np.array(xc), s
+
+
+def test_closed_loop_description_validates_and_carries_the_scenario(library: Path, tmp_path: Path) -> None:
+    ctrl = usvdyn.BacksteppingController(k1=(1.5, 9.0, 0.2), leakage=0.01, eps_delta_sign="corrected")
+    scenario = short_paper(controller=ctrl, saturation=usvdyn.Saturation(tau_max=(300.0, math.inf, 350.0)))
+    path = export_fmu(tmp_path / "loop.fmu", scenario, kind="closed-loop", library=library)
+    assert validate_fmu(str(path)) == []
+    md = read_model_description(str(path))
+    assert md.coSimulation.modelIdentifier == LOOP and md.guid != read_model_description(str(path)).guid + "x"
+    starts = {v.name: v.start for v in md.modelVariables}
+    assert float(starts["controller.k1[0]"]) == 1.5 and float(starts["controller.leakage"]) == 0.01
+    assert starts["controller.eps_delta_sign"] == "1" and starts["reference_source"] == "0"
+    assert starts["saturation.tau_max[1]"] == "INF" and float(starts["duration"]) == 2.0
+    assert float(starts["vessel.n_r"]) == usvdyn.Vessel.paper().params()["n_r"]
+    ref0 = usvdyn.simulate(short_paper(duration=0.01)).eta_d[0]
+    assert float(starts["reference.pos[1]"]) == ref0[1], "the reference inputs start at x_d(0)"
+    kinds = {v.name: v.causality for v in md.modelVariables}
+    assert kinds["outside.z1[2]"] == "output" and kinds["reference.acc[2]"] == "input"
+    with zipfile.ZipFile(path) as z:
+        assert f"binaries/linux64/{LOOP}.so" in z.namelist()
+        core = json.loads(z.read("resources/scenario.json"))
+    assert core["controller"]["kind"] == "blf" and core["duration"] == 2.0
+    osp = ET.parse(tmp_path / f"{LOOP}_OspModelDescription.xml").getroot()
+    assert {g.get("name") for g in osp.iter() if g.get("name", "").startswith("reference_")} >= {
+        "reference_position",
+        "reference_angular_acceleration",
+    }
+    ref = export_fmu(tmp_path / "ref.fmu", scenario, kind="reference", library=library)
+    assert validate_fmu(str(ref)) == []
+    assert read_model_description(str(ref)).coSimulation.modelIdentifier == REFERENCE
+
+
+@pytest.mark.parametrize(
+    "scenario",
+    [
+        short_paper(),
+        short_paper(controller=usvdyn.BacksteppingController(law="qlf", eps_delta_sign="corrected", leakage=0.05)),
+        short_paper(
+            vessel=usvdyn.Vessel.skjetne2004(),
+            controller=usvdyn.PidController(),
+            disturbance=usvdyn.GaussMarkovDisturbance(),
+        ),
+        usvdyn.Scenario.paper(
+            reference=usvdyn.WaypointsReference(),
+            initial=usvdyn.Initial(eta=(0.0, 0.0, 0.0), nu=(0.0, 0.0, 0.0)),
+            duration=2.0,
+            dt=2e-3,
+            record_every=5,
+        ),
+    ],
+    ids=["paper-blf", "qlf-corrected-leakage", "pid-gauss-markov", "waypoints"],
+)
+def test_closed_loop_own_reference_equals_simulate(library: Path, tmp_path: Path, scenario: usvdyn.Scenario) -> None:
+    """``reference_source = scenario``: the FMU runs the core's driver in chunks of 10 steps;
+    every output at every communication point equals ``simulate``'s sample there."""
+    path = export_fmu(tmp_path / "loop.fmu", scenario, kind="closed-loop", reference="scenario", library=library)
+    run = usvdyn.simulate(scenario)
+    fmu, xc, s = loop_trajectory(path, len(run.t) - 1, h=scenario.record_every * scenario.dt)
+    assert fmu.shape == recorded(run).shape
+    assert np.abs(fmu - recorded(run)).max() <= 1e-12
+    if isinstance(scenario.controller, usvdyn.BacksteppingController):
+        assert np.abs(xc[:, :2] - np.column_stack([run.kappa_hat, run.mu_hat])).max() <= 1e-12
+    # The run ends at the scenario's duration (no stop time was set): a step past it is refused.
+    assert s.fmu.fmi2DoStep(s.fmu.component, run.t[-1], 0.01, 1) == ERROR
+    assert "past the end" in s.last_error()
+    s.close()
+
+
+def test_closed_loop_flags_and_errors(library: Path, tmp_path: Path) -> None:
+    """The paper's heading error leaves its bound b1[2] = 0.14 near t = 0.06 s (guarded barrier):
+    the flag says so. Bad parameters and steps are FMI errors with a message, nothing moved."""
+    path = export_fmu(tmp_path / "loop.fmu", short_paper(1.0), kind="closed-loop", reference="scenario", library=library)
+    s = Slave(path)
+    s.fmu.setupExperiment(startTime=0.0)
+    s.fmu.enterInitializationMode()
+    s.fmu.exitInitializationMode()
+    flags = []
+    for k in range(30):
+        s.fmu.doStep(k * 0.01, 0.01)
+        flags.append(s.fmu.getInteger([s.vr["outside.z1[2]"]])[0])
+    assert flags[3] == 0 and 1 in flags, flags
+    before = s.real(*STATE)
+    with pytest.raises(FMICallException):
+        s.fmu.doStep(0.3, 0.0105)
+    assert "not an integer multiple of dt" in s.last_error()
+    assert np.array_equal(s.real(*STATE), before)
+    s.close()
+    for name, value, says in [
+        ("controller.k1[1]", -1.0, "k1"),
+        ("dt", 0.0, "dt"),
+        ("initial.eta[2]", 1.0, "initial.eta[2]"),
+    ]:
+        s = Slave(path)
+        s.fmu.setupExperiment(startTime=0.0)
+        s.set(**{name: value})
+        s.fmu.enterInitializationMode()
+        with pytest.raises(FMICallException):
+            s.fmu.exitInitializationMode()
+        assert says in s.last_error(), (name, s.last_error())
+        s.close()
+    s = Slave(path)
+    s.fmu.setupExperiment(startTime=0.0)
+    s.fmu.setInteger([s.vr["controller.law"]], [2])
+    s.fmu.enterInitializationMode()
+    with pytest.raises(FMICallException):
+        s.fmu.exitInitializationMode()
+    assert "no pid section" in s.last_error()
+    s.close()
+
+
+def two_fmu_run(library: Path, tmp_path: Path, scenario: usvdyn.Scenario, hold: str) -> np.ndarray:
+    """The reference FMU driving the closed-loop FMU in libcosim (OspSystemStructure_closed_loop.xml):
+    ``STATE`` of the loop after each communication step of 0.01 s."""
+    from libcosimpy.CosimExecution import CosimExecution
+    from libcosimpy.CosimObserver import CosimObserver
+
+    d = tmp_path / hold
+    d.mkdir()
+    shutil.copy(CLOSED_LOOP_SYSTEM, d / "OspSystemStructure.xml")
+    export_fmu(d / "reference.fmu", scenario, kind="reference", library=library)
+    export_fmu(d / "closed_loop.fmu", scenario, kind="closed-loop", reference_hold=hold, library=library)
+    execution = CosimExecution.from_osp_config_file(str(d / "OspSystemStructure.xml"))
+    loop = execution.slave_index_from_instance_name("loop")
+    vr = {v.name.decode(): v.reference for v in execution.slave_variables(loop)}
+    observer = CosimObserver.create_last_value()
+    execution.add_observer(observer)
+    rows = []
+    for _ in range(round(scenario.duration / 0.01)):
+        assert execution.step()
+        rows.append(observer.last_real_values(loop, [vr[n] for n in STATE]))
+    return np.array(rows)
+
+
+def test_libcosim_reference_fmu_drives_the_closed_loop_fmu(library: Path, tmp_path: Path) -> None:
+    """Two FMUs reproduce the paper's run: the reference source feeds x_d, x_d', x_d'' at each
+    communication point t_k (no lag: it depends on nothing), and the closed loop holds them over
+    the step. With the Taylor hold the reference inside a step is off by x_d''' s^3/6 (s <= 0.01 s),
+    so the state follows ``simulate`` to ~1e-5; a constant hold is off by x_d' s in position, a
+    first-order error about 100x larger. The tolerances are the measured errors with a margin
+    (docs/guide/fmu.md)."""
+    pytest.importorskip("libcosimpy", reason="libcosimpy ships wheels for Linux x86-64 only")
+    scenario = short_paper(10.0)
+    ref = recorded(usvdyn.simulate(scenario))[1:]
+    taylor = two_fmu_run(library, tmp_path, scenario, "taylor")
+    hold = two_fmu_run(library, tmp_path, scenario, "hold")
+    e_taylor = np.abs(taylor[:, :6] - ref[:, :6]).max(axis=0)
+    e_hold = np.abs(hold[:, :6] - ref[:, :6]).max(axis=0)
+    print("max |eta, nu - simulate|: taylor", e_taylor, "hold", e_hold)
+    assert e_taylor.max() <= TAYLOR_TOL
+    assert e_hold.max() > 10 * e_taylor.max()
+    assert np.abs(taylor[:, 9:12]).max() <= 350.0, "tau_sat inside the box"
+
+
+TAYLOR_TOL = 1e-4

@@ -112,7 +112,8 @@ def _parser() -> argparse.ArgumentParser:
     cmp.add_argument("--force", action="store_true", help="overwrite an existing comparison in --out")
     fmu = sub.add_parser(
         "export-fmu",
-        help="write the vessel as an FMI 2.0 co-simulation FMU (needs the built usv-fmu library: docs/guide/fmu.md)",
+        help="write the vessel, the closed loop or the reference as an FMI 2.0 co-simulation FMU "
+        "(needs the built usv-fmu library: docs/guide/fmu.md)",
     )
     fmu.add_argument("out", type=_path, help="the .fmu file to write")
     fmu.add_argument(
@@ -124,7 +125,25 @@ def _parser() -> argparse.ArgumentParser:
     fmu.add_argument("--step-size", type=float, help="default communication step (s; default 10 dt)")
     fmu.add_argument("--step-rule", choices=["exact", "split"], default="exact", help="communication step vs dt")
     fmu.add_argument(
-        "--no-osp", action="store_true", help="do not write usv_dyn_vessel_OspModelDescription.xml beside it"
+        "--kind",
+        choices=["vessel", "closed-loop", "reference"],
+        default="vessel",
+        help="vessel (thrust in), closed-loop (the scenario's law with the vessel), reference (x_d out)",
+    )
+    fmu.add_argument(
+        "--reference",
+        choices=["input", "scenario"],
+        default="input",
+        help="closed loop: the reference from the inputs or the scenario's own (start value of reference_source)",
+    )
+    fmu.add_argument(
+        "--reference-hold",
+        choices=["taylor", "hold"],
+        default="taylor",
+        help="closed loop: reference inputs over a step, by their Taylor polynomial or constant",
+    )
+    fmu.add_argument(
+        "--no-osp", action="store_true", help="do not write <model>_OspModelDescription.xml beside it"
     )
     fmu.add_argument("--force", action="store_true", help="overwrite existing files")
     sc = sub.add_parser("scenario", help="print a complete scenario file to start from")
@@ -336,6 +355,9 @@ def _execute(args: argparse.Namespace) -> int:
         path = export_fmu(
             args.out,
             args.scenario,
+            kind=args.kind,
+            reference=args.reference,
+            reference_hold=args.reference_hold,
             library=args.library,
             step_size=args.step_size,
             step_rule=args.step_rule,

@@ -458,9 +458,11 @@ fn apply(mut spec: ScenarioSpec, v: &[f64], stop_time: Option<f64>, t0: f64) -> 
     spec.controller = match v[LAW] as usize {
         2 => {
             let ControllerSpec::Pid(mut p) = spec.controller else {
-                return Err("invalid parameter `controller.law` = 2 (pid): the scenario of this FMU has no pid \
+                return Err(
+                    "invalid parameter `controller.law` = 2 (pid): the scenario of this FMU has no pid \
                             section to take the law's options from (export a scenario whose controller is pid)"
-                    .into());
+                        .into(),
+                );
             };
             p.kp = arr3(v, KP);
             p.ki = arr3(v, KP + 3);
@@ -546,12 +548,28 @@ impl Model for ClosedLoopFmu {
     };
     const VARIABLES: &'static [Variable] = &TABLE;
     const GROUPS: Groups = &[
-        ("LinearDisplacement", "reference_position", &["reference.pos[0]", "reference.pos[1]"]),
+        (
+            "LinearDisplacement",
+            "reference_position",
+            &["reference.pos[0]", "reference.pos[1]"],
+        ),
         ("AngularDisplacement", "reference_heading", &["reference.pos[2]"]),
-        ("LinearVelocity", "reference_linear_velocity", &["reference.vel[0]", "reference.vel[1]"]),
+        (
+            "LinearVelocity",
+            "reference_linear_velocity",
+            &["reference.vel[0]", "reference.vel[1]"],
+        ),
         ("AngularVelocity", "reference_angular_velocity", &["reference.vel[2]"]),
-        ("LinearAcceleration", "reference_linear_acceleration", &["reference.acc[0]", "reference.acc[1]"]),
-        ("AngularAcceleration", "reference_angular_acceleration", &["reference.acc[2]"]),
+        (
+            "LinearAcceleration",
+            "reference_linear_acceleration",
+            &["reference.acc[0]", "reference.acc[1]"],
+        ),
+        (
+            "AngularAcceleration",
+            "reference_angular_acceleration",
+            &["reference.acc[2]"],
+        ),
         ("LinearDisplacement", "position", &["eta[0]", "eta[1]"]),
         ("AngularDisplacement", "heading", &["eta[2]"]),
         ("LinearVelocity", "linear_velocity", &["nu[0]", "nu[1]"]),
@@ -596,7 +614,9 @@ impl Model for ClosedLoopFmu {
         let dt = v[DT];
         let d = v[DURATION];
         if setup.stop_time.is_none() && !(d.is_finite() && d > 0.0) {
-            return Err(format!("invalid parameter `duration` = {d:?}: must be a positive finite number"));
+            return Err(format!(
+                "invalid parameter `duration` = {d:?}: must be a positive finite number"
+            ));
         }
         let spec = apply(scenario(setup.scenario)?, v, setup.stop_time, setup.t0)?;
         let bounds = spec.monitor_bounds();
@@ -611,9 +631,7 @@ impl Model for ClosedLoopFmu {
                 taylor: v[REFERENCE_HOLD] == 0.0,
             })))
         });
-        let mut run = spec
-            .build_with(input.clone(), Boxed)
-            .map_err(|e| e.to_string())?;
+        let mut run = spec.build_with(input.clone(), Boxed).map_err(|e| e.to_string())?;
         run.advance(0).map_err(|e| e.to_string())?;
         let mut fmu = ClosedLoopFmu {
             run,
@@ -709,7 +727,11 @@ mod tests {
         }
         let spec = ScenarioSpec::paper();
         let v = values_of(&spec);
-        assert_eq!(apply(spec.clone(), &v, None, 0.0).unwrap(), spec, "values_of and apply are inverses");
+        assert_eq!(
+            apply(spec.clone(), &v, None, 0.0).unwrap(),
+            spec,
+            "values_of and apply are inverses"
+        );
     }
 
     const T0: Setup = Setup {
@@ -747,11 +769,16 @@ mod tests {
         assert!(e.contains("k1"), "{e}");
         let mut v = ClosedLoopFmu::defaults();
         v[LAW] = 2.0;
-        assert!(ClosedLoopFmu::build(&mut v, &T0).unwrap_err().contains("controller.law"));
+        assert!(ClosedLoopFmu::build(&mut v, &T0)
+            .unwrap_err()
+            .contains("controller.law"));
         let mut v = ClosedLoopFmu::defaults();
         let mut m = ClosedLoopFmu::build(&mut v, &T0).unwrap();
         let before = v.clone();
-        assert!(m.do_step(&mut v, 0.0, 0.0105).unwrap_err().contains("not an integer multiple"));
+        assert!(m
+            .do_step(&mut v, 0.0, 0.0105)
+            .unwrap_err()
+            .contains("not an integer multiple"));
         v[REF_POS] = f64::NAN; // (the C ABI refuses it earlier): the step fails, nothing moved
         let e = m.do_step(&mut v, 0.0, 0.01).unwrap_err();
         assert!(e.contains("did not move"), "{e}");

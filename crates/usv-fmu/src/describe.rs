@@ -155,10 +155,7 @@ pub fn osp_model_description<M: Model>() -> String {
     x.push_str(
         "<OspModelDescription xmlns=\"https://open-simulation-platform.com/OspModelDescription/1.0.0\" version=\"1.0\">\n",
     );
-    unit_definitions(
-        M::GROUPS.iter().flat_map(|g| g.2.iter()).map(|n| unit_of(n)),
-        &mut x,
-    );
+    unit_definitions(M::GROUPS.iter().flat_map(|g| g.2.iter()).map(|n| unit_of(n)), &mut x);
     x.push_str("  <VariableGroups>\n");
     for (element, name, vars) in M::GROUPS {
         let _ = writeln!(x, "    <{element} name=\"{name}\">");
@@ -331,11 +328,16 @@ mod tests {
             let e = describe("usv_dyn_vessel", text, None, None, None, Document::ModelDescription).unwrap_err();
             assert!(e.contains(says), "{text}: {e}");
         }
-        assert!(
-            describe("usv_dyn_vessel", "", None, None, Some(0.0105), Document::ModelDescription)
-                .unwrap_err()
-                .contains("not an integer multiple")
-        );
+        assert!(describe(
+            "usv_dyn_vessel",
+            "",
+            None,
+            None,
+            Some(0.0105),
+            Document::ModelDescription
+        )
+        .unwrap_err()
+        .contains("not an integer multiple"));
         assert!(describe("other", "", None, None, None, Document::ModelDescription)
             .unwrap_err()
             .contains("no model"));

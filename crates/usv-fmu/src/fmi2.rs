@@ -286,7 +286,10 @@ fn instantiate<M: Model + 'static>(location: Option<&str>, log: &Log) -> Result<
     let scenario = if M::SCENARIO {
         let s = read(start_values::SCENARIO_FILE)?;
         if s.is_none() {
-            let msg = format!("no resources/{}: the paper's scenario holds", start_values::SCENARIO_FILE);
+            let msg = format!(
+                "no resources/{}: the paper's scenario holds",
+                start_values::SCENARIO_FILE
+            );
             log.log(Status::Warning, &format!("fmi2Instantiate: {msg}"));
         }
         s

@@ -50,12 +50,28 @@ impl Model for ReferenceFmu {
     };
     const VARIABLES: &'static [Variable] = TABLE;
     const GROUPS: Groups = &[
-        ("LinearDisplacement", "reference_position", &["reference.pos[0]", "reference.pos[1]"]),
+        (
+            "LinearDisplacement",
+            "reference_position",
+            &["reference.pos[0]", "reference.pos[1]"],
+        ),
         ("AngularDisplacement", "reference_heading", &["reference.pos[2]"]),
-        ("LinearVelocity", "reference_linear_velocity", &["reference.vel[0]", "reference.vel[1]"]),
+        (
+            "LinearVelocity",
+            "reference_linear_velocity",
+            &["reference.vel[0]", "reference.vel[1]"],
+        ),
         ("AngularVelocity", "reference_angular_velocity", &["reference.vel[2]"]),
-        ("LinearAcceleration", "reference_linear_acceleration", &["reference.acc[0]", "reference.acc[1]"]),
-        ("AngularAcceleration", "reference_angular_acceleration", &["reference.acc[2]"]),
+        (
+            "LinearAcceleration",
+            "reference_linear_acceleration",
+            &["reference.acc[0]", "reference.acc[1]"],
+        ),
+        (
+            "AngularAcceleration",
+            "reference_angular_acceleration",
+            &["reference.acc[2]"],
+        ),
     ];
     const SCENARIO: bool = true;
 
@@ -85,7 +101,9 @@ impl Model for ReferenceFmu {
         if step.is_finite() && step > 0.0 {
             Ok(())
         } else {
-            Err(format!("communicationStepSize = {step:?}: must be a positive finite number"))
+            Err(format!(
+                "communicationStepSize = {step:?}: must be a positive finite number"
+            ))
         }
     }
 
@@ -96,7 +114,10 @@ impl Model for ReferenceFmu {
     fn do_step(&mut self, v: &mut Values, t: f64, step: f64) -> Result<(), String> {
         Self::check_step_size(v, step)?;
         let s = self.reference.sample(t + step);
-        if ![s.pos, s.vel, s.acc].iter().all(|x: &Vector3<f64>| x.iter().all(|c| c.is_finite())) {
+        if ![s.pos, s.vel, s.acc]
+            .iter()
+            .all(|x: &Vector3<f64>| x.iter().all(|c| c.is_finite()))
+        {
             return Err(format!("the reference is not finite at t = {}", t + step));
         }
         self.write(v, t + step);

@@ -247,7 +247,8 @@ impl<C: Controller, R: Guidance, D: Disturbance, A: Actuation> Simulation<C, R, 
     ) -> Result<RunOutcome<C, R, A>> {
         self.start()?;
         self.advance_on(path, u64::MAX, observer, cancel)?;
-        self.outcome().ok_or_else(|| UsvError::invalid("simulation", "running", "the run did not reach its end"))
+        self.outcome()
+            .ok_or_else(|| UsvError::invalid("simulation", "running", "the run did not reach its end"))
     }
 
     /// Start a run (again): every part reset, the state at the initial state, no step taken.
@@ -320,7 +321,11 @@ impl<C: Controller, R: Guidance, D: Disturbance, A: Actuation> Simulation<C, R, 
             self.start()?;
         }
         let target = ((t - self.config.t0) / self.config.dt - 1e-9).ceil().max(0.0);
-        let target = if target >= self.steps as f64 { self.steps } else { target as u64 };
+        let target = if target >= self.steps as f64 {
+            self.steps
+        } else {
+            target as u64
+        };
         let now = self.progress()?.step;
         self.advance(target.saturating_sub(now), observer, cancel)
     }
@@ -389,7 +394,11 @@ impl<C: Controller, R: Guidance, D: Disturbance, A: Actuation> Simulation<C, R, 
         let from = cur.step;
         // On an error the phase stays `Failed`.
         let (cur, done) = self.advance_dyn(path, cur, max_steps, observer, cancel)?;
-        self.phase = if done { RunPhase::Done(cur) } else { RunPhase::Running(cur) };
+        self.phase = if done {
+            RunPhase::Done(cur)
+        } else {
+            RunPhase::Running(cur)
+        };
         Ok(Progress {
             taken: cur.step - from,
             ..self.progress()?
@@ -444,7 +453,11 @@ impl<C: Controller, R: Guidance, D: Disturbance, A: Actuation> Simulation<C, R, 
     ) -> Result<(Cursor<C::State, R::State, A::State>, bool)> {
         let cfg = self.config;
         let sys = &mut self.system;
-        let Cursor { mut x, mut acc, mut step } = cur;
+        let Cursor {
+            mut x,
+            mut acc,
+            mut step,
+        } = cur;
         let mut actuator_record = [0.0; ACTUATOR_RECORD];
         let n_record = if A::ACTUATED && observer.wants_samples() {
             sampled_record_len(&sys.actuation)

@@ -36,7 +36,12 @@ fn pid(config: SimConfig) -> Simulation<PidController, PaperReference, NoDisturb
     };
     let law = PidController::new(vessel, gains, Saturation::paper(), true, AntiWindup::Clamping).unwrap();
     let system = ClosedLoop::new(vessel, Saturation::paper(), law, PaperReference::paper(), NoDisturbance);
-    Simulation::new(system, InitialState::paper(), config.timing(ControlTiming::ZeroOrderHold)).unwrap()
+    Simulation::new(
+        system,
+        InitialState::paper(),
+        config.timing(ControlTiming::ZeroOrderHold),
+    )
+    .unwrap()
 }
 
 /// Waypoint guidance with ILOS (a guidance state, leg switching in `observe`).
@@ -165,7 +170,11 @@ fn a_failed_run_stays_failed_until_started_again() {
             break;
         }
     }
-    assert_eq!(failed.unwrap(), whole, "the same violation (z1[2] near t = 0.059) in chunks");
+    assert_eq!(
+        failed.unwrap(),
+        whole,
+        "the same violation (z1[2] near t = 0.059) in chunks"
+    );
     for e in [
         sim.advance(1, &mut NoRecording, None).unwrap_err(),
         sim.progress().unwrap_err(),
