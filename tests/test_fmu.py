@@ -582,7 +582,8 @@ def test_closed_loop_own_reference_equals_simulate(library: Path, tmp_path: Path
     if isinstance(scenario.controller, usvdyn.BacksteppingController):
         assert np.abs(xc[:, :2] - np.column_stack([run.kappa_hat, run.mu_hat])).max() <= 1e-12
     # The run ends at the scenario's duration (no stop time was set): a step past it is refused.
-    assert s.fmu.fmi2DoStep(s.fmu.component, run.t[-1], 0.01, 1) == ERROR
+    with pytest.raises(FMICallException):
+        s.fmu.doStep(run.t[-1], 0.01)
     assert "past the end" in s.last_error()
     s.close()
 
@@ -609,7 +610,7 @@ def test_closed_loop_flags_and_errors(library: Path, tmp_path: Path) -> None:
     for name, value, says in [
         ("controller.k1[1]", -1.0, "k1"),
         ("dt", 0.0, "dt"),
-        ("initial.eta[2]", 1.0, "initial.eta[2]"),
+        ("saturation.tau_max[0]", 0.0, "saturation.tau_max[0]"),
     ]:
         s = Slave(path)
         s.fmu.setupExperiment(startTime=0.0)
@@ -653,23 +654,30 @@ def two_fmu_run(library: Path, tmp_path: Path, scenario: usvdyn.Scenario, hold: 
 
 
 def test_libcosim_reference_fmu_drives_the_closed_loop_fmu(library: Path, tmp_path: Path) -> None:
-    """Two FMUs reproduce the paper's run: the reference source feeds x_d, x_d', x_d'' at each
-    communication point t_k (no lag: it depends on nothing), and the closed loop holds them over
-    the step. With the Taylor hold the reference inside a step is off by x_d''' s^3/6 (s <= 0.01 s),
-    so the state follows ``simulate`` to ~1e-5; a constant hold is off by x_d' s in position, a
-    first-order error about 100x larger. The tolerances are the measured errors with a margin
-    (docs/guide/fmu.md)."""
+    """Two FMUs in libcosim: the reference source feeds x_d, x_d', x_d'' at each communication
+    point t_k (no lag: it depends on nothing, and libcosim hands its outputs at t_k to the loop's
+    step from t_k; stepping the loop by hand with exact samples gives the same numbers). The only
+    difference from ``simulate`` is the hold over the step (s <= h = 0.01 s): the Taylor hold's
+    reference is off by x_d''' s^3/6, s^2/2 and s in position, velocity and acceleration.
+
+    - A smooth reference (circle): the Taylor hold follows ``simulate`` to 1e-5 (measured 6e-7);
+      the constant hold, off by x_d' s in position, is >= 100x worse (measured 9e-3).
+    - The paper's run: the law feeds x_d'' forward, so the first-order acceleration error
+      (|psi_d'''| reaches ~50 rad/s^3) acts on a run whose barrier events amplify any O(dt) change
+      (``simulate`` itself moves by 7e-3 when dt is halved). Measured over 10 s: 8.1e-2 in r,
+      1.4e-2 in psi, 3.7e-4 in x; 1.3e-2 in r at h = dt = 1e-3. The bounds are these with a margin.
+    """
     pytest.importorskip("libcosimpy", reason="libcosimpy ships wheels for Linux x86-64 only")
-    scenario = short_paper(10.0)
-    ref = recorded(usvdyn.simulate(scenario))[1:]
-    taylor = two_fmu_run(library, tmp_path, scenario, "taylor")
-    hold = two_fmu_run(library, tmp_path, scenario, "hold")
-    e_taylor = np.abs(taylor[:, :6] - ref[:, :6]).max(axis=0)
-    e_hold = np.abs(hold[:, :6] - ref[:, :6]).max(axis=0)
-    print("max |eta, nu - simulate|: taylor", e_taylor, "hold", e_hold)
-    assert e_taylor.max() <= TAYLOR_TOL
-    assert e_hold.max() > 10 * e_taylor.max()
-    assert np.abs(taylor[:, 9:12]).max() <= 350.0, "tau_sat inside the box"
+    circle = short_paper(5.0, reference=usvdyn.CircleReference())
+    ref = recorded(usvdyn.simulate(circle))[1:, :6]
+    e_taylor = np.abs(two_fmu_run(library, tmp_path, circle, "taylor")[:, :6] - ref).max()
+    e_hold = np.abs(two_fmu_run(library, tmp_path, circle, "hold")[:, :6] - ref).max()
+    assert e_taylor <= 1e-5 and e_hold >= 100 * e_taylor, (e_taylor, e_hold)
 
-
-TAYLOR_TOL = 1e-4
+    paper = short_paper(10.0)
+    ref = recorded(usvdyn.simulate(paper))[1:]
+    (tmp_path / "paper").mkdir()
+    run = two_fmu_run(library, tmp_path / "paper", paper, "taylor")
+    e = np.abs(run[:, :6] - ref[:, :6]).max(axis=0)
+    assert np.all(e <= [2e-3, 2e-2, 3e-2, 3e-2, 8e-2, 0.15]), e
+    assert np.abs(run[:, 9:12]).max() <= 350.0, "tau_sat inside the box"

@@ -6,9 +6,8 @@
      holds it over the step by its Taylor polynomial (reference_hold = 0): the run follows
      `usvdyn simulate` of the same scenario to within the hold's O(h^3) reference error
      (docs/guide/fmu.md).
-     Needs reference.fmu, closed_loop.fmu and their *_OspModelDescription.xml beside this file:
-       usvdyn export-fmu --kind reference reference.fmu
-       usvdyn export-fmu --kind closed-loop closed_loop.fmu -->
+     Needs reference.fmu, closed_loop.fmu and their *_OspModelDescription.xml beside this file
+     (usvdyn export-fmu with kind reference, then kind closed-loop: docs/guide/fmu.md). -->
 <OspSystemStructure xmlns="http://opensimulationplatform.com/MSMI/OSPSystemStructure" version="0.1">
   <StartTime>0.0</StartTime>
   <BaseStepSize>0.01</BaseStepSize>

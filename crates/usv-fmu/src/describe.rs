@@ -90,10 +90,16 @@ pub fn model_description<M: Model>(values: &Values, exp: Experiment) -> String {
     x.push_str("  <ModelVariables>\n");
     let mut outputs = Vec::new();
     for (vr, v) in M::VARIABLES.iter().enumerate() {
+        // An Integer that changes in time (a flag output) is discrete.
+        let varying = if matches!(v.kind, Kind::Choice(_)) {
+            "discrete"
+        } else {
+            "continuous"
+        };
         let (variability, initial) = match v.causality {
             Causality::Parameter => ("fixed", " initial=\"exact\""),
-            Causality::Input => ("continuous", ""),
-            Causality::Output => ("continuous", " initial=\"calculated\""),
+            Causality::Input => (varying, ""),
+            Causality::Output => (varying, " initial=\"calculated\""),
         };
         let _ = writeln!(
             x,

@@ -1,5 +1,11 @@
 //! The fixed-step RK4 driver: a [`Simulation`] runs a [`ClosedLoop`] from its initial state over
 //! its time grid, checks every step, feeds an [`Observer`] and accumulates metrics and events.
+//!
+//! A run is resumable: [`Simulation::start`], then [`Simulation::advance`] (or
+//! [`Simulation::advance_to`]) any number of steps at a time, with [`Simulation::evaluate`] to
+//! read the loop between calls (e.g. an FMU's outputs at a communication point) and
+//! [`Simulation::outcome`] at the end. [`Simulation::run`] is that, in one call to the end: one
+//! loop, and chunks of any size give the same bits as one run.
 
 use std::sync::atomic::{AtomicBool, Ordering};
 
