@@ -60,7 +60,7 @@ nav:
       - Actuators and allocation: guide/actuators.md
       - MPC beside the BLF law: guide/mpc.md
       - Your own controller, stepping, RL: guide/open-loop.md
-      - The vessel as an FMU (OSP, FMPy): guide/fmu.md
+      - The vessel and the closed loop as FMUs (OSP, FMPy): guide/fmu.md
       - Reinforcement learning: guide/rl.md
       - The Rust crate: guide/rust.md
       - Choices the paper leaves open: guide/choices.md

@@ -527,7 +527,7 @@ def test_closed_loop_description_validates_and_carries_the_scenario(library: Pat
     path = export_fmu(tmp_path / "loop.fmu", scenario, kind="closed-loop", library=library)
     assert validate_fmu(str(path)) == []
     md = read_model_description(str(path))
-    assert md.coSimulation.modelIdentifier == LOOP and md.guid != read_model_description(str(path)).guid + "x"
+    assert md.coSimulation.modelIdentifier == LOOP
     starts = {v.name: v.start for v in md.modelVariables}
     assert float(starts["controller.k1[0]"]) == 1.5 and float(starts["controller.leakage"]) == 0.01
     assert starts["controller.eps_delta_sign"] == "1" and starts["reference_source"] == "0"
@@ -591,7 +591,8 @@ def test_closed_loop_own_reference_equals_simulate(library: Path, tmp_path: Path
 def test_closed_loop_flags_and_errors(library: Path, tmp_path: Path) -> None:
     """The paper's heading error leaves its bound b1[2] = 0.14 near t = 0.06 s (guarded barrier):
     the flag says so. Bad parameters and steps are FMI errors with a message, nothing moved."""
-    path = export_fmu(tmp_path / "loop.fmu", short_paper(1.0), kind="closed-loop", reference="scenario", library=library)
+    scenario = short_paper(1.0)
+    path = export_fmu(tmp_path / "loop.fmu", scenario, kind="closed-loop", reference="scenario", library=library)
     s = Slave(path)
     s.fmu.setupExperiment(startTime=0.0)
     s.fmu.enterInitializationMode()

@@ -142,9 +142,7 @@ def _parser() -> argparse.ArgumentParser:
         default="taylor",
         help="closed loop: reference inputs over a step, by their Taylor polynomial or constant",
     )
-    fmu.add_argument(
-        "--no-osp", action="store_true", help="do not write <model>_OspModelDescription.xml beside it"
-    )
+    fmu.add_argument("--no-osp", action="store_true", help="do not write <model>_OspModelDescription.xml beside it")
     fmu.add_argument("--force", action="store_true", help="overwrite existing files")
     sc = sub.add_parser("scenario", help="print a complete scenario file to start from")
     sc.add_argument(

@@ -76,6 +76,9 @@ struct Cursor<S, G, X> {
     step: u64,
 }
 
+/// The cursor of a simulation with controller `C`, reference `R` and actuation `A`.
+type LoopCursor<C, R, A> = Cursor<<C as Controller>::State, <R as Guidance>::State, <A as Actuation>::State>;
+
 /// The life of one run.
 #[derive(Debug, Clone, Copy)]
 enum RunPhase<S, G, X> {
@@ -369,7 +372,7 @@ impl<C: Controller, R: Guidance, D: Disturbance, A: Actuation> Simulation<C, R, 
         })
     }
 
-    fn cursor(&self) -> Result<(&Cursor<C::State, R::State, A::State>, bool)> {
+    fn cursor(&self) -> Result<(&LoopCursor<C, R, A>, bool)> {
         match &self.phase {
             RunPhase::Running(c) => Ok((c, false)),
             RunPhase::Done(c) => Ok((c, true)),
@@ -416,11 +419,11 @@ impl<C: Controller, R: Guidance, D: Disturbance, A: Actuation> Simulation<C, R, 
     fn advance_dyn(
         &mut self,
         path: CpuPath,
-        cur: Cursor<C::State, R::State, A::State>,
+        cur: LoopCursor<C, R, A>,
         max_steps: u64,
         observer: &mut dyn Observer<C::State>,
         cancel: Option<&AtomicBool>,
-    ) -> Result<(Cursor<C::State, R::State, A::State>, bool)> {
+    ) -> Result<(LoopCursor<C, R, A>, bool)> {
         #[cfg(target_arch = "x86_64")]
         if C::AVX2_LOOP && path != CpuPath::Baseline && std::arch::is_x86_feature_detected!("avx2") {
             // SAFETY: the CPU has AVX2 (detected just above).
@@ -439,11 +442,11 @@ impl<C: Controller, R: Guidance, D: Disturbance, A: Actuation> Simulation<C, R, 
     #[target_feature(enable = "avx2")]
     unsafe fn advance_avx2(
         &mut self,
-        cur: Cursor<C::State, R::State, A::State>,
+        cur: LoopCursor<C, R, A>,
         max_steps: u64,
         observer: &mut dyn Observer<C::State>,
         cancel: Option<&AtomicBool>,
-    ) -> Result<(Cursor<C::State, R::State, A::State>, bool)> {
+    ) -> Result<(LoopCursor<C, R, A>, bool)> {
         self.advance_loop(cur, max_steps, observer, cancel)
     }
 
@@ -452,11 +455,11 @@ impl<C: Controller, R: Guidance, D: Disturbance, A: Actuation> Simulation<C, R, 
     #[inline(always)]
     fn advance_loop(
         &mut self,
-        cur: Cursor<C::State, R::State, A::State>,
+        cur: LoopCursor<C, R, A>,
         max_steps: u64,
         observer: &mut dyn Observer<C::State>,
         cancel: Option<&AtomicBool>,
-    ) -> Result<(Cursor<C::State, R::State, A::State>, bool)> {
+    ) -> Result<(LoopCursor<C, R, A>, bool)> {
         let cfg = self.config;
         let sys = &mut self.system;
         let Cursor {
