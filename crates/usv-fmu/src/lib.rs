@@ -10,7 +10,7 @@
 //!
 //! - [`vessel`]: the vessel model, its variables and the step rule;
 //! - [`closed_loop`]: the scenario's closed loop (BLF, QLF or PID law with the vessel), stepped
-//!   by the core's resumable driver; [`reference`]: the scenario's reference as outputs;
+//!   by the core's resumable driver; [`reference`](mod@reference): the scenario's reference as outputs;
 //! - [`variables`]: the variable table both the ABI and the descriptions are made from;
 //! - [`model`]: what a model provides; [`instance`]: the FMI state machine around it;
 //! - [`start_values`]: the start values an export bakes into the FMU;
