@@ -110,3 +110,57 @@ fn state_reset_and_stepping() {
         fmi2FreeInstance(c);
     }
 }
+
+#[test]
+fn one_library_serves_every_model_by_guid() {
+    use usv_fmu::closed_loop::{ClosedLoopFmu, ETA as LOOP_ETA, REFERENCE_SOURCE};
+    use usv_fmu::reference::ReferenceFmu;
+    unsafe {
+        let r = instantiate(&guid::<ReferenceFmu>(), CO_SIMULATION);
+        assert!(!r.is_null());
+        // No scenario in the resources: the paper's reference.
+        assert_eq!(fmi2SetupExperiment(r, 0, 0.0, 0.0, 0, 0.0), OK);
+        assert_eq!(fmi2EnterInitializationMode(r), OK);
+        assert_eq!(fmi2ExitInitializationMode(r), OK);
+        assert_eq!(fmi2DoStep(r, 0.0, 0.0137, 0), OK, "any step");
+        let mut y = 0.0;
+        assert_eq!(fmi2GetReal(r, [1u32].as_ptr(), 1, &mut y), OK);
+        assert!(
+            (y - 1.4 * (2.0f64 * 0.0137).cos()).abs() < 1e-12,
+            "y_d = 1.4 cos(2t): {y}"
+        );
+
+        let c = instantiate(&guid::<ClosedLoopFmu>(), CO_SIMULATION);
+        assert!(!c.is_null());
+        let own = [1i32];
+        assert_eq!(
+            fmi2SetInteger(c, [REFERENCE_SOURCE as u32].as_ptr(), 1, own.as_ptr()),
+            OK
+        );
+        assert_eq!(fmi2SetupExperiment(c, 0, 0.0, 0.0, 1, 0.5), OK);
+        assert_eq!(fmi2EnterInitializationMode(c), OK);
+        assert_eq!(fmi2ExitInitializationMode(c), OK);
+        let mut state: *mut c_void = null_mut();
+        assert_eq!(fmi2GetFMUstate(c, &mut state), OK);
+        for k in 0..50 {
+            assert_eq!(fmi2DoStep(c, k as f64 * 0.01, 0.01, 0), OK);
+        }
+        assert_eq!(fmi2DoStep(c, 0.5, 0.01, 0), ERROR, "past the stop time");
+        let mut eta = [0.0; 3];
+        let vr = [LOOP_ETA as u32, LOOP_ETA as u32 + 1, LOOP_ETA as u32 + 2];
+        assert_eq!(fmi2GetReal(c, vr.as_ptr(), 3, eta.as_mut_ptr()), OK);
+        assert!(
+            eta.iter().all(|v| v.is_finite()) && (eta[0] - 0.01).abs() > 1e-3,
+            "moved: {eta:?}"
+        );
+        // A closed-loop state restores the closed loop, not a vessel.
+        let v = ready();
+        assert_eq!(fmi2SetFMUstate(v, state), ERROR);
+        assert_eq!(fmi2SetFMUstate(c, state), OK);
+        assert_eq!(fmi2DoStep(c, 0.0, 0.01, 0), OK, "back at t = 0");
+        assert_eq!(fmi2FreeFMUstate(c, &mut state), OK);
+        for x in [r, c, v] {
+            fmi2FreeInstance(x);
+        }
+    }
+}
