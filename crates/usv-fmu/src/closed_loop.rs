@@ -26,8 +26,11 @@ use usv_dyn::spec::{BacksteppingSpec, BarrierKind, ControllerSpec, ScenarioSpec,
 use usv_dyn::vessel::CoriolisForm;
 
 use crate::model::{Groups, Model, ModelInfo, Setup};
+use crate::reference::REFERENCE_GROUPS;
 use crate::variables::{Kind, Values, Variable};
-use crate::vessel::{concat, params_from, params_into, var, StepRule, IN, OUT, PAR, R, VESSEL_ROWS};
+use crate::vessel::{
+    concat, params_from, params_into, var, StepRule, IN, OUT, PAR, R, STATE_GROUPS, STATE_ROWS, VESSEL_ROWS,
+};
 
 /// Value reference of `reference.pos[0]` (`x_d`; then `reference.vel`, `reference.acc`).
 pub const REF_POS: usize = 0;
@@ -149,15 +152,10 @@ const HEAD: &[Variable] = &[
     ),
     var("dt", "internal RK4 step (s), > 0; a communication step is a multiple of it", PAR, R, "s"),
     var("duration", "length of the run (s), > 0, when the master sets no stop time", PAR, R, "s"),
-    var("initial.eta[0]", "initial x (m)", PAR, R, "m"),
-    var("initial.eta[1]", "initial y (m)", PAR, R, "m"),
-    var("initial.eta[2]", "initial psi (rad)", PAR, R, "rad"),
-    var("initial.nu[0]", "initial u (m/s)", PAR, R, "m/s"),
-    var("initial.nu[1]", "initial v (m/s)", PAR, R, "m/s"),
-    var("initial.nu[2]", "initial r (rad/s)", PAR, R, "rad/s"),
-    var("saturation.tau_max[0]", "surge thrust limit X_max (N), > 0, INF = none", PAR, Kind::RealOrInf, "N"),
-    var("saturation.tau_max[1]", "sway thrust limit Y_max (N), > 0, INF = none", PAR, Kind::RealOrInf, "N"),
-    var("saturation.tau_max[2]", "yaw moment limit N_max (N m), > 0, INF = none", PAR, Kind::RealOrInf, "N.m"),
+];
+
+/// The law's rows (after the initial state and the limits).
+const LAW_ROWS: &[Variable] = &[
     var(
         "controller.law",
         "0 = blf (the paper's), 1 = qlf (quadratic twin), 2 = pid (needs a scenario with a pid section)",
@@ -171,10 +169,22 @@ const HEAD: &[Variable] = &[
     var("controller.k2[0]", "K2 diagonal, u (BLF/QLF), > 0", PAR, R, ""),
     var("controller.k2[1]", "K2 diagonal, v", PAR, R, ""),
     var("controller.k2[2]", "K2 diagonal, r", PAR, R, ""),
-    var("controller.b1[0]", "bound on |z1[0]| (m); PID: monitored only", PAR, R, "m"),
+    var(
+        "controller.b1[0]",
+        "bound on |z1[0]| (m); PID: monitored only",
+        PAR,
+        R,
+        "m",
+    ),
     var("controller.b1[1]", "bound on |z1[1]| (m)", PAR, R, "m"),
     var("controller.b1[2]", "bound on |z1[2]| (rad)", PAR, R, "rad"),
-    var("controller.b2[0]", "bound on |z2[0]| (m/s); PID: monitored only", PAR, R, "m/s"),
+    var(
+        "controller.b2[0]",
+        "bound on |z2[0]| (m/s); PID: monitored only",
+        PAR,
+        R,
+        "m/s",
+    ),
     var("controller.b2[1]", "bound on |z2[1]| (m/s)", PAR, R, "m/s"),
     var("controller.b2[2]", "bound on |z2[2]| (rad/s)", PAR, R, "rad/s"),
     var("controller.gamma0", "adaptation gain gamma0 of (16), > 0", PAR, R, ""),
@@ -183,7 +193,13 @@ const HEAD: &[Variable] = &[
     var("controller.delta", "delta of (15)", PAR, R, ""),
     var("controller.kappa_hat0", "kappa_hat(0), >= 0", PAR, R, ""),
     var("controller.mu_hat0", "mu_hat(0), >= 0", PAR, R, ""),
-    var("controller.leakage", "sigma-modification of (16), >= 0 (0: the paper's)", PAR, R, ""),
+    var(
+        "controller.leakage",
+        "sigma-modification of (16), >= 0 (0: the paper's)",
+        PAR,
+        R,
+        "",
+    ),
     var("controller.margin", "guard margin of the guarded barrier", PAR, R, ""),
     var(
         "controller.barrier",
@@ -210,7 +226,22 @@ const HEAD: &[Variable] = &[
     var("controller.kd[2]", "PID derivative gain, psi", PAR, R, ""),
 ];
 
-const TABLE: [Variable; HEAD.len() + VESSEL_ROWS.len()] = concat(HEAD, VESSEL_ROWS);
+const TABLE: [Variable; HEAD.len() + STATE_ROWS.len() + LAW_ROWS.len() + VESSEL_ROWS.len()] =
+    concat(&[HEAD, STATE_ROWS, LAW_ROWS, VESSEL_ROWS]);
+
+/// The OSP-IS groups of the closed loop's own outputs.
+const OWN_GROUPS: Groups = &[
+    ("Force", "thrust_force", &["tau[0]", "tau[1]"]),
+    ("Torque", "thrust_torque", &["tau[2]"]),
+    ("Force", "applied_thrust_force", &["tau_sat[0]", "tau_sat[1]"]),
+    ("Torque", "applied_thrust_torque", &["tau_sat[2]"]),
+];
+
+type Group = (&'static str, &'static str, &'static [&'static str]);
+
+/// The reference inputs (the reference FMU's outputs, same groups), the state, the forces.
+const GROUPS: [Group; REFERENCE_GROUPS.len() + STATE_GROUPS.len() + OWN_GROUPS.len()] =
+    concat(&[REFERENCE_GROUPS, STATE_GROUPS, OWN_GROUPS]);
 
 /// The reference inputs at the last communication point and how they are held.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -547,38 +578,7 @@ impl Model for ClosedLoopFmu {
                       the scenario's closed loop run by the usv-dyn driver (RK4)",
     };
     const VARIABLES: &'static [Variable] = &TABLE;
-    const GROUPS: Groups = &[
-        (
-            "LinearDisplacement",
-            "reference_position",
-            &["reference.pos[0]", "reference.pos[1]"],
-        ),
-        ("AngularDisplacement", "reference_heading", &["reference.pos[2]"]),
-        (
-            "LinearVelocity",
-            "reference_linear_velocity",
-            &["reference.vel[0]", "reference.vel[1]"],
-        ),
-        ("AngularVelocity", "reference_angular_velocity", &["reference.vel[2]"]),
-        (
-            "LinearAcceleration",
-            "reference_linear_acceleration",
-            &["reference.acc[0]", "reference.acc[1]"],
-        ),
-        (
-            "AngularAcceleration",
-            "reference_angular_acceleration",
-            &["reference.acc[2]"],
-        ),
-        ("LinearDisplacement", "position", &["eta[0]", "eta[1]"]),
-        ("AngularDisplacement", "heading", &["eta[2]"]),
-        ("LinearVelocity", "linear_velocity", &["nu[0]", "nu[1]"]),
-        ("AngularVelocity", "angular_velocity", &["nu[2]"]),
-        ("Force", "thrust_force", &["tau[0]", "tau[1]"]),
-        ("Torque", "thrust_torque", &["tau[2]"]),
-        ("Force", "applied_thrust_force", &["tau_sat[0]", "tau_sat[1]"]),
-        ("Torque", "applied_thrust_torque", &["tau_sat[2]"]),
-    ];
+    const GROUPS: Groups = &GROUPS;
     const SCENARIO: bool = true;
 
     /// The paper's scenario ([`ScenarioSpec::paper`]); reference inputs zero.

@@ -28,6 +28,32 @@ const TABLE: &[Variable] = &[
     var("reference.acc[2]", "psi_d'' (rad/s^2)", OUT, R, "rad/s2"),
 ];
 
+/// The OSP-IS groups of `x_d, x_d', x_d''` (the closed loop's reference inputs have the same).
+pub(crate) const REFERENCE_GROUPS: Groups = &[
+    (
+        "LinearDisplacement",
+        "reference_position",
+        &["reference.pos[0]", "reference.pos[1]"],
+    ),
+    ("AngularDisplacement", "reference_heading", &["reference.pos[2]"]),
+    (
+        "LinearVelocity",
+        "reference_linear_velocity",
+        &["reference.vel[0]", "reference.vel[1]"],
+    ),
+    ("AngularVelocity", "reference_angular_velocity", &["reference.vel[2]"]),
+    (
+        "LinearAcceleration",
+        "reference_linear_acceleration",
+        &["reference.acc[0]", "reference.acc[1]"],
+    ),
+    (
+        "AngularAcceleration",
+        "reference_angular_acceleration",
+        &["reference.acc[2]"],
+    ),
+];
+
 /// The reference-source FMU's model.
 #[derive(Debug, Clone)]
 pub struct ReferenceFmu {
@@ -49,30 +75,7 @@ impl Model for ReferenceFmu {
         description: "the scenario's reference trajectory x_d, x_d', x_d'' (usv-dyn), for the closed-loop FMU",
     };
     const VARIABLES: &'static [Variable] = TABLE;
-    const GROUPS: Groups = &[
-        (
-            "LinearDisplacement",
-            "reference_position",
-            &["reference.pos[0]", "reference.pos[1]"],
-        ),
-        ("AngularDisplacement", "reference_heading", &["reference.pos[2]"]),
-        (
-            "LinearVelocity",
-            "reference_linear_velocity",
-            &["reference.vel[0]", "reference.vel[1]"],
-        ),
-        ("AngularVelocity", "reference_angular_velocity", &["reference.vel[2]"]),
-        (
-            "LinearAcceleration",
-            "reference_linear_acceleration",
-            &["reference.acc[0]", "reference.acc[1]"],
-        ),
-        (
-            "AngularAcceleration",
-            "reference_angular_acceleration",
-            &["reference.acc[2]"],
-        ),
-    ];
+    const GROUPS: Groups = REFERENCE_GROUPS;
     const SCENARIO: bool = true;
 
     fn defaults() -> Values {

@@ -145,22 +145,25 @@ pub(crate) const OUT: Causality = Causality::Output;
 pub(crate) const PAR: Causality = Causality::Parameter;
 pub(crate) const R: Kind = Kind::Real;
 
-/// `a` then `b`, as one table (for tables made of shared parts, e.g. [`VESSEL_ROWS`]).
-pub(crate) const fn concat<const N: usize>(a: &[Variable], b: &[Variable]) -> [Variable; N] {
-    let mut out = [b[0]; N];
-    let mut i = 0;
-    while i < a.len() {
-        out[i] = a[i];
-        i += 1;
+/// The parts one after the other, as one array (for tables made of shared parts, e.g.
+/// [`STATE_ROWS`], [`VESSEL_ROWS`]); `N` must be their total length (checked when compiled).
+pub(crate) const fn concat<T: Copy, const N: usize>(parts: &[&[T]]) -> [T; N] {
+    let mut out = [parts[0][0]; N];
+    let (mut i, mut p) = (0, 0);
+    while p < parts.len() {
+        let mut j = 0;
+        while j < parts[p].len() {
+            out[i] = parts[p][j];
+            i += 1;
+            j += 1;
+        }
+        p += 1;
     }
-    while i < N {
-        out[i] = b[i - a.len()];
-        i += 1;
-    }
+    assert!(i == N, "concat: N is not the total length");
     out
 }
 
-/// The rows of the vessel's table before its coefficients.
+/// The rows of the vessel's table before the initial state.
 const HEAD: &[Variable] = &[
     var("tau[0]", "commanded surge force X (N), saturated by (1)", IN, R, "N"),
     var("tau[1]", "commanded sway force Y (N), saturated by (1)", IN, R, "N"),
@@ -195,6 +198,10 @@ const HEAD: &[Variable] = &[
         R,
         "N.m",
     ),
+];
+
+/// The initial state and the thrust limits, as parameters (shared with the closed loop).
+pub(crate) const STATE_ROWS: &[Variable] = &[
     var("initial.eta[0]", "initial x (m)", PAR, R, "m"),
     var("initial.eta[1]", "initial y (m)", PAR, R, "m"),
     var("initial.eta[2]", "initial psi (rad)", PAR, R, "rad"),
@@ -222,6 +229,10 @@ const HEAD: &[Variable] = &[
         Kind::RealOrInf,
         "N.m",
     ),
+];
+
+/// The rows between the thrust limits and the vessel's.
+const TAIL: &[Variable] = &[
     var("dt", "internal RK4 step (s), > 0 (the scenario's dt)", PAR, R, "s"),
     var(
         "step_rule",
@@ -233,7 +244,30 @@ const HEAD: &[Variable] = &[
 ];
 
 /// The table (value reference = index).
-const TABLE: [Variable; HEAD.len() + VESSEL_ROWS.len()] = concat(HEAD, VESSEL_ROWS);
+const TABLE: [Variable; HEAD.len() + STATE_ROWS.len() + TAIL.len() + VESSEL_ROWS.len()] =
+    concat(&[HEAD, STATE_ROWS, TAIL, VESSEL_ROWS]);
+
+/// The OSP-IS groups of the state outputs `eta`, `nu` (shared with the closed loop).
+pub(crate) const STATE_GROUPS: Groups = &[
+    ("LinearDisplacement", "position", &["eta[0]", "eta[1]"]),
+    ("AngularDisplacement", "heading", &["eta[2]"]),
+    ("LinearVelocity", "linear_velocity", &["nu[0]", "nu[1]"]),
+    ("AngularVelocity", "angular_velocity", &["nu[2]"]),
+];
+
+/// The OSP-IS groups of the vessel's own variables.
+const OWN_GROUPS: Groups = &[
+    ("Force", "thrust_force", &["tau[0]", "tau[1]"]),
+    ("Torque", "thrust_torque", &["tau[2]"]),
+    ("Force", "external_force", &["force[0]", "force[1]"]),
+    ("Torque", "external_torque", &["force[2]"]),
+    ("Force", "applied_thrust_force", &["tau_sat[0]", "tau_sat[1]"]),
+    ("Torque", "applied_thrust_torque", &["tau_sat[2]"]),
+];
+
+type Group = (&'static str, &'static str, &'static [&'static str]);
+
+const GROUPS: [Group; OWN_GROUPS.len() + STATE_GROUPS.len()] = concat(&[OWN_GROUPS, STATE_GROUPS]);
 
 /// The vessel rows of a table (`vessel.coriolis`, then the coefficients) and the copy of the
 /// coefficients in and out of it, from one list of the fields of [`VesselParams`].
@@ -320,18 +354,7 @@ impl Model for VesselFmu {
             "3-DOF surface vessel (CyberShip II class), eqs. (4)-(5) with thrust saturation (1), RK4 (usv-dyn)",
     };
     const VARIABLES: &'static [Variable] = &TABLE;
-    const GROUPS: Groups = &[
-        ("Force", "thrust_force", &["tau[0]", "tau[1]"]),
-        ("Torque", "thrust_torque", &["tau[2]"]),
-        ("Force", "external_force", &["force[0]", "force[1]"]),
-        ("Torque", "external_torque", &["force[2]"]),
-        ("LinearDisplacement", "position", &["eta[0]", "eta[1]"]),
-        ("AngularDisplacement", "heading", &["eta[2]"]),
-        ("LinearVelocity", "linear_velocity", &["nu[0]", "nu[1]"]),
-        ("AngularVelocity", "angular_velocity", &["nu[2]"]),
-        ("Force", "applied_thrust_force", &["tau_sat[0]", "tau_sat[1]"]),
-        ("Torque", "applied_thrust_torque", &["tau_sat[2]"]),
-    ];
+    const GROUPS: Groups = &GROUPS;
 
     /// The paper's scenario ([`ScenarioSpec::paper`]): CyberShip II as printed, its limits, its
     /// initial state and `dt`; inputs zero; `step_rule` exact.
