@@ -29,7 +29,8 @@ use crate::model::{Groups, Model, ModelInfo, Setup};
 use crate::reference::REFERENCE_GROUPS;
 use crate::variables::{Kind, Values, Variable};
 use crate::vessel::{
-    concat, params_from, params_into, var, StepRule, IN, OUT, PAR, R, STATE_GROUPS, STATE_ROWS, VESSEL_ROWS,
+    concat, params_from, params_into, var, StepRule, IN, OUT, PAR, R, STATE_GROUPS, STATE_OUTPUT_ROWS, STATE_ROWS,
+    VESSEL_ROWS,
 };
 
 /// Value reference of `reference.pos[0]` (`x_d`; then `reference.vel`, `reference.acc`).
@@ -96,8 +97,15 @@ pub const REFERENCE_HOLDS: &[&str] = &["taylor", "hold"];
 pub const LAWS: &[&str] = &["blf", "qlf", "pid"];
 const OUTSIDE_CHOICE: Kind = Kind::Choice(&["inside", "outside"]);
 
+/// The reference inputs.
 const HEAD: &[Variable] = &[
-    var("reference.pos[0]", "x_d (m), earth frame (reference_source = 0)", IN, R, "m"),
+    var(
+        "reference.pos[0]",
+        "x_d (m), earth frame (reference_source = 0)",
+        IN,
+        R,
+        "m",
+    ),
     var("reference.pos[1]", "y_d (m), earth frame", IN, R, "m"),
     var("reference.pos[2]", "psi_d (rad)", IN, R, "rad"),
     var("reference.vel[0]", "x_d' (m/s), earth frame", IN, R, "m/s"),
@@ -106,12 +114,10 @@ const HEAD: &[Variable] = &[
     var("reference.acc[0]", "x_d'' (m/s^2), earth frame", IN, R, "m/s2"),
     var("reference.acc[1]", "y_d'' (m/s^2), earth frame", IN, R, "m/s2"),
     var("reference.acc[2]", "psi_d'' (rad/s^2)", IN, R, "rad/s2"),
-    var("eta[0]", "north position x (m, earth frame)", OUT, R, "m"),
-    var("eta[1]", "east position y (m, earth frame)", OUT, R, "m"),
-    var("eta[2]", "heading psi (rad), not wrapped", OUT, R, "rad"),
-    var("nu[0]", "surge velocity u (m/s, body frame)", OUT, R, "m/s"),
-    var("nu[1]", "sway velocity v (m/s, body frame)", OUT, R, "m/s"),
-    var("nu[2]", "yaw rate r (rad/s)", OUT, R, "rad/s"),
+];
+
+/// The closed loop's outputs after the state, and its first parameters.
+const OUTPUTS: &[Variable] = &[
     var("tau[0]", "the law's surge force X (N), before saturation", OUT, R, "N"),
     var("tau[1]", "the law's sway force Y (N), before saturation", OUT, R, "N"),
     var("tau[2]", "the law's yaw moment N (N m), before saturation", OUT, R, "N.m"),
@@ -226,8 +232,9 @@ const LAW_ROWS: &[Variable] = &[
     var("controller.kd[2]", "PID derivative gain, psi", PAR, R, ""),
 ];
 
-const TABLE: [Variable; HEAD.len() + STATE_ROWS.len() + LAW_ROWS.len() + VESSEL_ROWS.len()] =
-    concat(&[HEAD, STATE_ROWS, LAW_ROWS, VESSEL_ROWS]);
+const TABLE: [Variable;
+    HEAD.len() + STATE_OUTPUT_ROWS.len() + OUTPUTS.len() + STATE_ROWS.len() + LAW_ROWS.len() + VESSEL_ROWS.len()] =
+    concat(&[HEAD, STATE_OUTPUT_ROWS, OUTPUTS, STATE_ROWS, LAW_ROWS, VESSEL_ROWS]);
 
 /// The OSP-IS groups of the closed loop's own outputs.
 const OWN_GROUPS: Groups = &[

@@ -163,7 +163,7 @@ pub(crate) const fn concat<T: Copy, const N: usize>(parts: &[&[T]]) -> [T; N] {
     out
 }
 
-/// The rows of the vessel's table before the initial state.
+/// The vessel's inputs.
 const HEAD: &[Variable] = &[
     var("tau[0]", "commanded surge force X (N), saturated by (1)", IN, R, "N"),
     var("tau[1]", "commanded sway force Y (N), saturated by (1)", IN, R, "N"),
@@ -183,12 +183,20 @@ const HEAD: &[Variable] = &[
         "N",
     ),
     var("force[2]", "external yaw moment H_N (N m), not saturated", IN, R, "N.m"),
+];
+
+/// The state outputs `eta`, `nu` (shared with the closed loop).
+pub(crate) const STATE_OUTPUT_ROWS: &[Variable] = &[
     var("eta[0]", "north position x (m, earth frame)", OUT, R, "m"),
     var("eta[1]", "east position y (m, earth frame)", OUT, R, "m"),
     var("eta[2]", "heading psi (rad), not wrapped", OUT, R, "rad"),
     var("nu[0]", "surge velocity u (m/s, body frame)", OUT, R, "m/s"),
     var("nu[1]", "sway velocity v (m/s, body frame)", OUT, R, "m/s"),
     var("nu[2]", "yaw rate r (rad/s)", OUT, R, "rad/s"),
+];
+
+/// The rows between the state outputs and the initial state.
+const APPLIED: &[Variable] = &[
     var("tau_sat[0]", "sat(tau) X applied over the last step (N)", OUT, R, "N"),
     var("tau_sat[1]", "sat(tau) Y applied over the last step (N)", OUT, R, "N"),
     var(
@@ -244,8 +252,9 @@ const TAIL: &[Variable] = &[
 ];
 
 /// The table (value reference = index).
-const TABLE: [Variable; HEAD.len() + STATE_ROWS.len() + TAIL.len() + VESSEL_ROWS.len()] =
-    concat(&[HEAD, STATE_ROWS, TAIL, VESSEL_ROWS]);
+const TABLE: [Variable;
+    HEAD.len() + STATE_OUTPUT_ROWS.len() + APPLIED.len() + STATE_ROWS.len() + TAIL.len() + VESSEL_ROWS.len()] =
+    concat(&[HEAD, STATE_OUTPUT_ROWS, APPLIED, STATE_ROWS, TAIL, VESSEL_ROWS]);
 
 /// The OSP-IS groups of the state outputs `eta`, `nu` (shared with the closed loop).
 pub(crate) const STATE_GROUPS: Groups = &[
