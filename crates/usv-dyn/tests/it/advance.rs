@@ -1,6 +1,10 @@
 //! The resumable driver: [`Simulation::advance`] in chunks of any size gives the samples, the
 //! state and the outcome of one [`Simulation::run`], bit for bit; [`Simulation::evaluate`] is the
 //! next step's sample; a failed run says so until it is started again.
+//!
+//! The simulations are of the types the library's scenario runs use (`AnyReference`,
+//! `AnyDisturbance`, `WaypointGuidance`), so this binary reuses the library's copies of the
+//! driver loop instead of compiling its own.
 
 use nalgebra::Vector3;
 use usv_dyn::controller::{AntiWindup, PidController, PidGains};
@@ -18,16 +22,22 @@ fn blf(barrier: BarrierMode) -> BlfController {
 }
 
 /// The paper's loop with a Gauss-Markov disturbance (a disturbance with memory).
-fn paper(config: SimConfig) -> Simulation<BlfController, PaperReference, GaussMarkovDisturbance> {
+fn paper(config: SimConfig) -> Simulation<BlfController, AnyReference, AnyDisturbance> {
     let vessel = Vessel::new(VesselParams::cybership2_paper()).unwrap();
     let disturbance = GaussMarkovDisturbance::new(11, 5.0, Vector3::new(3.0, 3.0, 1.0), 1.0, 0.05).unwrap();
     let law = blf(BarrierMode::Guarded { margin: 0.01 });
-    let system = ClosedLoop::new(vessel, Saturation::paper(), law, PaperReference::paper(), disturbance);
+    let system = ClosedLoop::new(
+        vessel,
+        Saturation::paper(),
+        law,
+        AnyReference::Paper(PaperReference::paper()),
+        AnyDisturbance::GaussMarkov(disturbance),
+    );
     Simulation::new(system, InitialState::paper(), config).unwrap()
 }
 
 /// PID (integrator state, anti-windup memory) under a zero-order hold.
-fn pid(config: SimConfig) -> Simulation<PidController, PaperReference, NoDisturbance> {
+fn pid(config: SimConfig) -> Simulation<PidController, AnyReference, AnyDisturbance> {
     let vessel = Vessel::new(VesselParams::cybership2_skjetne2004()).unwrap();
     let gains = PidGains {
         kp: Vector3::new(40.0, 40.0, 20.0),
@@ -35,7 +45,13 @@ fn pid(config: SimConfig) -> Simulation<PidController, PaperReference, NoDisturb
         kd: Vector3::new(30.0, 30.0, 10.0),
     };
     let law = PidController::new(vessel, gains, Saturation::paper(), true, AntiWindup::Clamping).unwrap();
-    let system = ClosedLoop::new(vessel, Saturation::paper(), law, PaperReference::paper(), NoDisturbance);
+    let system = ClosedLoop::new(
+        vessel,
+        Saturation::paper(),
+        law,
+        AnyReference::Paper(PaperReference::paper()),
+        AnyDisturbance::None(NoDisturbance),
+    );
     Simulation::new(
         system,
         InitialState::paper(),
@@ -45,7 +61,7 @@ fn pid(config: SimConfig) -> Simulation<PidController, PaperReference, NoDisturb
 }
 
 /// Waypoint guidance with ILOS (a guidance state, leg switching in `observe`).
-fn guided(config: SimConfig) -> Simulation<BlfController, usv_dyn::guidance::WaypointGuidance, NoDisturbance> {
+fn guided(config: SimConfig) -> Simulation<BlfController, usv_dyn::guidance::WaypointGuidance, AnyDisturbance> {
     let wp = WaypointsSpec {
         guidance: LosKind::Ilos,
         ..WaypointsSpec::lawnmower()
@@ -54,7 +70,13 @@ fn guided(config: SimConfig) -> Simulation<BlfController, usv_dyn::guidance::Way
     .unwrap();
     let vessel = Vessel::new(VesselParams::cybership2_paper()).unwrap();
     let law = blf(BarrierMode::Guarded { margin: 0.01 });
-    let system = ClosedLoop::new(vessel, Saturation::paper(), law, wp, NoDisturbance);
+    let system = ClosedLoop::new(
+        vessel,
+        Saturation::paper(),
+        law,
+        wp,
+        AnyDisturbance::None(NoDisturbance),
+    );
     let initial = InitialState {
         eta: Vector3::zeros(),
         nu: Vector3::zeros(),
@@ -156,8 +178,8 @@ fn a_failed_run_stays_failed_until_started_again() {
         vessel,
         Saturation::paper(),
         blf(BarrierMode::Strict),
-        PaperReference::paper(),
-        NoDisturbance,
+        AnyReference::Paper(PaperReference::paper()),
+        AnyDisturbance::None(NoDisturbance),
     );
     let mut sim = Simulation::new(system, InitialState::paper(), SimConfig::new(1e-3, 1.0)).unwrap();
     let e = sim.evaluate().unwrap_err();
