@@ -83,6 +83,7 @@ pub mod error;
 pub mod guidance;
 pub mod integrator;
 pub mod plant;
+pub mod plant_actuated;
 pub mod plant_batch;
 pub(crate) mod plant_lanes;
 pub mod random;

@@ -16,11 +16,11 @@
 //! step (non-finite `tau`, bad `dt`, a state that would stop being finite) leaves the state as it
 //! was.
 
-use nalgebra::{Matrix3, Matrix6, Matrix6x3, Vector2, Vector3, Vector6};
+use nalgebra::{Matrix3, Matrix6, Matrix6x3, SVector, Vector2, Vector3, Vector6};
 
 use crate::disturbance::Disturbance;
 use crate::error::{check, Result, UsvError};
-use crate::integrator::{Rk4, System};
+use crate::integrator::{OdeState, Rk4, System};
 use crate::real::{Real, V3};
 use crate::saturation::Saturation;
 use crate::vessel::{CoriolisForm, Rot, Vessel, VesselCoeffs};
@@ -196,24 +196,90 @@ pub fn rates_jacobian(vessel: &Vessel, x: &Vector6<f64>) -> (Matrix6<f64>, Matri
     (a, b)
 }
 
-/// The plant under a force held constant over a step (the ODE that [`Plant::step`] integrates).
-struct Held<'a, D> {
+/// What drives the plant over one step, besides its own state: a force held over the step
+/// ([`Plant::step`]), or actuator commands held over it, with the actuators' states integrated
+/// with the vessel ([`crate::plant_actuated`]).
+pub(crate) trait StepInput {
+    /// The input's own state (empty for a held force).
+    type State: OdeState;
+    /// The force on the hull (already saturated) at the input state `xa` and velocity `nu`.
+    fn force(&self, xa: &Self::State, nu: &Vector3<f64>) -> Vector3<f64>;
+    /// The input state's rate.
+    fn rates(&self, xa: &Self::State) -> Self::State;
+}
+
+/// A force held over the step.
+struct HeldForce(Vector3<f64>);
+
+impl StepInput for HeldForce {
+    type State = SVector<f64, 0>;
+    #[inline(always)]
+    fn force(&self, _: &SVector<f64, 0>, _: &Vector3<f64>) -> Vector3<f64> {
+        self.0
+    }
+    #[inline(always)]
+    fn rates(&self, _: &SVector<f64, 0>) -> SVector<f64, 0> {
+        SVector::zeros()
+    }
+}
+
+/// The vessel's state and the input's, integrated together by one RK4.
+#[derive(Debug, Clone, Copy)]
+pub(crate) struct WithInput<X> {
+    /// `[x, y, psi, u, v, r]`.
+    pub x: Vector6<f64>,
+    /// The input's state.
+    pub xa: X,
+}
+
+impl<X: OdeState> OdeState for WithInput<X> {
+    #[inline]
+    fn zero() -> Self {
+        WithInput {
+            x: Vector6::zeros(),
+            xa: X::zero(),
+        }
+    }
+    #[inline]
+    fn axpy(&mut self, a: f64, x: &Self) {
+        OdeState::axpy(&mut self.x, a, &x.x);
+        self.xa.axpy(a, &x.xa);
+    }
+    #[inline]
+    fn all_finite(&self) -> bool {
+        self.x.iter().all(|v| v.is_finite()) && self.xa.all_finite()
+    }
+}
+
+/// The plant under an input held over a step (the ODE that [`Plant::step`] integrates).
+struct Held<'a, D, I> {
     model: &'a mut PlantModel<D>,
-    tau_sat: Vector3<f64>,
+    input: &'a I,
     /// `psi` and `J` at the step's start: the later stages get `J` by angle addition
     /// ([`Rot::near`]), as in the closed loop, so both integrate the same numbers.
     base: (f64, Rot),
 }
 
-impl<D: Disturbance> System for Held<'_, D> {
-    type State = Vector6<f64>;
+impl<D: Disturbance, I: StepInput> System for Held<'_, D, I> {
+    type State = WithInput<I::State>;
 
     #[inline]
-    fn deriv(&mut self, t: f64, x: &Vector6<f64>, dx: &mut Vector6<f64>) -> Result<()> {
-        let j = Rot::near(x[2], self.base.0, &self.base.1).matrix();
-        *dx = self.model.rates(t, x, &j, &self.tau_sat);
+    fn deriv(&mut self, t: f64, s: &Self::State, ds: &mut Self::State) -> Result<()> {
+        let j = Rot::near(s.x[2], self.base.0, &self.base.1).matrix();
+        let tau = self.input.force(&s.xa, &Vector3::new(s.x[3], s.x[4], s.x[5]));
+        ds.x = self.model.rates(t, &s.x, &j, &tau);
+        ds.xa = self.input.rates(&s.xa);
         Ok(())
     }
+}
+
+/// One step computed, not yet taken: the new states, the time grid point
+/// ([`Plant::next_time`]), the force at the step's start and `H` there.
+pub(crate) struct Stepped<X> {
+    pub s: WithInput<X>,
+    pub grid: (f64, u64, f64),
+    pub tau: Vector3<f64>,
+    pub h: Vector3<f64>,
 }
 
 /// A vessel you step yourself: state `[eta, nu]`, time, the force applied over the last step and
@@ -280,30 +346,42 @@ impl<D: Disturbance> Plant<D> {
     pub fn step(&mut self, tau: &Vector3<f64>, dt: f64) -> Result<()> {
         check::finite3("tau", tau)?;
         check::positive("dt", dt)?;
-        let grid = self.next_time(dt)?;
         let tau_sat = self.model.saturation.apply(tau);
-        let mut x = self.x;
+        let st = self.integrate(&HeldForce(tau_sat), SVector::zeros(), dt)?;
+        self.commit(st.s.x, st.grid, dt, st.tau, st.h);
+        Ok(())
+    }
+
+    /// One RK4 step of length `dt` of the vessel and `input` (its state starting at `xa`),
+    /// computed but not taken; refused when the step leaves the time grid's range or the
+    /// vessel's new state is not finite (the input's state is the caller's to check).
+    pub(crate) fn integrate<I: StepInput>(&mut self, input: &I, xa: I::State, dt: f64) -> Result<Stepped<I::State>> {
+        let grid = self.next_time(dt)?;
+        let mut s = WithInput { x: self.x, xa };
         // k1 with H at the step's start, kept as "the disturbance of the last step".
-        let h = self.model.force(self.t, &x);
-        let rot = Rot::new(x[2]);
-        let k1 = self.model.rates_with_force(self.t, &x, &rot.matrix(), &tau_sat, &h);
+        let h = self.model.force(self.t, &s.x);
+        let rot = Rot::new(s.x[2]);
+        let tau = input.force(&s.xa, &Vector3::new(s.x[3], s.x[4], s.x[5]));
+        let k1 = WithInput {
+            x: self.model.rates_with_force(self.t, &s.x, &rot.matrix(), &tau, &h),
+            xa: input.rates(&s.xa),
+        };
         // Stage buffers on the stack: a plant stays small (a batch of many fits in cache).
         let mut rk4 = Rk4::new();
         rk4.set_k1(k1);
         let mut held = Held {
             model: &mut self.model,
-            tau_sat,
-            base: (x[2], rot),
+            input,
+            base: (s.x[2], rot),
         };
-        rk4.step_with_k1(&mut held, self.t, dt, grid.2, &mut x)?;
-        if let Some(i) = x.iter().position(|v| !v.is_finite()) {
+        rk4.step_with_k1(&mut held, self.t, dt, grid.2, &mut s)?;
+        if let Some(i) = s.x.iter().position(|v| !v.is_finite()) {
             return Err(UsvError::NonFinite {
                 t: grid.2,
                 what: STATE_NAMES[i].into(),
             });
         }
-        self.commit(x, grid, dt, tau_sat, h);
-        Ok(())
+        Ok(Stepped { s, grid, tau, h })
     }
 
     /// The time grid after a step of `dt`: `(t_grid, n_grid, t_next)` (see [`Plant::step`]).

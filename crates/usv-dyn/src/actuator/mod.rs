@@ -83,6 +83,9 @@ pub trait ActuatorSet: Clone + std::fmt::Debug {
     fn force(&self, x: &ActuatorVector, nu: &Vector3<f64>) -> Vector3<f64>;
     /// `x'` of the device dynamics towards the held command `c`.
     fn rates(&self, x: &ActuatorVector, c: &ActuatorVector) -> ActuatorVector;
+    /// The commands each device accepts, `[lo, hi]`: its magnitude limits (rated shaft speed,
+    /// rudder stop). A steppable plant clamps its commands to them.
+    fn command_limits(&self) -> (ActuatorVector, ActuatorVector);
     /// The command interval `[lo, hi]` reachable from the previous command `c_prev` within `h`
     /// seconds: magnitude limits intersected with rate limits.
     fn command_range(&self, c_prev: &ActuatorVector, h: f64) -> (ActuatorVector, ActuatorVector);

@@ -266,6 +266,21 @@ impl ActuatorSet for Actuators {
         dx
     }
 
+    fn command_limits(&self) -> (ActuatorVector, ActuatorVector) {
+        let mut hi = ActuatorVector::zeros();
+        let (np, nr) = (self.n_p(), self.n_r());
+        for (i, p) in self.propellers.iter().enumerate() {
+            hi[i] = p.n_max;
+        }
+        for (j, r) in self.rudders.iter().enumerate() {
+            hi[np + j] = r.delta_max;
+        }
+        for (k, t) in self.tunnels.iter().enumerate() {
+            hi[np + nr + k] = t.n_max;
+        }
+        (-hi, hi)
+    }
+
     fn command_range(&self, c_prev: &ActuatorVector, h: f64) -> (ActuatorVector, ActuatorVector) {
         let mut lo = ActuatorVector::zeros();
         let mut hi = ActuatorVector::zeros();

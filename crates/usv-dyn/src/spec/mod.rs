@@ -141,14 +141,9 @@ impl ScenarioSpec {
 
     fn parts(&self) -> Result<Parts> {
         let vessel = Vessel::with_coriolis(self.vessel.params, self.vessel.coriolis)?;
-        let mut saturation = Saturation::new(self.saturation.tau_max.into())?;
+        let saturation = self.applied_saturation()?;
         let actuation = match &self.actuators {
-            Some(a) => {
-                if !a.apply_box {
-                    saturation = Saturation::unlimited();
-                }
-                Some(a.build()?)
-            }
+            Some(a) => Some(a.build()?),
             None => None,
         };
         let reference = match &self.reference {
@@ -213,6 +208,33 @@ impl ScenarioSpec {
         let saturation = Saturation::new(self.saturation.tau_max.into())?;
         let disturbance = self.disturbance.reseeded(seed_offset).build()?;
         Ok(PlantModel::new(vessel, saturation, disturbance))
+    }
+
+    /// The box on the hull's force: `[saturation]`, or none in an actuated scenario (the
+    /// devices' envelope replaces it) unless its `apply_box` is set.
+    fn applied_saturation(&self) -> Result<Saturation> {
+        let boxed = Saturation::new(self.saturation.tau_max.into())?;
+        Ok(match &self.actuators {
+            Some(a) if !a.apply_box => Saturation::unlimited(),
+            _ => boxed,
+        })
+    }
+
+    /// The model and devices of a plant stepped by actuator commands
+    /// ([`crate::plant_actuated::ActuatedPlant`]): as [`ScenarioSpec::plant_model`], with the box
+    /// an actuated run applies. Refused without an `[actuators]` section.
+    pub fn actuated_plant_model(&self, seed_offset: u64) -> Result<(PlantModel<AnyDisturbance>, Actuators)> {
+        let Some(a) = &self.actuators else {
+            return Err(UsvError::invalid(
+                "actuators",
+                "absent",
+                "a plant stepped by actuator commands needs an [actuators] section",
+            ));
+        };
+        let set = a.set()?;
+        let vessel = Vessel::with_coriolis(self.vessel.params, self.vessel.coriolis)?;
+        let disturbance = self.disturbance.reseeded(seed_offset).build()?;
+        Ok((PlantModel::new(vessel, self.applied_saturation()?, disturbance), set))
     }
 
     /// The reference of this scenario, when it is a function of time (waypoint guidance is

@@ -262,7 +262,7 @@ fn pseudo_inverse_matches_the_unconstrained_solution_when_it_fits() {
 }
 
 /// PID on a slow circle with the Skjetne vessel and CyberShip II's actuators.
-fn actuated(kind: AllocatorKind) -> ScenarioSpec {
+pub(crate) fn actuated(kind: AllocatorKind) -> ScenarioSpec {
     let mut s = ScenarioSpec::paper();
     s.duration = 6.0;
     s.dt = 0.01;

@@ -15,6 +15,7 @@ mod guidance;
 mod lanes;
 mod mpc;
 mod plant;
+mod plant_actuated;
 mod properties;
 mod same_answer;
 mod sea;
