@@ -75,7 +75,7 @@ pub(crate) fn invalid(py: Python<'_>, field: &str, value: &str, reason: &str) ->
     )
 }
 
-fn not_reset(py: Python<'_>, what: &str) -> PyErr {
+pub(crate) fn not_reset(py: Python<'_>, what: &str) -> PyErr {
     py_error(
         py,
         "StateError",
@@ -84,7 +84,7 @@ fn not_reset(py: Python<'_>, what: &str) -> PyErr {
 }
 
 /// The error of a refused step, with the time it was asked at (the plant did not move).
-fn step_error(py: Python<'_>, e: UsvError, t: f64) -> PyErr {
+pub(crate) fn step_error(py: Python<'_>, e: UsvError, t: f64) -> PyErr {
     let e = match e {
         UsvError::InvalidParameter { name, value, reason } => UsvError::InvalidParameter {
             name,
@@ -236,11 +236,30 @@ impl Plant {
     }
 }
 
-fn array2(py: Python<'_>, v: Vec<f64>, width: usize) -> PyResult<Bound<'_, PyArray2<f64>>> {
+pub(crate) fn array2(py: Python<'_>, v: Vec<f64>, width: usize) -> PyResult<Bound<'_, PyArray2<f64>>> {
     let n = v.len() / width;
     Array2::from_shape_vec((n, width), v)
         .map(|a| a.into_pyarray(py))
         .map_err(|e| pyo3::exceptions::PyRuntimeError::new_err(format!("array shape: {e}")))
+}
+
+/// A pool of `threads` threads for a batch's steps (none for one thread).
+pub(crate) fn pool(py: Python<'_>, threads: usize) -> PyResult<Option<rayon::ThreadPool>> {
+    if threads <= 1 {
+        return Ok(None);
+    }
+    rayon::ThreadPoolBuilder::new()
+        .num_threads(threads)
+        .build()
+        .map(Some)
+        .map_err(|e| {
+            invalid(
+                py,
+                "threads",
+                &threads.to_string(),
+                &format!("cannot start threads: {e}"),
+            )
+        })
 }
 
 /// `n` vessels stepped in one call (`usvdyn.PlantBatch` wraps it).
@@ -280,23 +299,7 @@ impl PlantBatch {
                     .map_err(|e| usv_error_to_py(py, e))?,
             );
         }
-        let pool = if threads > 1 {
-            Some(
-                rayon::ThreadPoolBuilder::new()
-                    .num_threads(threads)
-                    .build()
-                    .map_err(|e| {
-                        invalid(
-                            py,
-                            "threads",
-                            &threads.to_string(),
-                            &format!("cannot start threads: {e}"),
-                        )
-                    })?,
-            )
-        } else {
-            None
-        };
+        let pool = pool(py, threads)?;
         let n = seeds.len();
         Ok(PlantBatch {
             inner: CoreBatch::new(plants).map_err(|e| usv_error_to_py(py, e))?,
