@@ -13,6 +13,8 @@ __all__ = [
     "MAX_THREADS",
     "MAX_WAYPOINTS",
     "VERSION",
+    "ActuatedPlant",
+    "ActuatedPlantBatch",
     "Plant",
     "PlantBatch",
     "RefSample",
