@@ -763,6 +763,9 @@ class Actuators(Section):
     axis_weights: tuple[float, float, float] = vec((1e3, 1e3, 4e3), "QP weights of the unattained X, Y, N")
     iterations: int = integer(4, "linearisation passes per allocation", minimum=1)
     apply_box: bool = dataclasses.field(default=False, metadata={"kind": "bool"})
+    #: Leave sway out of the allocation (for a set with no sway authority of its own, e.g.
+    #: ``cs2_no_bow_thruster``): the devices match surge and yaw, the rudders steer.
+    free_sway: bool = dataclasses.field(default=False, metadata={"kind": "bool"})
     #: Per-device effort weights in device order (propellers, rudders, tunnels); empty = all 1.
     weights: tuple[float, ...] = ()
     #: ``custom`` only: ``{"propellers": [...], "rudders": [...], "tunnels": [...]}``.

@@ -8,9 +8,9 @@
 
 use nalgebra::Vector3;
 
+use crate::actuator::{ActuatorSet, ActuatorVector, Actuators};
 use crate::disturbance::Disturbance;
 use crate::error::{check, Result, UsvError};
-use crate::actuator::{ActuatorSet, ActuatorVector, Actuators};
 use crate::plant::{Plant, PlantSnapshot};
 use crate::plant_actuated::{ActuatedPlant, ActuatedSnapshot};
 

@@ -45,6 +45,12 @@ pub struct Allocator {
     pub axis_weights: Vector3<f64>,
     /// Linearisation passes per allocation (>= 1).
     pub iterations: usize,
+    /// Axes the allocation leaves free: their row of `B f = tau` is dropped, so the devices are
+    /// allocated on the other axes only and a free axis gets whatever they make there (the
+    /// attained `tau` reports it). For an underactuated vessel's sway (CyberShip II without its
+    /// bow thruster): its rudders then steer, their sway force a side effect, instead of being
+    /// held at zero lift to match a sway command they cannot attain alone.
+    pub free_axes: [bool; 3],
 }
 
 impl Default for Allocator {
@@ -56,6 +62,7 @@ impl Default for Allocator {
             weights: ActuatorVector::repeat(1.0),
             axis_weights: Vector3::new(1e3, 1e3, 4e3),
             iterations: 4,
+            free_axes: [false; 3],
         }
     }
 }
@@ -80,6 +87,24 @@ pub struct Allocation {
 }
 
 impl Allocator {
+    /// The set's linear model with the rows of the free axes dropped (zeroed).
+    fn model<S: ActuatorSet>(
+        &self,
+        set: &S,
+        nu: &Vector3<f64>,
+        c_lo: &ActuatorVector,
+        c_hi: &ActuatorVector,
+        c_lin: &ActuatorVector,
+    ) -> LinearModel {
+        let mut m = set.linear_model(nu, c_lo, c_hi, c_lin);
+        for (i, free) in self.free_axes.iter().enumerate() {
+            if *free {
+                m.b.row_mut(i).fill(0.0);
+            }
+        }
+        m
+    }
+
     /// Allocate `tau_c` on `set` at velocity `nu`, from the previous commands `c_prev`, for a
     /// control period of `h` seconds (module docs); `warm`: the virtual forces of the previous
     /// allocation (the QP's warm start, [`qp::allocate`]; the pseudo-inverse ignores it).
@@ -98,10 +123,17 @@ impl Allocator {
         let mut fallback = false;
         let mut last_f = warm.copied();
         let mut solves = 0;
-        let mut m = set.linear_model(nu, &c_lo, &c_hi, &c_lin);
+        let mut tau_c = *tau_c;
+        for (i, free) in self.free_axes.iter().enumerate() {
+            if *free {
+                tau_c[i] = 0.0;
+            }
+        }
+        let tau_c = &tau_c;
+        let mut m = self.model(set, nu, &c_lo, &c_hi, &c_lin);
         for pass in 0..self.iterations.max(1) {
             if pass > 0 {
-                m = set.linear_model(nu, &c_lo, &c_hi, &c_lin);
+                m = self.model(set, nu, &c_lo, &c_hi, &c_lin);
             }
             let f = match self.kind {
                 AllocatorKind::PseudoInverse => super::pinv::allocate(&m, tau_c, &self.weights),

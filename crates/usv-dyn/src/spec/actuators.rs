@@ -49,6 +49,10 @@ pub struct ActuatorsSpec {
     /// the paper's idealisation; the actuators' envelope replaces it).
     #[cfg_attr(feature = "serde", serde(default))]
     pub apply_box: bool,
+    /// Leave sway free in the allocation (default `false`; [`Allocator::free_axes`]): for a set
+    /// without sway authority of its own (no bow thruster), whose rudders should steer.
+    #[cfg_attr(feature = "serde", serde(default))]
+    pub free_sway: bool,
 }
 
 impl ActuatorsSpec {
@@ -66,6 +70,7 @@ impl ActuatorsSpec {
             axis_weights: a.axis_weights.into(),
             iterations: a.iterations,
             apply_box: false,
+            free_sway: false,
         }
     }
 
@@ -99,6 +104,7 @@ impl ActuatorsSpec {
             kind: self.allocator,
             axis_weights: self.axis_weights.into(),
             iterations: self.iterations,
+            free_axes: [false, self.free_sway, false],
             ..Allocator::default()
         };
         if !self.weights.is_empty() {

@@ -20,6 +20,7 @@ mod properties;
 mod same_answer;
 mod sea;
 mod task_batch;
+mod underactuated;
 mod unit;
 mod vessel;
 mod waypoints;

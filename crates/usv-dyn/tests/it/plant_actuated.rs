@@ -39,7 +39,11 @@ fn replaying_a_runs_commands_gives_its_trajectory() {
             // The commands the run held over step k (recorded at its start).
             p.step(&row(k)[n..2 * n], spec.dt).unwrap();
             // The force at the step's start is the run's applied force at sample k.
-            assert_eq!(p.plant().tau_sat().as_slice(), &rec.tau_sat[3 * k..3 * k + 3], "{kind:?} step {k}");
+            assert_eq!(
+                p.plant().tau_sat().as_slice(),
+                &rec.tau_sat[3 * k..3 * k + 3],
+                "{kind:?} step {k}"
+            );
             let s = p.plant().state();
             for i in 0..3 {
                 worst = worst.max((s[i] - rec.eta[3 * (k + 1) + i]).abs());
@@ -78,7 +82,11 @@ fn devices_lag_and_respect_their_limits() {
         p.step(&c, dt).unwrap();
     }
     let rate = set.rudders[0].rate_max;
-    assert!((p.actuators()[2] - 10.0 * dt * rate).abs() < 1e-12, "{}", p.actuators()[2]);
+    assert!(
+        (p.actuators()[2] - 10.0 * dt * rate).abs() < 1e-12,
+        "{}",
+        p.actuators()[2]
+    );
     assert!((p.actuators()[3] + 10.0 * dt * rate).abs() < 1e-12);
     // The devices push the vessel: ahead from the propellers' net thrust, turning.
     assert!(p.plant().tau_sat().iter().all(|v| v.is_finite()));
@@ -112,13 +120,20 @@ fn state_get_set_and_snapshot() {
 
     // Refused resets change nothing and name the device.
     let bad = [10.0, 12.0, 1.0, -0.2, 5.0]; // 1 rad > 35 deg
-    let e = p.reset(Vector3::zeros(), Vector3::zeros(), Some(&bad), 0.0).unwrap_err();
+    let e = p
+        .reset(Vector3::zeros(), Vector3::zeros(), Some(&bad), 0.0)
+        .unwrap_err();
     assert!(
         matches!(&e, UsvError::InvalidParameter { name, .. } if name == "actuators[2] (rudders[0].delta)"),
         "{e}"
     );
-    let e = p.reset(Vector3::zeros(), Vector3::zeros(), Some(&[1.0; 4]), 0.0).unwrap_err();
-    assert!(matches!(&e, UsvError::InvalidParameter { name, .. } if name == "actuators"), "{e}");
+    let e = p
+        .reset(Vector3::zeros(), Vector3::zeros(), Some(&[1.0; 4]), 0.0)
+        .unwrap_err();
+    assert!(
+        matches!(&e, UsvError::InvalidParameter { name, .. } if name == "actuators"),
+        "{e}"
+    );
     assert_eq!((*p.plant().state(), p.actuators().to_vec()), before);
 }
 
@@ -138,11 +153,17 @@ fn refused_steps_name_the_command() {
         "{e}"
     );
     let e = p.step(&[0.0; 5], -0.01).unwrap_err();
-    assert!(matches!(&e, UsvError::InvalidParameter { name, .. } if name == "dt"), "{e}");
+    assert!(
+        matches!(&e, UsvError::InvalidParameter { name, .. } if name == "dt"),
+        "{e}"
+    );
     assert_eq!(p.plant().steps(), 0);
     // No [actuators] section: no actuated plant.
     let e = ScenarioSpec::paper().actuated_plant_model(0).unwrap_err();
-    assert!(matches!(&e, UsvError::InvalidParameter { name, .. } if name == "actuators"), "{e}");
+    assert!(
+        matches!(&e, UsvError::InvalidParameter { name, .. } if name == "actuators"),
+        "{e}"
+    );
 }
 
 #[test]
@@ -167,7 +188,10 @@ fn batch_steps_each_as_alone_and_all_or_nothing() {
     let mut bad = cmds.clone();
     bad[1][2] = f64::INFINITY;
     let e = batch.step(&bad, 0.01).unwrap_err();
-    assert!(matches!(&e, UsvError::InvalidParameter { name, .. } if name == "commands[1, 2]"), "{e}");
+    assert!(
+        matches!(&e, UsvError::InvalidParameter { name, .. } if name == "commands[1, 2]"),
+        "{e}"
+    );
     let after: Vec<_> = batch.plants().iter().map(|p| p.snapshot()).collect();
     assert_eq!(before, after);
 }
