@@ -151,3 +151,18 @@ def test_without_bow_thruster_the_command_has_four_entries() -> None:
     assert plant.actuator_labels == LABELS[:4]
     plant.reset()
     assert plant.step([20.0, 20.0, 0.0, 0.0]).shape == (6,)
+
+
+def test_underactuated_example_scenario_runs() -> None:
+    """The example file (docs "Underactuated sets"): no bow thruster, free sway; the bound the
+    Rust test keeps (within one 3-m line spacing). The survey itself is not completed (open)."""
+    from pathlib import Path
+
+    path = Path(__file__).parent.parent / "examples" / "scenarios" / "cs2_underactuated_lawnmower.toml"
+    s = usvdyn.Scenario.from_toml(path)
+    assert s.actuators is not None and s.actuators.preset == "cs2_no_bow_thruster" and s.actuators.free_sway
+    run = usvdyn.simulate(s)
+    assert run.actuator_labels[:4] == LABELS[:4] and "tunnels[0].n" not in run.actuator_labels
+    m = run.metrics()
+    assert m.max_abs_cross_track is not None and m.max_abs_cross_track < 3.0
+    assert np.isfinite(run.eta).all()
