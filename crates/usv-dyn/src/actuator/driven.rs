@@ -135,12 +135,12 @@ impl<S: ActuatorSet> Actuation for Driven<S> {
         Ok(())
     }
 
-    #[inline]
+    #[inline(always)]
     fn force(&self, _tau_c: &Vector3<f64>, nu: &Vector3<f64>, xa: &ActuatorVector) -> Vector3<f64> {
         self.set.force(xa, nu)
     }
 
-    #[inline]
+    #[inline(always)]
     fn rates(&self, xa: &ActuatorVector, dxa: &mut ActuatorVector) {
         *dxa = self.set.rates(xa, &self.held.commands);
     }

@@ -64,7 +64,7 @@ pub fn propeller_thrust<T: Real>(forward: &ThrustBranch, reverse: &ThrustBranch,
 
 impl Propeller {
     /// Thrust `T` (N) at shaft speed `n` (rev/s) and advance speed `u_a` (m/s).
-    #[inline]
+    #[inline(always)]
     pub fn thrust(&self, n: f64, u_a: f64) -> f64 {
         propeller_thrust(&self.forward, &self.reverse, n, u_a)
     }

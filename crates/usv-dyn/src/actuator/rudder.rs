@@ -104,13 +104,13 @@ pub fn rudder_lift<T: Real>(ahead: &LiftBranch, astern: &LiftBranch, delta: T, u
 
 impl Rudder {
     /// The inflow speed at surge speed `u` behind a propeller of diameter `d` giving thrust `t`.
-    #[inline]
+    #[inline(always)]
     pub fn inflow(&self, u: f64, t: f64, d: f64) -> f64 {
         slipstream_speed(u, t, self.k_u, self.rho, d)
     }
 
     /// Lift `L` (N, along body y) at angle `delta` and inflow `u_r`.
-    #[inline]
+    #[inline(always)]
     pub fn lift(&self, delta: f64, u_r: f64) -> f64 {
         rudder_lift(&self.ahead, &self.astern, delta, u_r)
     }

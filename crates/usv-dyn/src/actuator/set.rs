@@ -221,8 +221,8 @@ impl ActuatorSet for Actuators {
     }
 
     /// `B f(x, nu)`, summed device by device (the same as `effectiveness() * virtual_forces()`,
-    /// without building either).
-    #[inline]
+    /// without building either). Inlined into the driver's loop (its AVX2 copy included).
+    #[inline(always)]
     fn force(&self, x: &ActuatorVector, nu: &Vector3<f64>) -> Vector3<f64> {
         let u = nu[0];
         let (np, nr) = (self.n_p(), self.n_r());
@@ -248,7 +248,7 @@ impl ActuatorSet for Actuators {
         tau
     }
 
-    #[inline]
+    #[inline(always)]
     fn rates(&self, x: &ActuatorVector, c: &ActuatorVector) -> ActuatorVector {
         let mut dx = ActuatorVector::zeros();
         let (np, nr) = (self.n_p(), self.n_r());

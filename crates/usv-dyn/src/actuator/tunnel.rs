@@ -29,7 +29,7 @@ pub fn tunnel_thrust<T: Real>(t_nn: f64, n: T) -> T {
 
 impl TunnelThruster {
     /// Thrust (N) at shaft speed `n` (rev/s).
-    #[inline]
+    #[inline(always)]
     pub fn thrust(&self, n: f64) -> f64 {
         tunnel_thrust(self.t_nn, n)
     }

@@ -108,6 +108,9 @@ pub struct ClosedLoop<C: Controller, R: Guidance, D, A = Direct> {
     /// plant too (see [`Controller::control_with_forces`]). Set by [`ClosedLoop::from_plant`]
     /// and again at the start of every run.
     pub(crate) share_forces: bool,
+    /// The box of eq. (1) is unlimited on every axis (an actuated scenario's default): applying
+    /// it is the identity, skipped on an actuated run's hot path. Set with `share_forces`.
+    pub(crate) box_free: bool,
 }
 
 impl<C: Controller, R: Guidance, D: Disturbance> ClosedLoop<C, R, D> {
@@ -122,6 +125,7 @@ impl<C: Controller, R: Guidance, D: Disturbance> ClosedLoop<C, R, D> {
         let share_forces = controller.model() == Some(&plant.vessel);
         ClosedLoop {
             share_forces,
+            box_free: unlimited(&plant.saturation),
             plant,
             controller,
             reference,
@@ -150,12 +154,14 @@ impl<C: Controller, R: Guidance, D: Disturbance, A: Actuation> ClosedLoop<C, R, 
             ref_cache: self.ref_cache,
             rot_base: self.rot_base,
             share_forces: self.share_forces,
+            box_free: self.box_free,
         }
     }
 
     /// Re-derive what depends on the (public, mutable) parts: called at the start of a run.
     pub(crate) fn prepare(&mut self) {
         self.share_forces = self.controller.model() == Some(&self.plant.vessel);
+        self.box_free = unlimited(&self.plant.saturation);
         self.ref_cache = no_samples();
         self.rot_base.0 = f64::NAN;
     }
@@ -201,6 +207,17 @@ impl<C: Controller, R: Guidance, D: Disturbance, A: Actuation> ClosedLoop<C, R, 
         }
     }
 
+    /// The box of eq. (1) applied to the actuation's force (the identity, skipped, for an
+    /// actuated run without a box).
+    #[inline(always)]
+    pub(crate) fn boxed(&self, produced: &Vector3<f64>) -> Vector3<f64> {
+        if A::ACTUATED && self.box_free {
+            *produced
+        } else {
+            self.plant.saturation.apply(produced)
+        }
+    }
+
     /// The plant and adaptive-state derivative for a given control output; `j = J(psi)`;
     /// `n_law`: the law's `n(nu)` at this state, if it computed it; `applied`: the force on the
     /// hull at this state if the caller computed it already (the driver, for the first stage),
@@ -223,10 +240,7 @@ impl<C: Controller, R: Guidance, D: Disturbance, A: Actuation> ClosedLoop<C, R, 
         // Direct: the law's tau itself; an actuator set: B f(x_a, nu), its state's rate alongside.
         let tau_sat = match applied {
             Some(a) => *a,
-            None => self
-                .plant
-                .saturation
-                .apply(&self.actuation.force(&out.tau, &x.nu(), &x.xa)),
+            None => self.boxed(&self.actuation.force(&out.tau, &x.nu(), &x.xa)),
         };
         self.actuation.rates(&x.xa, &mut dx.xa);
         let h = self.plant.force(t, &x.plant);
@@ -271,6 +285,11 @@ impl<C: Controller, R: Guidance, D: Disturbance, A: Actuation> System for Closed
         };
         self.deriv_with(t, x, &j, &out, n_law.as_ref(), None, dx)
     }
+}
+
+/// Every limit of `s` is infinite.
+fn unlimited(s: &Saturation) -> bool {
+    s.limits().iter().all(|v| *v == f64::INFINITY)
 }
 
 #[cold]

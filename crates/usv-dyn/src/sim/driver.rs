@@ -281,7 +281,7 @@ impl<C: Controller, R: Guidance, D: Disturbance, A: Actuation> Simulation<C, R, 
                                     // start: Direct gives the law's tau itself.
             sys.actuation.command(t, step, &out.tau, &nu, &x.xa)?;
             let produced = sys.actuation.force(&out.tau, &nu, &x.xa);
-            let tau_sat = sys.plant.saturation.apply(&produced);
+            let tau_sat = sys.boxed(&produced);
             let last = step == n;
             let path = if R::FOLLOWS_PATH {
                 sys.reference.path_errors(&eta, &x.xg)
