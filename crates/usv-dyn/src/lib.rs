@@ -84,6 +84,7 @@ pub mod guidance;
 pub mod integrator;
 pub mod path_task;
 pub mod plant;
+pub mod plant_actuated;
 pub mod plant_batch;
 pub(crate) mod plant_lanes;
 pub mod random;
