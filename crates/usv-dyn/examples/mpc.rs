@@ -2,9 +2,10 @@
 //! the whole run (best of the repeats), the tracking metrics, the constraint events and the
 //! solve statistics (mean and p99 per control step). The speed figures of BENCHMARKS.md, "MPC".
 //!
-//! `cargo run --release --example mpc -- [duration_s] [repeats] [horizon] [sample_time_s] [paper|skjetne2004] [refine|norefine]`
+//! `cargo run --release --example mpc -- [duration_s] [repeats] [horizon] [sample_time_s] [paper|skjetne2004] [refine|norefine] [update|fresh]`
 use std::time::Instant;
 
+use usv_dyn::controller::mpc::Reuse;
 use usv_dyn::spec::{ControllerSpec, MpcSpec, ScenarioSpec};
 use usv_dyn::vessel::VesselParams;
 
@@ -21,6 +22,9 @@ fn main() -> usv_dyn::Result<()> {
         spec.vessel.params = VesselParams::cybership2_skjetne2004();
     }
     m.refine = arg(6) != Some("norefine");
+    if arg(7) == Some("fresh") {
+        m.reuse = Reuse::Fresh;
+    }
     spec.controller = ControllerSpec::Mpc(m);
     let mut best = f64::INFINITY;
     let mut last = None;
@@ -33,8 +37,8 @@ fn main() -> usv_dyn::Result<()> {
     let run = last.expect("at least one repeat");
     let r = run.mpc.as_ref().expect("an MPC run has a report");
     println!(
-        "MPC N = {}, Ts = {} s, refine {}, {} s simulated: run {best:.3} s (best of {repeats})",
-        m.horizon, m.sample_time, m.refine, spec.duration
+        "MPC N = {}, Ts = {} s, refine {}, reuse {:?}, {} s simulated: run {best:.3} s (best of {repeats})",
+        m.horizon, m.sample_time, m.refine, m.reuse, spec.duration
     );
     println!(
         "control steps {}: mean {:.1} us, p99 {:.1} us, max {:.1} us; {:.1} iterations/solve",

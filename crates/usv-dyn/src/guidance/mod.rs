@@ -50,11 +50,13 @@ use crate::reference::{RefSample, Reference};
 
 pub mod los;
 pub mod path;
+pub mod preview;
 pub mod reference_model;
 pub mod waypoints;
 
 pub use los::{LineOfSight, Lookahead, LosLaw};
 pub use path::Path;
+pub use preview::PathPreview;
 pub use reference_model::{ModelStart, ReferenceModel, Smoothed};
 pub use waypoints::{SpeedProfile, Switching, WaypointGuidance};
 

@@ -2,13 +2,17 @@
 //! form.
 
 use super::prefix_error;
-use crate::controller::mpc::{Linearise, MpcController, MpcOptions, OnFailure, OnInfeasible, Terminal};
+use crate::controller::mpc::{Linearise, MpcController, MpcOptions, OnFailure, OnInfeasible, Reuse, Terminal};
 use crate::controller::{
     AlgebraicLoop, AntiWindup, BarrierMode, BlfController, BlfGains, BlfOptions, EpsDeltaSign, PidController, PidGains,
     PseudoInverse,
 };
 use crate::error::{Result, UsvError};
-use crate::reference::AnyReference;
+use std::sync::Arc;
+
+use crate::guidance::PathPreview;
+use crate::reference::{AnyReference, RefSample, Reference};
+use crate::sim::{InitialState, SimConfig};
 use crate::saturation::Saturation;
 use crate::vessel::{CoriolisForm, Vessel, VesselParams};
 
@@ -190,6 +194,40 @@ impl PidSpec {
     }
 }
 
+/// What MPC previews when the scenario's reference is waypoint guidance (which depends on the
+/// vessel's state, while MPC needs `x_d(t + k Ts)` over its horizon).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+#[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
+#[cfg_attr(feature = "serde", serde(rename_all = "snake_case"))]
+pub enum WaypointPreview {
+    /// The guidance flown by an ideal vessel on its own reference from the run's start
+    /// ([`PathPreview`]): the same position reference as the guidance, the heading of the LOS
+    /// law at the reference's position (the path angle on the path). Default.
+    #[default]
+    Nominal,
+    /// Refuse waypoint guidance (a time-only reference only), naming `controller.kind`.
+    Refuse,
+}
+
+/// The reference an MPC law previews: a time-only reference, or the nominal path of waypoint
+/// guidance ([`WaypointPreview::Nominal`]).
+#[derive(Debug, Clone)]
+pub enum MpcReference {
+    /// The scenario's own reference.
+    Time(AnyReference),
+    /// The tabulated guidance (shared by clones of the law).
+    Path(Arc<PathPreview>),
+}
+
+impl Reference for MpcReference {
+    fn sample(&self, t: f64) -> RefSample {
+        match self {
+            MpcReference::Time(r) => r.sample(t),
+            MpcReference::Path(p) => p.sample(t),
+        }
+    }
+}
+
 /// Linear time-varying MPC ([`MpcController`], [`MpcOptions`]), flat form.
 #[derive(Debug, Clone, Copy, PartialEq)]
 #[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
@@ -237,6 +275,12 @@ pub struct MpcSpec {
     pub on_failure: OnFailure,
     /// [`MpcOptions::on_infeasible`].
     pub on_infeasible: OnInfeasible,
+    /// [`MpcOptions::reuse`] (absent: `update`).
+    #[cfg_attr(feature = "serde", serde(default))]
+    pub reuse: Reuse,
+    /// What to preview on waypoint guidance (absent: `nominal`).
+    #[cfg_attr(feature = "serde", serde(default))]
+    pub waypoint_preview: WaypointPreview,
     /// The controller's model of the vessel; `None` = the plant's own parameters.
     #[cfg_attr(feature = "serde", serde(default))]
     pub model: Option<VesselParams>,
@@ -268,6 +312,8 @@ impl MpcSpec {
             refine: o.refine,
             on_failure: o.on_failure,
             on_infeasible: o.on_infeasible,
+            reuse: o.reuse,
+            waypoint_preview: WaypointPreview::Nominal,
             model: None,
         }
     }
@@ -296,17 +342,22 @@ impl MpcSpec {
             refine: self.refine,
             on_failure: self.on_failure,
             on_infeasible: self.on_infeasible,
+            reuse: self.reuse,
         }
     }
 
+    /// The law. `reference`: the scenario's, as built; `initial`, `cfg`: the run's (a waypoint
+    /// preview is flown from `cfg.t0` to the end of the run plus one horizon).
     pub(super) fn build(
         &self,
         plant: &Vessel,
         coriolis: CoriolisForm,
         saturation: &Saturation,
-        reference: Option<&AnyReference>,
-        dt: f64,
-    ) -> Result<MpcController<AnyReference>> {
+        reference: &super::PartsReference,
+        initial: &InitialState,
+        cfg: &SimConfig,
+    ) -> Result<MpcController<MpcReference>> {
+        let dt = cfg.dt;
         let model = match &self.model {
             None => *plant,
             Some(p) => {
@@ -323,15 +374,31 @@ impl MpcSpec {
                 format!("must be a whole multiple (>= 1) of dt = {dt} (the force is held between samples)"),
             ));
         }
-        let Some(reference) = reference else {
-            return Err(UsvError::invalid(
-                "controller.kind",
-                "mpc",
-                "MPC previews the reference over its horizon: it needs a reference that is a function of time \
-                 (paper, circle, line), not waypoint guidance",
-            ));
+        let preview = match (reference, self.waypoint_preview) {
+            (super::PartsReference::Time(r), _) => MpcReference::Time(*r),
+            (super::PartsReference::Waypoints(_), WaypointPreview::Refuse) => {
+                return Err(UsvError::invalid(
+                    "controller.kind",
+                    "mpc",
+                    "MPC previews the reference over its horizon: with waypoint_preview = \"refuse\" it needs a \
+                     reference that is a function of time (paper, circle, line), not waypoint guidance",
+                ))
+            }
+            (super::PartsReference::Waypoints(g), WaypointPreview::Nominal) => {
+                let t_end = cfg.t0 + cfg.duration + (self.horizon + 1) as f64 * self.sample_time;
+                let stride = ratio.round() as usize;
+                MpcReference::Path(Arc::new(PathPreview::new(
+                    g,
+                    cfg.t0,
+                    &initial.eta,
+                    &initial.nu,
+                    dt,
+                    stride,
+                    t_end,
+                )?))
+            }
         };
-        MpcController::new(model, *reference, saturation, options)
+        MpcController::new(model, preview, saturation, options)
     }
 }
 

@@ -10,7 +10,9 @@ mod reference;
 mod vessel;
 
 pub use actuators::{ActuatorPreset, ActuatorsSpec};
-pub use controller::{BacksteppingSpec, BarrierKind, ControllerSpec, MpcSpec, PidSpec, PseudoInverseKind};
+pub use controller::{
+    BacksteppingSpec, BarrierKind, ControllerSpec, MpcReference, MpcSpec, PidSpec, PseudoInverseKind, WaypointPreview,
+};
 pub use disturbance::{CurrentSpec, DisturbanceSpec, GaussMarkovSpec, SpectrumKind, WavesSpec, WindSpec};
 pub use reference::{LookaheadKind, LosKind, ReferenceSpec, SpeedProfileKind, WaypointsSpec};
 pub use vessel::VesselSpec;
@@ -179,7 +181,7 @@ impl ScenarioSpec {
             ControllerSpec::Qlf(b) => p.check(b.build(&p.vessel, c, true)?, self.config()),
             ControllerSpec::Pid(b) => p.check(b.build(&p.vessel, c, p.saturation)?, self.config()),
             ControllerSpec::Mpc(m) => p.check(
-                m.build(&p.vessel, c, &p.saturation, p.time_reference(), self.dt)?,
+                m.build(&p.vessel, c, &p.saturation, &p.reference, &p.initial, &self.config())?,
                 self.config(),
             ),
         }
@@ -195,7 +197,7 @@ impl ScenarioSpec {
             ControllerSpec::Qlf(b) => p.run(b.build(&p.vessel, c, true)?, cfg, record, cancel),
             ControllerSpec::Pid(b) => p.run(b.build(&p.vessel, c, p.saturation)?, cfg, record, cancel),
             ControllerSpec::Mpc(m) => p.run(
-                m.build(&p.vessel, c, &p.saturation, p.time_reference(), self.dt)?,
+                m.build(&p.vessel, c, &p.saturation, &p.reference, &p.initial, &self.config())?,
                 cfg,
                 record,
                 cancel,
@@ -301,13 +303,6 @@ struct Parts {
 }
 
 impl Parts {
-    fn time_reference(&self) -> Option<&AnyReference> {
-        match &self.reference {
-            PartsReference::Time(r) => Some(r),
-            PartsReference::Waypoints(_) => None,
-        }
-    }
-
     fn simulation<C: Controller, R: Guidance>(
         &self,
         c: C,

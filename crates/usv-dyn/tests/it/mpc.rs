@@ -4,11 +4,12 @@
 
 use clarabel::solver::SolverStatus;
 use nalgebra::{DMatrix, DVector, Matrix3, Matrix6, Matrix6x3, Vector3, Vector6};
-use usv_dyn::controller::mpc::{discrete_step, Linearise, MpcController, MpcOptions, OnInfeasible, Terminal};
+use usv_dyn::controller::mpc::{discrete_step, Linearise, MpcController, MpcOptions, OnInfeasible, Reuse, Terminal};
+use usv_dyn::guidance::{Guidance, PathPreview};
 use usv_dyn::plant::{rates, rates_jacobian};
 use usv_dyn::reference::{AnyReference, PaperReference, Reference};
 use usv_dyn::saturation::Saturation;
-use usv_dyn::spec::{ControllerSpec, MpcSpec, ReferenceSpec, ScenarioSpec, WaypointsSpec};
+use usv_dyn::spec::{ControllerSpec, MpcSpec, ReferenceSpec, ScenarioSpec, WaypointPreview, WaypointsSpec};
 use usv_dyn::vessel::{CoriolisForm, Vessel, VesselParams};
 use usv_dyn::UsvError;
 
@@ -408,7 +409,10 @@ fn options_are_validated_by_name() {
             other => panic!("{field}: expected an error, got {other:?}"),
         }
     }
-    let mut spec = mpc_scenario(MpcSpec::paper());
+    let mut spec = mpc_scenario(MpcSpec {
+        waypoint_preview: WaypointPreview::Refuse,
+        ..MpcSpec::paper()
+    });
     spec.reference = ReferenceSpec::Waypoints(WaypointsSpec::lawnmower());
     match spec.validate() {
         Err(UsvError::InvalidParameter { name, .. }) => assert_eq!(name, "controller.kind"),
@@ -432,4 +436,92 @@ fn rate_limits_hold() {
         let d = (w[1] - w[0]).amax();
         assert!(d <= 2000.0 * 0.05 * (1.0 + 1e-6), "a step of {d} N over one sample");
     }
+}
+
+#[test]
+fn kept_solver_agrees_with_a_fresh_one() {
+    // One solver, its data updated in place, against a new solver per QP: the same QPs, so the
+    // closed loops agree to the solver's tolerance (the kept one reuses the first equilibration).
+    let run = |reuse| {
+        let mut spec = mpc_scenario(MpcSpec {
+            reuse,
+            ..MpcSpec::paper()
+        });
+        spec.duration = 2.0;
+        spec.run(true, None).unwrap()
+    };
+    let (kept, fresh) = (run(Reuse::Update), run(Reuse::Fresh));
+    let (rk, rf) = (kept.mpc.as_ref().unwrap(), fresh.mpc.as_ref().unwrap());
+    assert_eq!(rk.solver_builds, 1, "{rk:?}");
+    assert_eq!(rf.solver_builds, rf.qps, "{rf:?}");
+    assert_eq!(rk.failures + rf.failures, 0);
+    let (a, b) = (kept.recording.unwrap(), fresh.recording.unwrap());
+    let worst = a.tau.iter().zip(&b.tau).map(|(x, y)| (x - y).abs()).fold(0.0, f64::max);
+    assert!(worst <= 1e-5, "largest force difference {worst:e} N");
+    let worst = a.eta.iter().zip(&b.eta).map(|(x, y)| (x - y).abs()).fold(0.0, f64::max);
+    assert!(worst <= 1e-8, "largest pose difference {worst:e}");
+}
+
+#[test]
+fn waypoint_preview_has_the_guidance_position_reference() {
+    // A BLF run on the lawnmower survey records the guidance's x_d; the nominal preview flies
+    // the same guidance with the vessel on its reference: the same position reference.
+    let mut spec = ScenarioSpec::paper();
+    spec.reference = ReferenceSpec::Waypoints(WaypointsSpec::lawnmower());
+    spec.duration = 20.0;
+    spec.record_every = 50;
+    let run = spec.run(true, None).unwrap();
+    let rec = run.recording.unwrap();
+    let ReferenceSpec::Waypoints(w) = &spec.reference else { unreachable!() };
+    let guidance = w.build().unwrap();
+    let (eta0, nu0) = (Vector3::from(spec.initial.eta), Vector3::from(spec.initial.nu));
+    let preview = PathPreview::new(&guidance, 0.0, &eta0, &nu0, spec.dt, 50, spec.duration).unwrap();
+    assert!((preview.spacing() - 0.05).abs() < 1e-15 && preview.end() >= 20.0);
+    let mut worst: f64 = 0.0;
+    for (i, &t) in rec.t.iter().enumerate() {
+        let p = preview.sample(t).pos;
+        worst = worst.max((p[0] - rec.eta_d[3 * i]).abs()).max((p[1] - rec.eta_d[3 * i + 1]).abs());
+    }
+    assert!(worst <= 1e-9, "position reference differs by {worst:e} m");
+    // Its initial state is the guidance's.
+    let x = guidance.initial_state(0.0, &eta0, &nu0);
+    assert_eq!(preview.sample(0.0).pos, Vector3::new(x[2], x[3], x[4]));
+}
+
+#[test]
+fn waypoint_preview_interpolates_between_its_points() {
+    let guidance = WaypointsSpec::lawnmower().build().unwrap();
+    let (eta0, nu0) = (Vector3::zeros(), Vector3::zeros());
+    let fine = PathPreview::new(&guidance, 0.0, &eta0, &nu0, 1e-3, 1, 40.0).unwrap();
+    let coarse = PathPreview::new(&guidance, 0.0, &eta0, &nu0, 1e-3, 50, 40.0).unwrap();
+    let mut worst: f64 = 0.0;
+    for k in 0..4000 {
+        let t = 0.0107 + k as f64 * 0.00997;
+        let (a, b) = (fine.sample(t), coarse.sample(t));
+        worst = worst.max((a.pos - b.pos).amax()).max((a.vel - b.vel).amax());
+    }
+    // Cubic Hermite over 0.05 s; the model's jerk jumps at a waypoint switch.
+    assert!(worst > 0.0 && worst <= 1e-4, "interpolation error {worst:e}");
+    // Beyond its end: the last point.
+    assert_eq!(coarse.sample(1e3), coarse.sample(coarse.end()));
+}
+
+#[test]
+fn mpc_flies_the_waypoint_survey_on_its_nominal_preview() {
+    let mut spec = mpc_scenario(MpcSpec::paper());
+    spec.reference = ReferenceSpec::Waypoints(WaypointsSpec::lawnmower());
+    spec.duration = 6.0;
+    spec.record_every = 10;
+    let run = spec.run(true, None).unwrap();
+    let r = run.mpc.unwrap();
+    assert_eq!((r.failures, r.infeasible), (0, 0), "{r:?}");
+    let e = run.recording.unwrap().cross_track;
+    // The paper's start is 1 m off the first leg (the reference model starts at the vessel);
+    // the vessel is brought onto the path: 1 m -> 0.07 m in 6 s.
+    let last = e[e.len() - 1].abs();
+    assert!(
+        (e[0].abs() - 1.0).abs() < 0.02 && last < 0.1,
+        "cross-track error {} m at the start, {last} m at the end",
+        e[0]
+    );
 }

@@ -27,7 +27,8 @@
 //!   weight, or none.
 //! - Warm start: none. Clarabel is an interior-point method; it has no API for an initial point,
 //!   and an interior-point method gains little from one (its iterates must stay central). The
-//!   previous plan is reused where it helps: as the nominal trajectory.
+//!   previous plan is reused where it helps: as the nominal trajectory; and the solver itself is
+//!   kept from sample to sample, its data updated in place ([`workspace`], [`Reuse`]).
 //! - A solve that does not end `Solved` (or `AlmostSolved`) is never silent: it is counted and
 //!   recorded in [`MpcReport`], and either the previous plan's next input is applied
 //!   ([`OnFailure::Fallback`]) or the run stops ([`OnFailure::Stop`]).
@@ -48,10 +49,12 @@ pub mod linearise;
 pub mod qp;
 pub mod report;
 pub mod terminal;
+pub mod workspace;
 
 pub use linearise::{discrete_step, DiscreteStep};
 pub use qp::{Layout, Qp, QpSolution, QpTerms};
 pub use report::{MpcEvent, MpcReport};
+pub use workspace::{Reuse, Workspace};
 
 use clarabel::solver::SolverStatus;
 
@@ -165,6 +168,8 @@ pub struct MpcOptions {
     pub on_failure: OnFailure,
     /// What infeasible hard state constraints do.
     pub on_infeasible: OnInfeasible,
+    /// Whether one clarabel solver is kept and its data updated in place ([`workspace`]).
+    pub reuse: Reuse,
 }
 
 impl MpcOptions {
@@ -191,9 +196,10 @@ impl MpcOptions {
             rate_max: Vector3::repeat(f64::INFINITY),
             tol: 1e-9,
             max_iter: 100,
-            refine: true,
+            refine: false,
             on_failure: OnFailure::Fallback,
             on_infeasible: OnInfeasible::Report,
+            reuse: Reuse::Update,
         }
     }
 
@@ -357,6 +363,7 @@ pub struct MpcController<R> {
     lo: Vector3<f64>,
     hi: Vector3<f64>,
     memory: RefCell<Memory>,
+    workspace: RefCell<Workspace>,
 }
 
 impl<R: Reference> MpcController<R> {
@@ -398,6 +405,7 @@ impl<R: Reference> MpcController<R> {
             lo,
             hi,
             memory: RefCell::new(Memory::default()),
+            workspace: RefCell::new(Workspace::default()),
         })
     }
 
@@ -413,7 +421,9 @@ impl<R: Reference> MpcController<R> {
 
     /// The report of the run so far.
     pub fn report(&self) -> MpcReport {
-        self.memory.borrow().report.clone()
+        let mut r = self.memory.borrow().report.clone();
+        r.solver_builds = self.workspace.borrow().builds;
+        r
     }
 
     /// `tau` clipped to the input box.
@@ -428,17 +438,11 @@ impl<R: Reference> MpcController<R> {
         self.linearise_at(self.options.linearise, t, x0, nominal)
     }
 
-    /// As [`MpcController::linearise`], along `point` whatever the options say.
-    pub fn linearise_at(
-        &self,
-        point: Linearise,
-        t: f64,
-        x0: &Vector6<f64>,
-        nominal: Option<&[Vector3<f64>]>,
-    ) -> Result<Linearisation> {
-        let o = &self.options;
-        let n = o.horizon;
-        let ts = o.sample_time;
+    /// The reference over the horizon from `t`: the times `t_k`, `r_k = [x_d, nu_d]` (`k = 0..N`)
+    /// and the feed-forward `u_ref_k` (`k = 0..N-1`).
+    fn preview(&self, t: f64) -> (Vec<f64>, Vec<Vector6<f64>>, Vec<Vector3<f64>>) {
+        let n = self.options.horizon;
+        let ts = self.options.sample_time;
         let times: Vec<f64> = (0..=n).map(|k| t + k as f64 * ts).collect();
         let mut x_ref = Vec::with_capacity(n + 1);
         let mut u_ref = Vec::with_capacity(n);
@@ -450,6 +454,21 @@ impl<R: Reference> MpcController<R> {
                 u_ref.push(self.model.mass() * nu_d_dot + self.model.forces(&nu_d));
             }
         }
+        (times, x_ref, u_ref)
+    }
+
+    /// As [`MpcController::linearise`], along `point` whatever the options say.
+    pub fn linearise_at(
+        &self,
+        point: Linearise,
+        t: f64,
+        x0: &Vector6<f64>,
+        nominal: Option<&[Vector3<f64>]>,
+    ) -> Result<Linearisation> {
+        let o = &self.options;
+        let n = o.horizon;
+        let ts = o.sample_time;
+        let (times, mut x_ref, u_ref) = self.preview(t);
         let mut x_nom = Vec::with_capacity(n + 1);
         let mut a = Vec::with_capacity(n);
         let mut b = Vec::with_capacity(n);
@@ -529,14 +548,19 @@ impl<R: Reference> MpcController<R> {
                 format!("the horizon needs {n} of each"),
             ));
         }
-        let mut lin = self.linearise_at(Linearise::Reference, t, x0, None)?;
         let ts = self.options.sample_time;
-        lin.x_nom.clear();
-        lin.x_nom.extend_from_slice(xs);
-        lin.u_nom = us.to_vec();
-        lin.a.clear();
-        lin.b.clear();
-        lin.d.clear();
+        let (times, x_ref, u_ref) = self.preview(t);
+        let mut lin = Linearisation {
+            t: times,
+            x_nom: xs.to_vec(),
+            u_nom: us.to_vec(),
+            x_ref,
+            u_ref,
+            a: Vec::with_capacity(n),
+            b: Vec::with_capacity(n),
+            d: Vec::with_capacity(n),
+            dx0: Vector6::zeros(),
+        };
         for k in 0..n {
             let s = discrete_step(&self.model, &lin.x_nom[k], &lin.u_nom[k], ts, self.options.substeps)?;
             if k + 1 < n {
@@ -689,7 +713,8 @@ impl<R: Reference> MpcController<R> {
         cost.is_finite().then_some(cost)
     }
 
-    /// Linearise, build and solve the QP of one sample (no memory is read or changed).
+    /// Linearise, build and solve the QP of one sample (no memory is read or changed; the kept
+    /// solver is reused as [`MpcOptions::reuse`] says).
     pub fn plan(
         &self,
         t: f64,
@@ -717,7 +742,8 @@ impl<R: Reference> MpcController<R> {
     fn solve_lin(&self, lin: Linearisation, u_prev: Option<Vector3<f64>>) -> MpcPlan {
         let (terms, dare_converged) = self.terms(&lin, u_prev);
         let qp = qp::build(&lin, &terms);
-        let solution = qp::solve(&qp, self.options.tol, self.options.max_iter, self.options.refine);
+        let o = &self.options;
+        let solution = self.workspace.borrow_mut().solve(&qp, o.tol, o.max_iter, o.refine, o.reuse);
         let mut plan = MpcPlan {
             lin,
             terms,
@@ -908,6 +934,9 @@ impl<R: Reference> Controller for MpcController<R> {
 
     fn reset(&mut self) {
         *self.memory.get_mut() = Memory::default();
+        // A new solver too: the kept one's equilibration came from this run's first QP, and a
+        // reset run must give the bits of a new law.
+        *self.workspace.get_mut() = Workspace::default();
     }
 
     fn is_sampled(&self) -> bool {

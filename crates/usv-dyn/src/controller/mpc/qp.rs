@@ -19,7 +19,7 @@
 //! `f_k = u_bar_k - u_ref_k` (`u_ref` the feed-forward of the reference).
 
 use clarabel::algebra::CscMatrix;
-use clarabel::solver::{DefaultSettings, DefaultSolver, IPSolver, SolverStatus, SupportedConeT};
+use clarabel::solver::{SolverStatus, SupportedConeT};
 use nalgebra::{Matrix3, Matrix6, Vector3};
 
 use super::Linearisation;
@@ -126,8 +126,34 @@ impl Triplets {
         self.j.push(j);
         self.v.push(v);
     }
+    /// The CSC matrix, by a counting sort on the column (linear in the entries): [`build`] pushes
+    /// each column's entries in increasing row order, so the sort is stable and leaves the rows
+    /// of every column sorted. Should a column ever get a repeated or unsorted row, the general
+    /// (sorting, summing) constructor is used instead.
     fn into_csc(self, m: usize, n: usize) -> CscMatrix<f64> {
-        CscMatrix::new_from_triplets(m, n, self.i, self.j, self.v)
+        let mut colptr = vec![0usize; n + 1];
+        for &j in &self.j {
+            colptr[j + 1] += 1;
+        }
+        for j in 0..n {
+            colptr[j + 1] += colptr[j];
+        }
+        let mut next = colptr.clone();
+        let nnz = self.v.len();
+        let mut rowval = vec![0usize; nnz];
+        let mut nzval = vec![0.0; nnz];
+        for t in 0..nnz {
+            let pos = &mut next[self.j[t]];
+            rowval[*pos] = self.i[t];
+            nzval[*pos] = self.v[t];
+            *pos += 1;
+        }
+        let sorted = (0..n).all(|j| rowval[colptr[j]..colptr[j + 1]].windows(2).all(|w| w[0] < w[1]));
+        if sorted {
+            CscMatrix::new(m, n, colptr, rowval, nzval)
+        } else {
+            CscMatrix::new_from_triplets(m, n, self.i, self.j, self.v)
+        }
     }
 }
 
@@ -297,38 +323,9 @@ pub struct QpSolution {
     pub iterations: u32,
 }
 
-/// Solve `qp` with clarabel (no presolve, so that no row is dropped; tolerances `tol`;
-/// `refine`: iterative refinement of the KKT solves).
+/// Solve `qp` with a new clarabel solver ([`super::workspace::settings`]: no presolve, so that
+/// no row is dropped; tolerances `tol`; `refine`: iterative refinement of the KKT solves). The
+/// law keeps one solver instead ([`super::workspace::Workspace`]).
 pub fn solve(qp: &Qp, tol: f64, max_iter: u32, refine: bool) -> QpSolution {
-    let settings = DefaultSettings {
-        verbose: false,
-        presolve_enable: false,
-        max_iter,
-        tol_gap_abs: tol,
-        tol_gap_rel: tol,
-        tol_feas: tol,
-        iterative_refinement_enable: refine,
-        ..DefaultSettings::default()
-    };
-    match DefaultSolver::new(&qp.p, &qp.q, &qp.a, &qp.b, &qp.cones, settings) {
-        Ok(mut solver) => {
-            solver.solve();
-            let s = &solver.solution;
-            QpSolution {
-                x: s.x.clone(),
-                z: s.z.clone(),
-                s: s.s.clone(),
-                status: s.status,
-                iterations: s.iterations,
-            }
-        }
-        // A malformed problem is a bug of `build`; reported as a failed solve, never a panic.
-        Err(_) => QpSolution {
-            x: Vec::new(),
-            z: Vec::new(),
-            s: Vec::new(),
-            status: SolverStatus::NumericalError,
-            iterations: 0,
-        },
-    }
+    super::workspace::Workspace::default().solve(qp, tol, max_iter, refine, super::workspace::Reuse::Fresh)
 }

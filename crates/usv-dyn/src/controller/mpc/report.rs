@@ -42,6 +42,9 @@ pub struct MpcReport {
     /// Samples at which the DARE doubling did not converge (its last iterate was used) or failed
     /// (the stage weight `Q` was used).
     pub terminal_fallbacks: u64,
+    /// Clarabel solvers set up over the run: 1 when one was kept and updated in place
+    /// ([`super::Reuse::Update`]), one per QP with [`super::Reuse::Fresh`].
+    pub solver_builds: u64,
 }
 
 impl MpcReport {
