@@ -4,6 +4,15 @@ Run from the repository root (package installed)::
 
     python benchmarks/mpc_montecarlo.py --seeds 20 --out benchmarks --figure docs/figures/mpc_heading.png
     python benchmarks/mpc_montecarlo.py --seeds 2 --duration 4            # smoke run
+    python benchmarks/mpc_montecarlo.py --reference waypoints --seeds 10 --out benchmarks/waypoints
+
+With ``--reference waypoints`` every law flies the lawnmower survey of `WaypointsReference()` (LOS
+heading, reference model; 120 s by default) under a constant current of [0.1, 0.05] m/s, alone
+(`none`) and with JONSWAP waves of seeds 0..S-1 (`usvdyn.comparison.SEA`), the same for every law.
+MPC previews the guidance's nominal path (`MpcController(waypoint_preview="nominal")`: the
+guidance flown by an ideal vessel on its own reference, so the same position reference as the
+other laws, the heading of the LOS law at the reference's position); its `z1` is measured, as
+every law's, against the guidance the run sees. The table adds the cross-track error.
 
 Every law flies `Scenario.paper()` (paper vessel, 40 s, dt = 1e-3, RK4) with `H = 0` and with the
 seeded Gauss-Markov force of `usvdyn.comparison.DISTURBANCE` (seeds 0..S-1, the same for every
@@ -99,24 +108,41 @@ def summarize(name: str, runs: list[Any]) -> dict[str, Any]:
         row["step_max_ms"] = math.nan
         row["compute_kind"] = "per RK4 step (whole run / steps)"
     row["run_wall_mean_s"] = float(np.mean([r.wall_time_s for r in done]))
+    e_rms = [r.metrics().rms_cross_track for r in done]
+    if not all(math.isnan(x) for x in e_rms):
+        row["rms_cross_track_mean"] = float(np.mean(e_rms))
+        row["max_cross_track"] = float(max(r.metrics().max_abs_cross_track for r in done))
     return row
 
 
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--seeds", type=int, default=20)
-    ap.add_argument("--duration", type=float, default=40.0)
+    ap.add_argument("--duration", type=float, default=None, help="simulated s (default 40; 120 with waypoints)")
+    ap.add_argument("--reference", choices=("paper", "waypoints"), default="paper")
     ap.add_argument("--out", default=None, help="directory for mpc_montecarlo.md and .json")
     ap.add_argument("--figure", default=None, help="path of the heading-error figure (.png)")
     ap.add_argument("--threads", type=int, default=None)
     a = ap.parse_args(argv)
-    cases = [("none", usvdyn.NoDisturbance())] + [
-        (f"seed {s}", dataclasses.replace(comparison.DISTURBANCE, seed=s)) for s in range(a.seeds)
-    ]
+    guided = a.reference == "waypoints"
+    if a.duration is None:
+        a.duration = 120.0 if guided else 40.0
+    ref: dict[str, Any] = {"reference": usvdyn.WaypointsReference()} if guided else {}
+    if guided:
+        sea = comparison.SEA
+        assert sea.waves is not None
+        cases: list[tuple[str, Any]] = [("current", dataclasses.replace(sea, waves=None))] + [
+            (f"seed {s}", dataclasses.replace(sea, waves=dataclasses.replace(sea.waves, seed=s)))
+            for s in range(a.seeds)
+        ]
+    else:
+        cases = [("none", usvdyn.NoDisturbance())] + [
+            (f"seed {s}", dataclasses.replace(comparison.DISTURBANCE, seed=s)) for s in range(a.seeds)
+        ]
     rows = []
     heading: dict[str, tuple[np.ndarray, np.ndarray]] = {}
     for name, law in LAWS.items():
-        scs = [usvdyn.Scenario.paper(controller=law, disturbance=d, duration=a.duration) for _, d in cases]
+        scs = [usvdyn.Scenario.paper(controller=law, disturbance=d, duration=a.duration, **ref) for _, d in cases]
         # One scenario per thread; the MPC's step times are per step whatever the thread count.
         runs = usvdyn.simulate_many(scs, threads=a.threads, progress=False)
         rows.append(summarize(name, runs))
@@ -124,10 +150,15 @@ def main(argv: list[str] | None = None) -> int:
             heading[name] = (runs[0].t, runs[0].z1[:, 2])
         print(json.dumps(rows[-1]), file=sys.stderr)
     cpu = cpu_name()
+    what = (
+        f"Waypoint survey (`WaypointsReference()`), {a.duration:g} s, a current of [0.1, 0.05] m/s alone plus "
+        f"{a.seeds} JONSWAP wave seeds on it"
+        if guided
+        else f"Paper scenario, {a.duration:g} s, `H = 0` plus {a.seeds} Gauss-Markov seeds (|H| <= 15)"
+    )
     lines = [
-        f"Paper scenario, {a.duration:g} s, `H = 0` plus {a.seeds} Gauss-Markov seeds (|H| <= 15), "
-        f"{1 + a.seeds} runs per law, the same seeds for every law. CPU: {cpu}, {os.cpu_count()} logical cores "
-        "(shared with other jobs while measured).",
+        f"{what}, {1 + a.seeds} runs per law, the same seeds for every law. CPU: {cpu}, {os.cpu_count()} "
+        "logical cores (shared with other jobs while measured).",
         "",
         "| law | failed | RMS z1 (x, y, psi), 2nd half | max\\|z1\\|/b1 (x, y, psi) | runs leaving b1_3 "
         "| exits of b1_3 per run | time outside b1_3 (s) | largest excess (rad) | effort ∫\\|sat τ\\| (N s) "
@@ -150,6 +181,12 @@ def main(argv: list[str] | None = None) -> int:
             f"| {r['time_outside_psi_mean']:.3f} | {max(0.0, r['largest_psi_excursion']):.3f} "
             f"| {r['effort_mean']:.0f} | {r['at_limit_fraction_mean']:.3f} | {comp} |"
         )
+    if guided:
+        lines += ["", "| law | cross-track RMS (m, mean over runs) | largest cross-track error (m) |", "|---|---|---|"]
+        lines += [
+            f"| {r['law']} | {r.get('rms_cross_track_mean', math.nan):.4f} | {r.get('max_cross_track', math.nan):.3f} |"
+            for r in rows
+        ]
     text = "\n".join(lines) + "\n"
     print(text)
     if a.out:

@@ -83,10 +83,22 @@ def test_bad_options_name_their_field(change: dict[str, object], field: str) -> 
     assert e.value.field == field
 
 
-def test_waypoint_guidance_is_refused_by_name() -> None:
+def test_waypoint_guidance_is_refused_by_name_when_asked() -> None:
     with pytest.raises(usvdyn.InvalidParameterError) as e:
-        usvdyn.Scenario.paper(controller=usvdyn.MpcController(), reference=usvdyn.WaypointsReference())
+        usvdyn.Scenario.paper(
+            controller=usvdyn.MpcController(waypoint_preview="refuse"), reference=usvdyn.WaypointsReference()
+        )
     assert e.value.field == "controller.kind"
+
+
+def test_waypoint_guidance_is_previewed_along_its_nominal_path() -> None:
+    sc = usvdyn.Scenario.paper(controller=usvdyn.MpcController(), reference=usvdyn.WaypointsReference(), duration=3.0)
+    run = usvdyn.simulate(sc)
+    assert run.mpc is not None and run.mpc.failures == 0
+    # The position reference is the guidance's (the MPC plans along the same one): the vessel
+    # closes on it from the paper's start, 1 m off the first leg.
+    e = np.abs(run.z1[:, :2]).max(axis=1)
+    assert e[-1] < 0.5 * e[0]
 
 
 def test_vessel_model_is_the_engines() -> None:

@@ -25,6 +25,7 @@ import sys
 import threading
 import time
 from collections.abc import Callable, Sequence
+from typing import Any
 
 from . import _core
 from ._fields import clip
@@ -101,6 +102,14 @@ def _parser() -> argparse.ArgumentParser:
         choices=["paper", "waypoints"],
         default="paper",
         help="the paper's trajectory (21), or the six-waypoint lawnmower survey with LOS guidance",
+    )
+    cmp.add_argument(
+        "--law",
+        action="append",
+        default=[],
+        metavar="MODULE:NAME",
+        help="add your own Python law as a row: NAME in MODULE (importable, or a .py file path) is a callable "
+        "f(t, eta, nu, ref) -> tau, or a class whose no-argument instance is (repeatable)",
     )
     cmp.add_argument("--threads", type=int, default=None, help="worker threads (default: one per core; at most 256)")
     cmp.add_argument("--sea", action="store_true", help="add a sea-state case (current and JONSWAP waves)")
@@ -390,6 +399,34 @@ def _apply_set(scenario: Scenario, items: Sequence[str]) -> Scenario:
     return scenario.with_values(values) if values else scenario
 
 
+def _load_law(spec: str) -> Any:
+    """The Python law named by ``--law MODULE:NAME`` (MODULE importable, or a path to a .py file)."""
+    import importlib
+    import importlib.util
+
+    module_name, sep, name = spec.rpartition(":")
+    if not sep or not module_name or not name:
+        raise UsageError(f"--law {spec!r}: expected MODULE:NAME, e.g. mylaws:pd or ./mylaws.py:pd")
+    try:
+        if module_name.endswith(".py"):
+            stem = os.path.splitext(os.path.basename(module_name))[0]
+            loader_spec = importlib.util.spec_from_file_location(stem, module_name)
+            if loader_spec is None or loader_spec.loader is None:
+                raise UsageError(f"--law {spec!r}: cannot load {module_name}")
+            module = importlib.util.module_from_spec(loader_spec)
+            loader_spec.loader.exec_module(module)
+        else:
+            module = importlib.import_module(module_name)
+    except (ImportError, OSError) as e:
+        raise UsageError(f"--law {spec!r}: cannot import {module_name}: {e}") from None
+    law = getattr(module, name, None)
+    if isinstance(law, type):
+        law = law()
+    if not callable(law):
+        raise UsageError(f"--law {spec!r}: {module_name} has no callable {name!r} (f(t, eta, nu, ref) -> tau)")
+    return law
+
+
 def _compare(args: argparse.Namespace) -> int:
     from . import comparison
 
@@ -400,9 +437,15 @@ def _compare(args: argparse.Namespace) -> int:
     if args.duration is None:
         args.duration = 120.0 if args.reference == "waypoints" else 40.0
     reference = comparison.REFERENCES[args.reference]
+    controllers = {**comparison.default_controllers(reference), **{spec: _load_law(spec) for spec in args.law}}
     try:
         size = comparison.plan(
-            args.seeds, args.duration, sea=args.sea, allow_large=args.allow_large, reference=reference
+            args.seeds,
+            args.duration,
+            controllers=controllers,
+            sea=args.sea,
+            allow_large=args.allow_large,
+            reference=reference,
         )
     except InvalidParameterError as e:
         if e.field not in ("duration", "dt"):
@@ -410,7 +453,7 @@ def _compare(args: argparse.Namespace) -> int:
         raise UsageError(f"--duration {args.duration:g}: {e.reason}") from None
     _prepare_out(args.out, args.force, COMPARE_OUTPUTS)
     print(
-        f"usvdyn: comparing {len(comparison.default_controllers(reference))} controllers on {size['cases']} cases: "
+        f"usvdyn: comparing {len(controllers)} controllers on {size['cases']} cases: "
         f"{size['runs']} runs, {size['steps']:.3g} RK4 steps...",
         flush=True,
     )
@@ -422,14 +465,17 @@ def _compare(args: argparse.Namespace) -> int:
         sea=args.sea,
         allow_large=args.allow_large,
         reference=reference,
+        controllers=controllers,
     )
     _publish(
         args.out,
-        lambda staging: comparison.write_report(table, staging, args.seeds, args.duration, args.reference),
+        lambda staging: comparison.write_report(
+            table, staging, args.seeds, args.duration, args.reference, controllers=controllers
+        ),
         "comparison.md",
     )
     runs = sum(r["runs"] for r in table)
-    n_laws = len(comparison.default_controllers(reference))
+    n_laws = len(controllers)
     print(f"usvdyn: compared {n_laws} controllers on {len(table)} cases ({runs} runs) "
           f"in {time.perf_counter() - t0:.1f} s")  # fmt: skip
     for r in table:

@@ -16,14 +16,15 @@ import math
 import os
 import typing
 from collections.abc import Mapping, Sequence
-from typing import Any
+from typing import Any, Union
 
 import numpy as np
 
 from . import _core
 from ._fields import as_bool, as_int, bad, is_bool
-from ._sim import RunFailure, simulate_many
-from .errors import ResourceLimitError
+from ._sim import Controller as UserLaw
+from ._sim import RunFailure, simulate, simulate_many
+from .errors import ResourceLimitError, UsvError
 from .run import Run, atomic_write
 from .scenario import (
     BacksteppingController,
@@ -50,6 +51,7 @@ __all__ = [
     "MAX_RUNS",
     "MAX_STEPS",
     "REFERENCES",
+    "Law",
     "compare",
     "default_controllers",
     "plan",
@@ -98,6 +100,21 @@ COLUMNS = (
     "mpc_infeasible",
 )
 
+#: One row of the comparison: a built-in law (a controller section, run in the Rust core, in
+#: parallel), or a user's own Python law ``f(t, eta, nu, ref) -> tau`` (or an object with
+#: ``__call__`` and an optional ``reset()``), run by :func:`usvdyn.simulate` with the GIL held,
+#: one run after the other; its runs use the bounds ``b1``, ``b2`` of the default
+#: :class:`~usvdyn.BacksteppingController` for the constraint events.
+Law = Union[BacksteppingController, PidController, MpcController, UserLaw]  # noqa: UP007
+
+#: The section a user's law runs under (its bounds name the constraint events).
+USER_LAW_SECTION = BacksteppingController()
+
+
+def _is_builtin(c: object) -> bool:
+    return isinstance(c, (BacksteppingController, PidController, MpcController))
+
+
 #: What ``usvdyn compare --reference`` accepts: the paper's trajectory (21), or the default
 #: lawnmower survey of :class:`~usvdyn.WaypointsReference` (LOS heading, reference model).
 REFERENCES: dict[str, Reference] = {"paper": PaperReference(), "waypoints": WaypointsReference()}
@@ -108,17 +125,16 @@ SEA = SeaDisturbance(current=Current(velocity=(0.1, 0.05)), waves=Waves())
 
 
 def default_controllers(reference: Reference | None) -> dict[str, Controller]:
-    """:data:`CONTROLLERS`, without MPC on waypoint guidance (MPC previews a reference that is a
-    function of time; the waypoint guidance depends on the vessel's state)."""
-    if isinstance(reference, WaypointsReference):
-        return {k: c for k, c in CONTROLLERS.items() if not isinstance(c, MpcController)}
+    """:data:`CONTROLLERS` (on waypoint guidance MPC previews the guidance's nominal path,
+    :class:`~usvdyn.MpcController` ``waypoint_preview = "nominal"``)."""
+    del reference
     return CONTROLLERS
 
 
 def plan(
     seeds: int = 10,
     duration: float = 40.0,
-    controllers: Mapping[str, Controller] | None = None,
+    controllers: Mapping[str, Law] | None = None,
     sea: bool = False,
     allow_large: bool = False,
     reference: Reference | None = None,
@@ -139,9 +155,12 @@ def plan(
     for name, c in ctrls.items():
         if not isinstance(name, str):
             raise bad("controllers", name, "keys must be names (str)")
-        if not isinstance(c, (BacksteppingController, PidController, MpcController)):
+        if not _is_builtin(c) and not callable(c):
             raise bad(
-                f"controllers[{name!r}]", c, "must be a usvdyn.BacksteppingController, PidController or MpcController"
+                f"controllers[{name!r}]",
+                c,
+                "must be a usvdyn.BacksteppingController, PidController or MpcController, or a Python law "
+                "callable as f(t, eta, nu, ref) -> tau",
             )
     with_sea = as_bool("sea", sea)
     as_bool("allow_large", allow_large)
@@ -167,7 +186,7 @@ def plan(
 def scenarios(
     seeds: int = 10,
     duration: float = 40.0,
-    controllers: Mapping[str, Controller] | None = None,
+    controllers: Mapping[str, Law] | None = None,
     sea: bool = False,
     reference: Reference | None = None,
 ) -> list[tuple[dict[str, Any], Scenario]]:
@@ -189,7 +208,7 @@ def scenarios(
                 sc = Scenario.paper(
                     name=f"{cname} | {vessel_name} | {dname}",
                     vessel=vessel,
-                    controller=ctrl,
+                    controller=ctrl if _is_builtin(ctrl) else USER_LAW_SECTION,
                     disturbance=dist,
                     duration=duration,
                     **({"reference": reference} if reference is not None else {}),
@@ -230,7 +249,7 @@ def compare(
     duration: float = 40.0,
     threads: int | None = None,
     progress: bool | None = None,
-    controllers: Mapping[str, Controller] | None = None,
+    controllers: Mapping[str, Law] | None = None,
     sea: bool = False,
     allow_large: bool = False,
     reference: Reference | None = None,
@@ -255,7 +274,8 @@ def compare(
     if progress is not None and not is_bool(progress):
         raise bad("progress", progress, "must be None or a bool")
     pairs = scenarios(seeds, duration, controllers, sea, reference)
-    runs = simulate_many([sc for _, sc in pairs], threads=threads, record="metrics", progress=progress)
+    ctrls = default_controllers(reference) if controllers is None else controllers
+    runs = _run_all(pairs, ctrls, threads, progress)
     groups: dict[tuple[str, str, str], list[Run | RunFailure]] = {}
     for (case, _), r in zip(pairs, runs, strict=True):
         groups.setdefault((case["controller"], case["vessel"], case["disturbance"]), []).append(r)
@@ -279,6 +299,33 @@ def compare(
             row[f"{col}_std"] = float(np.nanstd(xs)) if ok else math.nan
         table.append(row)
     return table
+
+
+def _run_user_law(sc: Scenario, law: UserLaw) -> Run | RunFailure:
+    try:
+        return simulate(sc, controller=law)
+    except UsvError as e:
+        return RunFailure(sc, e)
+
+
+def _run_all(
+    pairs: Sequence[tuple[dict[str, Any], Scenario]],
+    ctrls: Mapping[str, Law],
+    threads: int | None,
+    progress: bool | None,
+) -> list[Run | RunFailure]:
+    """The built-in laws' runs in the core (parallel), a user's law's one by one in this
+    thread, in the order of ``pairs``."""
+    builtin = [i for i, (case, _) in enumerate(pairs) if _is_builtin(ctrls[case["controller"]])]
+    done = simulate_many([pairs[i][1] for i in builtin], threads=threads, record="metrics", progress=progress)
+    out: list[Run | RunFailure | None] = [None] * len(pairs)
+    for i, r in zip(builtin, done, strict=True):
+        out[i] = r
+    for i, (case, sc) in enumerate(pairs):
+        if out[i] is None:
+            law = ctrls[case["controller"]]
+            out[i] = _run_user_law(sc, typing.cast(UserLaw, law))
+    return [r for r in out if r is not None]
 
 
 def _fmt(x: float, spec: str = ".3g") -> str:
@@ -383,7 +430,7 @@ def to_csv(table: Sequence[Mapping[str, Any]]) -> str:
 def overlay_figures(
     duration: float,
     directory: str,
-    controllers: Mapping[str, Controller] | None = None,
+    controllers: Mapping[str, Law] | None = None,
     reference: Reference | None = None,
 ) -> None:
     """z1 and sat(tau) of every controller on the paper vessel with H = 0, overlaid."""
@@ -391,8 +438,18 @@ def overlay_figures(
 
     ctrls = default_controllers(reference) if controllers is None else controllers
     ref = {"reference": reference} if reference is not None else {}
-    scs = [Scenario.paper(name=n, controller=c, duration=duration, **ref) for n, c in ctrls.items()]
-    runs = simulate_many(scs, progress=False)
+    scs = [
+        Scenario.paper(name=n, controller=c if _is_builtin(c) else USER_LAW_SECTION, duration=duration, **ref)
+        for n, c in ctrls.items()
+    ]
+    builtin = [i for i, c in enumerate(ctrls.values()) if _is_builtin(c)]
+    recorded = simulate_many([scs[i] for i in builtin], progress=False)
+    runs: list[Run | RunFailure | None] = [None] * len(scs)
+    for i, res in zip(builtin, recorded, strict=True):
+        runs[i] = res
+    for i, (sc, c) in enumerate(zip(scs, ctrls.values(), strict=True)):
+        if runs[i] is None:
+            runs[i] = _run_user_law(sc, typing.cast(UserLaw, c))
     labels = (("x", "m"), ("y", "m"), (r"\psi", "rad"))
     for name, arr, title in (
         ("z1_overlay.png", "z1", r"Tracking error $z_1$ of each controller (paper vessel, $H = 0$)"),
@@ -428,13 +485,19 @@ def overlay_figures(
 
 
 def write_report(
-    table: Sequence[Mapping[str, Any]], directory: str, seeds: int, duration: float, reference: str = "paper"
+    table: Sequence[Mapping[str, Any]],
+    directory: str,
+    seeds: int,
+    duration: float,
+    reference: str = "paper",
+    controllers: Mapping[str, Law] | None = None,
 ) -> list[str]:
     """Write ``comparison.md``, ``comparison.csv`` and the two overlay figures into ``directory``
-    (``reference``: a key of :data:`REFERENCES`)."""
+    (``reference``: a key of :data:`REFERENCES`; ``controllers``: the laws of the figures, the
+    default set if ``None``; pass those given to :func:`compare`, a user's law included)."""
     with atomic_write(os.path.join(directory, "comparison.csv"), "w") as fh:
         fh.write(to_csv(table))
-    overlay_figures(duration, directory, reference=REFERENCES[reference])
+    overlay_figures(duration, directory, controllers=controllers, reference=REFERENCES[reference])
     with atomic_write(os.path.join(directory, "comparison.md"), "w") as fh:
         fh.write(markdown(table, seeds, duration, reference))
     return ["comparison.md", "comparison.csv", "z1_overlay.png", "tau_overlay.png"]

@@ -653,7 +653,11 @@ class MpcController(Section):
     A needed slack (the hard constraints were infeasible) is reported in :attr:`Run.mpc`
     (``on_infeasible = "report"``) or stops the run (``"stop"``); a failed solve applies the
     previous plan's next input (``on_failure = "fallback"``, counted in :attr:`Run.mpc`) or stops
-    the run (``"stop"``). Needs a reference that is a function of time (not waypoints).
+    the run (``"stop"``). On waypoint guidance (which depends on the vessel's state) MPC previews
+    the guidance flown by an ideal vessel on its own reference from the run's start
+    (``waypoint_preview = "nominal"``: the guidance's position reference exactly, the LOS heading
+    at the reference's position), or refuses it (``"refuse"``). ``reuse = "update"`` keeps one
+    solver and overwrites its data every sample (``"fresh"``: a new solver per QP).
     """
 
     horizon: int = integer(20, "prediction horizon N (samples)", minimum=1)
@@ -674,10 +678,13 @@ class MpcController(Section):
     rate_max: tuple[float, float, float] = vec((math.inf,) * 3, "largest |dtau/dt| (inf: none)", allow_inf=True)
     tol: float = num(1e-9, "solver tolerance")
     max_iter: int = integer(100, "solver iteration limit", minimum=1)
-    #: Iterative refinement of the solver's KKT solves (off: fewer instructions, less accuracy).
-    refine: bool = dataclasses.field(default=True, metadata={"kind": "bool"})
+    #: Iterative refinement of the solver's KKT solves (off, the default: half the instructions;
+    #: on: clarabel's default, the same closed loop to about 1e-9 on the paper run).
+    refine: bool = dataclasses.field(default=False, metadata={"kind": "bool"})
     on_failure: str = choice("fallback", ("fallback", "stop"), "a failed solve")
     on_infeasible: str = choice("report", ("report", "stop"), "infeasible hard constraints")
+    reuse: str = choice("update", ("update", "fresh"), "keep one solver (update its data) or a new one per QP")
+    waypoint_preview: str = choice("nominal", ("nominal", "refuse"), "what to preview on waypoint guidance")
     section: ClassVar[str] = "controller"
     kind: ClassVar[str] = "mpc"
 

@@ -12,8 +12,8 @@ use std::sync::Arc;
 
 use crate::guidance::PathPreview;
 use crate::reference::{AnyReference, RefSample, Reference};
-use crate::sim::{InitialState, SimConfig};
 use crate::saturation::Saturation;
+use crate::sim::{InitialState, SimConfig};
 use crate::vessel::{CoriolisForm, Vessel, VesselParams};
 
 /// `(z2^T)^+` choice, flat form.

@@ -472,7 +472,9 @@ fn waypoint_preview_has_the_guidance_position_reference() {
     spec.record_every = 50;
     let run = spec.run(true, None).unwrap();
     let rec = run.recording.unwrap();
-    let ReferenceSpec::Waypoints(w) = &spec.reference else { unreachable!() };
+    let ReferenceSpec::Waypoints(w) = &spec.reference else {
+        unreachable!()
+    };
     let guidance = w.build().unwrap();
     let (eta0, nu0) = (Vector3::from(spec.initial.eta), Vector3::from(spec.initial.nu));
     let preview = PathPreview::new(&guidance, 0.0, &eta0, &nu0, spec.dt, 50, spec.duration).unwrap();
@@ -480,7 +482,9 @@ fn waypoint_preview_has_the_guidance_position_reference() {
     let mut worst: f64 = 0.0;
     for (i, &t) in rec.t.iter().enumerate() {
         let p = preview.sample(t).pos;
-        worst = worst.max((p[0] - rec.eta_d[3 * i]).abs()).max((p[1] - rec.eta_d[3 * i + 1]).abs());
+        worst = worst
+            .max((p[0] - rec.eta_d[3 * i]).abs())
+            .max((p[1] - rec.eta_d[3 * i + 1]).abs());
     }
     assert!(worst <= 1e-9, "position reference differs by {worst:e} m");
     // Its initial state is the guidance's.

@@ -160,9 +160,10 @@ pub struct MpcOptions {
     pub tol: f64,
     /// Solver iteration limit; >= 1.
     pub max_iter: u32,
-    /// Iterative refinement of clarabel's KKT solves (its default). Off: about 40 % fewer
-    /// instructions per solve (the refinement's solves and products, callgrind), less accurate
-    /// solutions (BENCHMARKS.md, "MPC beside the BLF law").
+    /// Iterative refinement of clarabel's KKT solves (clarabel's default; off here by default).
+    /// Off: half the instructions per control step (15.6 M against 31.2 M, callgrind), the same
+    /// closed loop to about 1e-9 on the paper run, and the KKT and LQ checks still pass at
+    /// 1e-8 (BENCHMARKS.md, "MPC beside the BLF law").
     pub refine: bool,
     /// What a failed solve does.
     pub on_failure: OnFailure,
@@ -743,7 +744,10 @@ impl<R: Reference> MpcController<R> {
         let (terms, dare_converged) = self.terms(&lin, u_prev);
         let qp = qp::build(&lin, &terms);
         let o = &self.options;
-        let solution = self.workspace.borrow_mut().solve(&qp, o.tol, o.max_iter, o.refine, o.reuse);
+        let solution = self
+            .workspace
+            .borrow_mut()
+            .solve(&qp, o.tol, o.max_iter, o.refine, o.reuse);
         let mut plan = MpcPlan {
             lin,
             terms,
