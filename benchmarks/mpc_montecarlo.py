@@ -112,6 +112,9 @@ def summarize(name: str, runs: list[Any]) -> dict[str, Any]:
     if not all(math.isnan(x) for x in e_rms):
         row["rms_cross_track_mean"] = float(np.mean(e_rms))
         row["max_cross_track"] = float(max(r.metrics().max_abs_cross_track for r in done))
+        row["rms_cross_track_second_half_mean"] = float(
+            np.mean([np.sqrt(np.mean(r.cross_track[h] ** 2)) for r, h in zip(done, half, strict=True)])
+        )
     return row
 
 
@@ -182,9 +185,17 @@ def main(argv: list[str] | None = None) -> int:
             f"| {r['effort_mean']:.0f} | {r['at_limit_fraction_mean']:.3f} | {comp} |"
         )
     if guided:
-        lines += ["", "| law | cross-track RMS (m, mean over runs) | largest cross-track error (m) |", "|---|---|---|"]
         lines += [
-            f"| {r['law']} | {r.get('rms_cross_track_mean', math.nan):.4f} | {r.get('max_cross_track', math.nan):.3f} |"
+            "",
+            "Cross-track error of the vessel on the active leg (every recorded sample; the run starts 1 m off the "
+            "first leg, at the paper's initial state, which dominates the whole-run figures):",
+            "",
+            "| law | cross-track RMS, whole run (m) | cross-track RMS, 2nd half (m) | largest (m) |",
+            "|---|---|---|---|",
+        ]
+        lines += [
+            f"| {r['law']} | {r.get('rms_cross_track_mean', math.nan):.4f} "
+            f"| {r.get('rms_cross_track_second_half_mean', math.nan):.4f} | {r.get('max_cross_track', math.nan):.3f} |"
             for r in rows
         ]
     text = "\n".join(lines) + "\n"

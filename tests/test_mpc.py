@@ -95,10 +95,11 @@ def test_waypoint_guidance_is_previewed_along_its_nominal_path() -> None:
     sc = usvdyn.Scenario.paper(controller=usvdyn.MpcController(), reference=usvdyn.WaypointsReference(), duration=3.0)
     run = usvdyn.simulate(sc)
     assert run.mpc is not None and run.mpc.failures == 0
-    # The position reference is the guidance's (the MPC plans along the same one): the vessel
-    # closes on it from the paper's start, 1 m off the first leg.
-    e = np.abs(run.z1[:, :2]).max(axis=1)
-    assert e[-1] < 0.5 * e[0]
+    # The paper's start is 1 m off the first leg: the vessel closes on the path, and tracks the
+    # guidance's position reference (which starts at the vessel) closely.
+    e = np.abs(run.cross_track)
+    assert abs(e[0] - 1.0) < 0.02 and e[-1] < 0.8 * e[0]
+    assert np.abs(run.z1[:, :2]).max() < 0.05
 
 
 def test_vessel_model_is_the_engines() -> None:

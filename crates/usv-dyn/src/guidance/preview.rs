@@ -104,7 +104,7 @@ impl PathPreview {
             let t_next = t0 + i as f64 * dt;
             let (eta, _) = vessel_on_reference(&x);
             g.observe(t_next, &eta, &mut x);
-            if i % stride == 0 {
+            if i.is_multiple_of(stride) {
                 points.push(sample_of(&g, t_next, &x));
                 if t_next >= t_end {
                     break;
