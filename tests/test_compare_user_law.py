@@ -37,7 +37,7 @@ class Pd:
 
 def _law() -> Any:
     ns: dict[str, Any] = {}
-    exec(LAW_FILE, ns)  # noqa: S102 - the same source as the CLI test's file
+    exec(LAW_FILE, ns)  # the same source as the CLI test's file
     return ns["Pd"]()
 
 
