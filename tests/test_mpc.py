@@ -83,10 +83,23 @@ def test_bad_options_name_their_field(change: dict[str, object], field: str) -> 
     assert e.value.field == field
 
 
-def test_waypoint_guidance_is_refused_by_name() -> None:
+def test_waypoint_guidance_is_refused_by_name_when_asked() -> None:
     with pytest.raises(usvdyn.InvalidParameterError) as e:
-        usvdyn.Scenario.paper(controller=usvdyn.MpcController(), reference=usvdyn.WaypointsReference())
+        usvdyn.Scenario.paper(
+            controller=usvdyn.MpcController(waypoint_preview="refuse"), reference=usvdyn.WaypointsReference()
+        )
     assert e.value.field == "controller.kind"
+
+
+def test_waypoint_guidance_is_previewed_along_its_nominal_path() -> None:
+    sc = usvdyn.Scenario.paper(controller=usvdyn.MpcController(), reference=usvdyn.WaypointsReference(), duration=3.0)
+    run = usvdyn.simulate(sc)
+    assert run.mpc is not None and run.mpc.failures == 0
+    # The paper's start is 1 m off the first leg: the vessel closes on the path, and tracks the
+    # guidance's position reference (which starts at the vessel) closely.
+    e = np.abs(run.cross_track)
+    assert abs(e[0] - 1.0) < 0.02 and e[-1] < 0.8 * e[0]
+    assert np.abs(run.z1[:, :2]).max() < 0.05
 
 
 def test_vessel_model_is_the_engines() -> None:
