@@ -796,6 +796,10 @@ impl<R: Reference> MpcController<R> {
     }
 
     /// One sample of the law, with its memory: solve, update the held force and the report.
+    // Out of line: a solve every `Ts` is the cold path of the loop, and inlined it made each
+    // driver copy of the MPC law (reference x actuation x CPU path) one more copy of the whole QP
+    // set-up for LLVM to optimise (issue 25).
+    #[inline(never)]
     fn sample(&self, t: f64, eta: &Vector3<f64>, nu: &Vector3<f64>) -> Result<()> {
         let start = Instant::now();
         let mut m = self.memory.borrow_mut();
