@@ -107,6 +107,7 @@ def _parser() -> argparse.ArgumentParser:
         "--law",
         action="append",
         default=[],
+        type=_path,
         metavar="MODULE:NAME",
         help="add your own Python law as a row: NAME in MODULE (importable, or a .py file path) is a callable "
         "f(t, eta, nu, ref) -> tau, or a class whose no-argument instance is (repeatable)",
