@@ -67,7 +67,7 @@ fn vec1<'py>(py: Python<'py>, v: &[f64]) -> Bound<'py, PyArray1<f64>> {
 
 /// `M`, `M^-1`, `C(nu)`, `D(nu)`, `n(nu) = C(nu) nu + D(nu) nu` and `dn/dnu` of a vessel.
 #[pyfunction]
-pub(crate) fn vessel_matrices<'py>(
+pub fn vessel_matrices<'py>(
     py: Python<'py>,
     params: &Bound<'py, PyAny>,
     coriolis: &str,
@@ -91,7 +91,7 @@ pub(crate) fn vessel_matrices<'py>(
 /// `substeps` RK4 steps (`tau` held) and its Jacobians.
 #[pyfunction]
 #[pyo3(signature = (params, coriolis, x, tau, ts = None, substeps = 1))]
-pub(crate) fn vessel_rates<'py>(
+pub fn vessel_rates<'py>(
     py: Python<'py>,
     params: &Bound<'py, PyAny>,
     coriolis: &str,
