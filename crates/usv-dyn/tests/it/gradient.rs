@@ -129,7 +129,8 @@ fn values_are_the_plain_run_bit_for_bit() {
     }
 }
 
-/// Every derivative of the smooth run (final state, estimates and all 19 metrics, 16 parameters)
+/// Every derivative of the smooth run (final state, estimates and all 19 metrics; the 8 parameters
+/// of [`WRT_MIX`] here, all 16 in the exhaustive variants below)
 /// against central differences: to 1e-6 relative with the damped pseudo-inverse, to 1e-5 with
 /// the exact one (the paper's), whose outputs carry ~1e-11 relative rounding noise (the law has
 /// `|tau| ~ 1/|z2|` near `z2 = 0`): the quotients of `d rms_z2[1] / d b2[0]` (2.3e-7, beside
@@ -149,18 +150,41 @@ fn values_are_the_plain_run_bit_for_bit() {
 /// cancel exactly in `tau - n(nu)`) must show a quotient below `1e-10 |f| / |p|`, the noise floor.
 #[test]
 fn derivatives_match_central_differences() {
-    check_central_differences(false);
+    check_central_differences(false, &WRT_MIX, 150);
 }
 
-/// [`derivatives_match_central_differences`] with the paper's exact pseudo-inverse (as long
-/// again: run by `.ci/run`).
+/// [`derivatives_match_central_differences`] over all 16 parameters (run by `.ci/run`).
+#[test]
+#[ignore = "exhaustive: run by .ci/run"]
+fn derivatives_match_central_differences_every_parameter_exhaustive() {
+    check_central_differences(false, &WRT, 300);
+}
+
+/// [`derivatives_match_central_differences`] over all 16 parameters with the paper's exact
+/// pseudo-inverse (run by `.ci/run`).
 #[test]
 #[ignore = "exhaustive: run by .ci/run"]
 fn derivatives_match_central_differences_exact_pinv_exhaustive() {
-    check_central_differences(true);
+    check_central_differences(true, &WRT, 300);
 }
 
-fn check_central_differences(exact: bool) {
+/// The parameters of the quick check: one of each kind of [`WRT`] (gains, bounds, adaptation,
+/// the law's tolerances, the initial estimate, vessel coefficients with `n_rr` an exact zero,
+/// initial states), half the 16 central differences' cost (`cargo test`'s longest test).
+const WRT_MIX: [&str; 8] = [
+    "controller.k1[2]",
+    "controller.k2[1]",
+    "controller.b2[0]",
+    "controller.beta0",
+    "controller.eps",
+    "vessel.m",
+    "vessel.n_rr",
+    "initial.nu[2]",
+];
+
+/// Every derivative along `wrt` (names of [`WRT`]) against Richardson-extrapolated central
+/// differences; at least `min_nonzero` of the `27 wrt.len()` outputs' derivatives are nonzero.
+fn check_central_differences(exact: bool, wrt: &[&str], min_nonzero: usize) {
     {
         let mut spec = smooth();
         if exact {
@@ -168,12 +192,12 @@ fn check_central_differences(exact: bool) {
                 b.pseudo_inverse = usv_dyn::spec::PseudoInverseKind::Exact;
             }
         }
-        let sens = sensitivity(&spec, &WRT).unwrap();
+        let sens = sensitivity(&spec, wrt).unwrap();
         assert!(!sens.kinks.any(), "the test run must be smooth: {:?}", sens.kinks);
         let f0 = outputs(&sensitivity(&spec, &[]).unwrap());
         let ladder = [3e-2, 1e-2, 3e-3, 1e-3, 3e-4];
         let (mut nonzero, mut worst) = (0, 0.0f64);
-        for (j, name) in WRT.iter().enumerate() {
+        for (j, name) in wrt.iter().enumerate() {
             let p = Param::parse("wrt", name).unwrap();
             let v0 = *p.slot(&mut spec.clone()).unwrap();
             let scale = v0.abs().max(1e-2);
@@ -217,11 +241,12 @@ fn check_central_differences(exact: bool) {
             }
         }
         eprintln!("exact {exact}: {nonzero} nonzero derivatives, largest relative difference {worst:e}");
-        // 432 in all; x_u and n_rr are 54 exact zeros, the rest mostly nonzero.
+        // 432 in all over WRT (x_u and n_rr are 54 exact zeros, the rest mostly nonzero): 333
+        // nonzero; 216 over WRT_MIX (n_rr 27 zeros): 164.
         assert!(
-            nonzero >= 300,
+            nonzero >= min_nonzero,
             "only {nonzero} nonzero derivatives of {}",
-            WRT.len() * 27
+            wrt.len() * 27
         );
     }
 }
