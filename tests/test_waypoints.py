@@ -238,7 +238,8 @@ def test_cli_run_writes_the_cross_track_figure_and_removes_a_stale_one(tmp_path:
 
 def test_cli_compare_reference_waypoints(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
     out = tmp_path / "cmp"
-    assert cli.main(["compare", "--out", str(out), "--seeds", "0", "--reference", "waypoints"]) == 0
+    # 40 s of the 120-s survey: the same table and report at a third of the cost (~4 s, not ~10).
+    assert cli.main(["compare", "--out", str(out), "--seeds", "0", "--reference", "waypoints", "--duration", "40"]) == 0
     md = (out / "comparison.md").read_text(encoding="utf-8")
     assert "WaypointsReference()" in md and "e RMS (m)" in md
     assert "cross-track RMS" in capsys.readouterr().out
