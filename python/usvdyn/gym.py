@@ -596,10 +596,11 @@ class TrackingVectorEnv(VectorEnv[Any, Any, Any]):
             else as_array("actions", actions, keep_float32=True, floats_only=True)
         )
         if self.autoreset_mode == AutoresetMode.NEXT_STEP:
-            return obs, reward, terminated, truncated, {"t": t, self._errors: z1, "reason": REASONS[reason]}
+            # `take`: the same array as `REASONS[reason]` in under half the time (uint8 indices).
+            return obs, reward, terminated, truncated, {"t": t, self._errors: z1, "reason": REASONS.take(reason)}
         done = terminated | truncated
-        final = {"t": final_t, self._errors: final_z1, "reason": REASONS[reason]}
-        info: dict[str, Any] = {"t": t, self._errors: z1, "reason": REASONS[reason * ~done]}
+        final = {"t": final_t, self._errors: final_z1, "reason": REASONS.take(reason)}
+        info: dict[str, Any] = {"t": t, self._errors: z1, "reason": REASONS.take(reason * ~done)}
         info.update(final_obs=final_obs, _final_obs=done, final_info=final, _final_info=done)
         return obs, reward, terminated, truncated, info
 

@@ -282,6 +282,20 @@ pub(crate) struct Stepped<X> {
     pub h: Vector3<f64>,
 }
 
+/// The grid point of the next step of `dt` from `clock = (t, t_grid, n_grid, dt_grid)`
+/// ([`Plant::clock`]): `(t_grid, n_grid + 1, t_grid + (n_grid + 1) dt)` while `dt` is the grid's
+/// step (bit for bit), `(t, 1, t + dt)` for a new one, so that the time does not drift by summed
+/// rounding; `None` when the new time would pass [`MAX_T`] or equal `t` (lost to rounding).
+pub(crate) fn next_grid((t, t_grid, n_grid, dt_grid): (f64, f64, u64, f64), dt: f64) -> Option<(f64, u64, f64)> {
+    let (t_grid, n_grid) = if dt.to_bits() == dt_grid.to_bits() {
+        (t_grid, n_grid + 1)
+    } else {
+        (t, 1)
+    };
+    let t_next = t_grid + n_grid as f64 * dt;
+    (!(t_next.abs() > MAX_T || t_next == t)).then_some((t_grid, n_grid, t_next))
+}
+
 /// A vessel you step yourself: state `[eta, nu]`, time, the force applied over the last step and
 /// the disturbance at its start.
 #[derive(Debug, Clone)]
@@ -386,23 +400,21 @@ impl<D: Disturbance> Plant<D> {
 
     /// The time grid after a step of `dt`: `(t_grid, n_grid, t_next)` (see [`Plant::step`]).
     pub(crate) fn next_time(&self, dt: f64) -> Result<(f64, u64, f64)> {
-        let (t_grid, n_grid) = if dt.to_bits() == self.dt_grid.to_bits() {
-            (self.t_grid, self.n_grid + 1)
-        } else {
-            (self.t, 1)
-        };
-        let t_next = t_grid + n_grid as f64 * dt;
-        if t_next.abs() > MAX_T || t_next == self.t {
-            return Err(UsvError::invalid(
+        next_grid(self.clock(), dt).ok_or_else(|| {
+            UsvError::invalid(
                 "dt",
                 dt,
                 format!(
                     "the step from t = {} would pass |t| = {MAX_T:e} s or be lost to rounding",
                     self.t
                 ),
-            ));
-        }
-        Ok((t_grid, n_grid, t_next))
+            )
+        })
+    }
+
+    /// `(t, t_grid, n_grid, dt_grid)`: the time and the grid it lies on ([`next_grid`]).
+    pub(crate) fn clock(&self) -> (f64, f64, u64, f64) {
+        (self.t, self.t_grid, self.n_grid, self.dt_grid)
     }
 
     /// Take a computed step: the new state `x` at the grid point `grid` ([`Plant::next_time`]).
@@ -414,12 +426,26 @@ impl<D: Disturbance> Plant<D> {
         tau_sat: Vector3<f64>,
         h: Vector3<f64>,
     ) {
+        self.commit_steps(x, grid, dt, tau_sat, h, 1);
+    }
+
+    /// [`Plant::commit`] of the last of `steps` steps of `dt` taken together (the lanes of
+    /// [`crate::plant_lanes`]): `grid` and `h` are the last step's.
+    pub(crate) fn commit_steps(
+        &mut self,
+        x: Vector6<f64>,
+        grid: (f64, u64, f64),
+        dt: f64,
+        tau_sat: Vector3<f64>,
+        h: Vector3<f64>,
+        steps: u64,
+    ) {
         self.x = x;
         self.t = grid.2;
         (self.t_grid, self.n_grid, self.dt_grid) = (grid.0, grid.1, dt);
         self.tau_sat = tau_sat;
         self.h = h;
-        self.steps += 1;
+        self.steps += steps;
     }
 
     /// The model, for the lane step of a batch ([`crate::plant_lanes`]).

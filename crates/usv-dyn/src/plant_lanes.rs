@@ -1,10 +1,12 @@
-//! One RK4 step of `N` plants side by side, one per SIMD lane: what [`crate::plant_batch`] uses
-//! for groups of `N` vessels on AVX2 (4) and AVX-512 (8) CPUs. Each lane computes exactly what
-//! [`Plant::step`] computes (the same generic eqs. (4)-(5), [`rates_still_water`], the same
-//! saturation, `J(psi)` and RK4 order), so a vessel's step is the same bits in a lane as alone.
-//! A group that this step does not cover (a current, mixed Coriolis forms, a refused time step or
-//! a state that stops being finite) is left untouched and the caller steps its plants one by one,
-//! which gives each its own result or error.
+//! RK4 steps of `N` plants side by side, one per SIMD lane: what [`crate::plant_batch`] uses for
+//! groups of `N` vessels on AVX2 (4) and AVX-512 (8) CPUs, and what [`crate::task_batch`] uses
+//! for the substeps of a decision period (the group stays in lanes from one substep to the next
+//! and is written back once). Each lane computes exactly what [`Plant::step`] computes (the
+//! same generic eqs. (4)-(5), [`rates_still_water`], the same saturation, `J(psi)`, RK4 order and
+//! time grid), so a vessel's steps are the same bits in a lane as alone. A group that the lanes
+//! do not cover (a current, mixed Coriolis forms) is left untouched, and a run of substeps stops
+//! before a refused time step or a state that would stop being finite: the caller steps the
+//! rest of each plant one by one, which gives each its own result or error.
 //!
 //! The step is inlined into the instruction-set entry points (`#[inline(always)]`) in optimised
 //! builds only: forced inlining at the test profile's `opt-level = 1` made one entry point take
@@ -13,7 +15,7 @@
 use nalgebra::{Vector3, Vector6};
 
 use crate::disturbance::Disturbance;
-use crate::plant::{rates_still_water, Plant};
+use crate::plant::{next_grid, rates_still_water, Plant};
 use crate::real::{Isa, Lane, Lanes, Real, SameBits, V3};
 use crate::saturation::saturate;
 use crate::vessel::{CoriolisForm, Rot, VesselCoeffs};
@@ -41,18 +43,36 @@ impl<T: Real> X<T> {
     }
 }
 
-/// Step `plants[i]` by `dt` under `taus[i]` (`plants.len() == taus.len() == N`; `taus` finite and
-/// `dt > 0`, as [`crate::plant_batch::PlantBatch`] checks first). Returns `false`, with every
-/// plant unchanged, when the group needs the one-by-one path.
+/// Which vessels end a run of substeps early ([`step_group`]): a run stops right after a
+/// substep in which a `watched[i]` vessel has some `|nu_j| > limit_j` (the task batch's
+/// `nu_limit`, checked after every substep).
+#[derive(Debug, Clone, Copy)]
+pub(crate) struct Watch<'a> {
+    /// One flag per plant.
+    pub(crate) watched: &'a [bool],
+    /// `nu_limit`.
+    pub(crate) limit: Vector3<f64>,
+}
+
+/// Step `plants[i]` up to `substeps` times by `dt` under `taus[i]`, held over them
+/// (`plants.len() == taus.len() == N`; `taus` finite and `dt > 0`, as the callers check first),
+/// the group kept in lanes from one substep to the next and committed once. Returns how many
+/// substeps every plant of the group took: fewer than `substeps` when the next one needs the
+/// one-by-one path (a step off the time grid's range, or a state that would stop being finite:
+/// the plants stay after the last good substep), or, with `watch`, right after a substep that
+/// left a watched vessel past its limit; 0, every plant unchanged, for a group the lanes do not
+/// cover (a current, mixed Coriolis forms).
 #[cfg_attr(not(debug_assertions), inline(always))]
 pub(crate) fn step_group<const N: usize, I: Isa, D: Disturbance>(
     plants: &mut [Plant<D>],
     taus: &[Vector3<f64>],
     dt: f64,
-) -> bool {
+    substeps: u64,
+    watch: Option<Watch<'_>>,
+) -> u64 {
     debug_assert!(plants.len() == N && taus.len() == N);
     let form = plants[0].model().vessel.coriolis_form();
-    let mut grid = [(0.0, 0u64, 0.0); N];
+    let mut clock = [(0.0, 0.0, 0u64, 0.0); N];
     let mut x = X::<Lanes<N, I>>::splat_from(&X {
         eta: V3::zeros(),
         nu: V3::zeros(),
@@ -66,16 +86,13 @@ pub(crate) fn step_group<const N: usize, I: Isa, D: Disturbance>(
     let mut k = VesselCoeffs::<Lanes<N, I>>::splat_from(&first);
     let mut tau = V3::<Lanes<N, I>>::zeros();
     let mut tau_max = V3::<Lanes<N, I>>::zeros();
-    let (mut t, mut t_next) = ([0.0; N], [0.0; N]);
     for i in 0..N {
         let p = &plants[i];
         let m = p.model();
         if m.disturbance.has_current() || m.vessel.coriolis_form() != form {
-            return false;
+            return 0;
         }
-        let Ok(g) = p.next_time(dt) else { return false };
-        grid[i] = g;
-        (t[i], t_next[i]) = (p.t(), g.2);
+        clock[i] = p.clock();
         let s = p.state();
         x.set(
             i,
@@ -90,30 +107,59 @@ pub(crate) fn step_group<const N: usize, I: Isa, D: Disturbance>(
         tau.set(i, &V3::of(&taus[i]));
         tau_max.set(i, &V3::of(m.saturation.limits()));
     }
-    let tau_sat = saturate(tau, tau_max); // (1), held over the step
-    let (t, t_next) = (Lanes::<N, I>::new(t), Lanes::<N, I>::new(t_next));
+    let tau_sat = saturate(tau, tau_max); // (1), held over the substeps
     let h = Lanes::<N, I>::splat(dt);
+    let still = plants.iter().all(|p| p.model().disturbance.is_zero());
 
-    // (No closures: they would not inherit the instruction set of the entry point.)
-    let (xn, h1) = step_held(&mut Forces(plants), &k, form, &x, &t, &t_next, h, tau_sat);
-    let mut probe = xn.eta[0].nan_unless_finite();
-    for v in [xn.eta[1], xn.eta[2], xn.nu[0], xn.nu[1], xn.nu[2]] {
-        probe = probe + v.nan_unless_finite();
+    let mut grid = [(0.0, 0u64, 0.0); N];
+    let mut h1 = V3::<Lanes<N, I>>::zeros();
+    let mut taken = 0;
+    'substeps: while taken < substeps {
+        let (mut t, mut t_next, mut next) = ([0.0; N], [0.0; N], grid);
+        for i in 0..N {
+            let Some(g) = next_grid(clock[i], dt) else {
+                break 'substeps;
+            };
+            (t[i], t_next[i], next[i]) = (clock[i].0, g.2, g);
+        }
+        // (No closures: they would not inherit the instruction set of the entry point.)
+        let (t, t_next) = (Lanes::<N, I>::new(t), Lanes::<N, I>::new(t_next));
+        let (xn, h_start) = step_held(&mut Forces { plants, still }, &k, form, &x, &t, &t_next, h, tau_sat);
+        let mut probe = xn.eta[0].nan_unless_finite();
+        for v in [xn.eta[1], xn.eta[2], xn.nu[0], xn.nu[1], xn.nu[2]] {
+            probe = probe + v.nan_unless_finite();
+        }
+        if <Lanes<N, I> as Real>::any(probe.is_nan()) {
+            break; // not taken: the one-by-one path names the culprit
+        }
+        (x, h1, grid, taken) = (xn, h_start, next, taken + 1);
+        for i in 0..N {
+            clock[i] = (grid[i].2, grid[i].0, grid[i].1, dt);
+        }
+        if let Some(w) = watch {
+            let past = (0..N).any(|i| {
+                let nu = x.nu.get(i);
+                w.watched[i] && (0..3).any(|j| nu[j].abs() > w.limit[j])
+            });
+            if past {
+                break;
+            }
+        }
     }
-    if <Lanes<N, I> as Real>::any(probe.is_nan()) {
-        return false; // the plants are unchanged: the one-by-one path names the culprit
+    if taken > 0 {
+        for (i, p) in plants.iter_mut().enumerate() {
+            let (e, n) = (x.eta.get(i), x.nu.get(i));
+            p.commit_steps(
+                Vector6::new(e[0], e[1], e[2], n[0], n[1], n[2]),
+                grid[i],
+                dt,
+                tau_sat.get(i).to_vector(),
+                h1.get(i).to_vector(),
+                taken,
+            );
+        }
     }
-    for (i, p) in plants.iter_mut().enumerate() {
-        let (e, n) = (xn.eta.get(i), xn.nu.get(i));
-        p.commit(
-            Vector6::new(e[0], e[1], e[2], n[0], n[1], n[2]),
-            grid[i],
-            dt,
-            tau_sat.get(i).to_vector(),
-            h1.get(i).to_vector(),
-        );
-    }
-    true
+    taken
 }
 
 /// Eqs. (4)-(5) at a stage ([`rates_still_water`]).
@@ -177,15 +223,22 @@ fn stage<T: Real, F: HeldForce<T>>(
     rates(k, form, x, &rot, tau_sat, hf)
 }
 
-/// The plants of a lane group, as the force of their step.
-struct Forces<'a, D>(&'a mut [Plant<D>]);
+/// The plants of a lane group, as the force of their step; `still`: every disturbance is zero
+/// (asked once per group, not at every stage).
+struct Forces<'a, D> {
+    plants: &'a mut [Plant<D>],
+    still: bool,
+}
 
 impl<const N: usize, I: Isa, D: Disturbance> HeldForce<Lanes<N, I>> for Forces<'_, D> {
     /// `H(t_i, x_i)` of every lane's plant (`PlantModel::force`); zero disturbances are not asked.
     #[cfg_attr(not(debug_assertions), inline(always))]
     fn force(&mut self, t: &Lanes<N, I>, x: &X<Lanes<N, I>>) -> V3<Lanes<N, I>> {
         let mut h = V3::<Lanes<N, I>>::zeros();
-        for (i, p) in self.0.iter_mut().enumerate() {
+        if self.still {
+            return h;
+        }
+        for (i, p) in self.plants.iter_mut().enumerate() {
             let d = &mut p.model_mut().disturbance;
             if d.is_zero() {
                 continue;
@@ -218,13 +271,43 @@ pub(crate) fn step_all<D: Disturbance>(
     let mut i = 0;
     while i < plants.len() {
         let end = (i + width).min(plants.len());
-        let done = width > 1 && end - i == width && run_group(&mut plants[i..end], &taus[i..end], dt);
+        let done = width > 1 && end - i == width && run_group(&mut plants[i..end], &taus[i..end], dt, 1, None) == 1;
         if !done {
             scalar(i, &mut plants[i..end], &taus[i..end]);
         }
         i = end;
     }
     first
+}
+
+/// Up to `substeps` steps of `dt` of `plants` (any number) under `taus` held over them: groups
+/// of the CPU's lane width in lanes, each kept there over its substeps ([`step_group`], with
+/// `watch` over the whole slice); `taken[i]` is the number plant `i` took (0 outside a full
+/// group, or on a CPU without lanes). The caller takes each plant's remaining substeps itself.
+pub(crate) fn step_together<D: Disturbance>(
+    plants: &mut [Plant<D>],
+    taus: &[Vector3<f64>],
+    dt: f64,
+    substeps: u64,
+    watch: Watch<'_>,
+    taken: &mut [u64],
+) {
+    let width = group_width();
+    let mut i = 0;
+    while i < plants.len() {
+        let end = (i + width).min(plants.len());
+        let n = if width > 1 && end - i == width {
+            let w = Watch {
+                watched: &watch.watched[i..end],
+                limit: watch.limit,
+            };
+            run_group(&mut plants[i..end], &taus[i..end], dt, substeps, Some(w))
+        } else {
+            0
+        };
+        taken[i..end].fill(n);
+        i = end;
+    }
 }
 
 /// The lane width of this CPU's group step: 8 (AVX-512), 4 (AVX2), 1 (none: one by one).
@@ -237,36 +320,54 @@ fn group_width() -> usize {
 }
 
 /// [`step_group`] on the CPU's widest path (`plants.len()` is its width).
-fn run_group<D: Disturbance>(plants: &mut [Plant<D>], taus: &[Vector3<f64>], dt: f64) -> bool {
+fn run_group<D: Disturbance>(
+    plants: &mut [Plant<D>],
+    taus: &[Vector3<f64>],
+    dt: f64,
+    substeps: u64,
+    watch: Option<Watch<'_>>,
+) -> u64 {
     #[cfg(target_arch = "x86_64")]
     {
         // SAFETY: `group_width` gave this length only for a CPU with the instruction set.
         match plants.len() {
-            8 => return unsafe { x86::group_avx512(plants, taus, dt) },
-            4 => return unsafe { x86::group_avx2(plants, taus, dt) },
+            8 => return unsafe { x86::group_avx512(plants, taus, dt, substeps, watch) },
+            4 => return unsafe { x86::group_avx2(plants, taus, dt, substeps, watch) },
             _ => {}
         }
     }
-    let _ = (plants, taus, dt);
-    false
+    let _ = (plants, taus, dt, substeps, watch);
+    0
 }
 
 #[cfg(target_arch = "x86_64")]
 mod x86 {
     use nalgebra::Vector3;
 
-    use super::step_group;
+    use super::{step_group, Watch};
     use crate::disturbance::Disturbance;
     use crate::plant::Plant;
     use crate::real::x86::{Avx2, Avx512};
 
     #[target_feature(enable = "avx2")]
-    pub(super) unsafe fn group_avx2<D: Disturbance>(plants: &mut [Plant<D>], taus: &[Vector3<f64>], dt: f64) -> bool {
-        step_group::<4, Avx2, D>(plants, taus, dt)
+    pub(super) unsafe fn group_avx2<D: Disturbance>(
+        plants: &mut [Plant<D>],
+        taus: &[Vector3<f64>],
+        dt: f64,
+        substeps: u64,
+        watch: Option<Watch<'_>>,
+    ) -> u64 {
+        step_group::<4, Avx2, D>(plants, taus, dt, substeps, watch)
     }
 
     #[target_feature(enable = "avx512f,avx512dq,avx512vl")]
-    pub(super) unsafe fn group_avx512<D: Disturbance>(plants: &mut [Plant<D>], taus: &[Vector3<f64>], dt: f64) -> bool {
-        step_group::<8, Avx512, D>(plants, taus, dt)
+    pub(super) unsafe fn group_avx512<D: Disturbance>(
+        plants: &mut [Plant<D>],
+        taus: &[Vector3<f64>],
+        dt: f64,
+        substeps: u64,
+        watch: Option<Watch<'_>>,
+    ) -> u64 {
+        step_group::<8, Avx512, D>(plants, taus, dt, substeps, watch)
     }
 }

@@ -34,7 +34,14 @@ pub const OBS_DIM: usize = 9;
 #[inline]
 pub fn wrap_angle(a: f64) -> f64 {
     let pi = std::f64::consts::PI;
-    pi - (pi - a).rem_euclid(2.0 * pi)
+    let x = pi - a;
+    // `rem_euclid` is `x` itself on [0, 2 pi) (exactly): skip its `fmod` call there.
+    let r = if (0.0..2.0 * pi).contains(&x) {
+        x
+    } else {
+        x.rem_euclid(2.0 * pi)
+    };
+    pi - r
 }
 
 /// `clip(a, -1, 1) (hi if a >= 0 else -lo)`: an action value on the range `[lo, hi]`
@@ -43,7 +50,9 @@ pub fn wrap_angle(a: f64) -> f64 {
 #[inline]
 pub fn scale_action(a: f64, lo: f64, hi: f64) -> f64 {
     let v = a.clamp(-1.0, 1.0);
-    v * if v >= 0.0 { hi } else { -lo }
+    // The side's scale by an index, not a branch: random actions would mispredict it half the
+    // time (the same value either way).
+    v * [-lo, hi][usize::from(v >= 0.0)]
 }
 
 /// The task's constants.
@@ -110,7 +119,18 @@ impl TrackingTask {
     /// Observation and `z1` at the plant state `x = [eta, nu]` against the reference `rf`.
     #[inline]
     pub fn observe(&self, x: &Vector6<f64>, rf: &RefSample) -> ([f64; OBS_DIM], Vector3<f64>) {
-        let (s, c) = x[2].sin_cos();
+        self.observe_turned(x, rf, crate::trig::sin_cos(x[2]))
+    }
+
+    /// [`TrackingTask::observe`] with `(sin psi, cos psi)` of `x` given ([`crate::trig::sin_cos`]'s
+    /// bits: the task batch computes them for all its vessels at once, in lanes).
+    #[inline]
+    pub fn observe_turned(
+        &self,
+        x: &Vector6<f64>,
+        rf: &RefSample,
+        (s, c): (f64, f64),
+    ) -> ([f64; OBS_DIM], Vector3<f64>) {
         let z1 = Vector3::new(x[0] - rf.pos[0], x[1] - rf.pos[1], wrap_angle(x[2] - rf.pos[2]));
         // J^T v for the planar part: [c v0 + s v1, -s v0 + c v1].
         let (ex, ey) = (c * z1[0] + s * z1[1], -s * z1[0] + c * z1[1]);

@@ -48,7 +48,7 @@ use crate::path_task::PathTask;
 use crate::plant::{Plant, MAX_T};
 use crate::plant_actuated::ActuatedPlant;
 use crate::random::{counter_normal, counter_u64, counter_uniform};
-use crate::reference::{AnyReference, Reference as _};
+use crate::reference::{AnyReference, RefSample, Reference as _};
 use crate::spec::{CurrentSpec, DisturbanceSpec, ReferenceSpec, ScenarioSpec};
 use crate::task::{TrackingTask, OBS_DIM};
 use crate::task_plant::TaskPlant;
@@ -251,6 +251,52 @@ pub struct TaskBatch<P: TaskPlant = Plant<AnyDisturbance>> {
     /// Per sub-environment, a state to go back to after the substeps: set for a vessel reset at
     /// this step (it does not move) or one whose substep was refused (its last finite state).
     hold: Vec<Option<(P::Snapshot, EndReason)>>,
+    /// The end of a decision period, lane-wise ([`TaskBatch::step`]).
+    end: EndBuffers,
+}
+
+/// What [`TaskBatch::step`] computes for all its sub-environments before their outcomes:
+/// `(sin psi, cos psi)` and the reference sample of each (for [`Goal::Reference`]), and the
+/// reference samples by time (direct-mapped on the bits of `t`: the episodes of a batch stand
+/// at the few instants of their common time grid). Kept between steps for their memory only.
+#[derive(Debug, Clone)]
+struct EndBuffers {
+    psi: Vec<f64>,
+    sin: Vec<f64>,
+    cos: Vec<f64>,
+    held: Vec<Option<EndReason>>,
+    samples: Vec<RefSample>,
+    by_time: Vec<(u64, RefSample)>,
+}
+
+/// Slots of [`EndBuffers::by_time`] (a power of two).
+const SAMPLE_SLOTS: usize = 256;
+
+impl EndBuffers {
+    fn new(n: usize) -> Self {
+        EndBuffers {
+            psi: vec![0.0; n],
+            sin: vec![0.0; n],
+            cos: vec![0.0; n],
+            held: vec![None; n],
+            samples: vec![RefSample::default(); n],
+            // `u64::MAX` is a NaN's bits, never a time's: every slot starts empty.
+            by_time: vec![(u64::MAX, RefSample::default()); SAMPLE_SLOTS],
+        }
+    }
+
+    /// `r.sample(t)`, from the slot of `t` when it holds `t` (a reference is a pure function of
+    /// time: the same bits).
+    fn sample(&mut self, r: &AnyReference, t: f64) -> RefSample {
+        let key = t.to_bits();
+        // Fibonacci hashing of the bits onto the slots.
+        let slot = (key.wrapping_mul(0x9E37_79B9_7F4A_7C15) >> (64 - SAMPLE_SLOTS.trailing_zeros())) as usize;
+        let (k, rf) = &mut self.by_time[slot];
+        if *k != key {
+            (*k, *rf) = (key, r.sample(t));
+        }
+        *rf
+    }
 }
 
 /// Tracking episodes of a vessel driven by actuator commands: an action has one value per
@@ -353,6 +399,7 @@ impl<P: TaskPlant> TaskBatch<P> {
             episodes: vec![Episode::default(); n],
             taus: vec![P::idle(); n],
             hold: vec![None; n],
+            end: EndBuffers::new(n),
         })
     }
 
@@ -550,27 +597,61 @@ impl<P: TaskPlant> TaskBatch<P> {
             self.begin(i, start);
             self.hold[i] = Some((self.plants[i].snapshot(), EndReason::None));
         }
-        let (h, limit) = (self.h, self.opts.nu_limit);
-        // A chunk of vessels takes all its substeps while it is in cache, then the next.
+        let (h, limit, substeps) = (self.h, self.opts.nu_limit, self.substeps);
+        let past = |p: &P| (0..3).any(|j| p.plant().state()[3 + j].abs() > limit[j]);
+        // A chunk of vessels takes all its substeps while it is in cache, then the next: first
+        // together where the plant type can (in lanes, each group over all its substeps), then
+        // each vessel's remaining substeps one by one.
         let chunks = self
             .plants
             .chunks_mut(CHUNK)
             .zip(self.taus.chunks(CHUNK))
             .zip(self.hold.chunks_mut(CHUNK));
         for ((plants, taus), hold) in chunks {
-            for _ in 0..self.substeps {
-                // A refused substep keeps the vessel's last finite state for the end of the period.
-                P::step_each(plants, taus, h, |i, p| {
-                    if hold[i].is_none() {
-                        hold[i] = Some((p.snapshot(), EndReason::NonFinite));
-                    }
-                });
-                // A vessel past `nu_limit` is kept where it first was, before it runs away further.
-                for (p, held) in plants.iter().zip(hold.iter_mut()) {
-                    if held.is_none() && (0..3).any(|j| p.plant().state()[3 + j].abs() > limit[j]) {
-                        *held = Some((p.snapshot(), EndReason::Diverged));
+            let m = plants.len();
+            let (mut watched, mut taken) = ([false; CHUNK], [0u64; CHUNK]);
+            for (w, held) in watched.iter_mut().zip(hold.iter()) {
+                *w = held.is_none();
+            }
+            P::step_together(plants, taus, h, substeps, &watched[..m], limit, &mut taken[..m]);
+            for i in 0..m {
+                // Taken together: no watched vessel passed `nu_limit` before its last substep.
+                if taken[i] > 0 && hold[i].is_none() && past(&plants[i]) {
+                    hold[i] = Some((plants[i].snapshot(), EndReason::Diverged));
+                }
+                for _ in taken[i]..substeps {
+                    // A refused substep keeps the vessel's last finite state for the end of the
+                    // period.
+                    P::step_each(&mut plants[i..=i], &taus[i..=i], h, |_, p| {
+                        if hold[i].is_none() {
+                            hold[i] = Some((p.snapshot(), EndReason::NonFinite));
+                        }
+                    });
+                    // A vessel past `nu_limit` is kept where it first was, before it runs away
+                    // further.
+                    if hold[i].is_none() && past(&plants[i]) {
+                        hold[i] = Some((plants[i].snapshot(), EndReason::Diverged));
                     }
                 }
+            }
+        }
+        // Every vessel where the period leaves it, then (tracking a time reference) the
+        // heading's sin/cos of all of them in lanes and each one's reference sample, then the
+        // outcomes one by one.
+        for i in 0..n {
+            self.end.held[i] = self.hold[i].take().map(|(snap, reason)| {
+                self.plants[i].restore(&snap);
+                reason
+            });
+        }
+        if let Goal::Reference(r) = &self.goal {
+            let end = &mut self.end;
+            for (psi, p) in end.psi.iter_mut().zip(&self.plants) {
+                *psi = p.plant().state()[2];
+            }
+            crate::trig::sin_cos_slice(&end.psi, &mut end.sin, &mut end.cos);
+            for i in 0..n {
+                end.samples[i] = end.sample(r, self.plants[i].plant().t());
             }
         }
         for (i, a) in actions.iter().enumerate() {
@@ -582,9 +663,8 @@ impl<P: TaskPlant> TaskBatch<P> {
     /// The end of sub-environment `i`'s step: outcome, reward, flags, autoreset.
     fn finish(&mut self, i: usize, action: &P::Action, out: &mut StepBuffers<'_>) -> Result<()> {
         let (o, z) = (i * OBS_DIM..(i + 1) * OBS_DIM, 3 * i..3 * i + 3);
-        let held = self.hold[i].take();
-        if let Some((snap, reason)) = held {
-            self.plants[i].restore(&snap);
+        let held = self.end.held[i];
+        if let Some(reason) = held {
             if reason == EndReason::None {
                 // Reset at this step: the first observation, reward 0.
                 self.observe(i, &mut out.obs[o], &mut out.z1[z]);
@@ -601,13 +681,19 @@ impl<P: TaskPlant> TaskBatch<P> {
         if let Goal::Path(path) = &self.goal {
             self.episodes[i].segment = path.advance(self.episodes[i].segment, self.plants[i].plant().state());
         }
-        let (obs, z1) = self.observation(i);
+        let (obs, z1) = match &self.goal {
+            Goal::Reference(_) => {
+                let (x, end) = (self.plants[i].plant().state(), &self.end);
+                self.task.observe_turned(x, &end.samples[i], (end.sin[i], end.cos[i]))
+            }
+            Goal::Path(_) => self.observation(i),
+        };
         let (r, outside) = self.reward(&z1, self.plants[i].values(action));
         let ep = &mut self.episodes[i];
         ep.elapsed += 1;
         let p = self.plants[i].plant();
         let nu = p.nu();
-        let reason = if let Some((_, reason)) = held {
+        let reason = if let Some(reason) = held {
             reason
         } else if (0..3).any(|j| nu[j].abs() > self.opts.nu_limit[j]) || obs.iter().any(|v| v.abs() > OBS_LIMIT) {
             EndReason::Diverged

@@ -54,6 +54,23 @@ pub trait TaskPlant: Clone + Send {
     /// Step every `plants[i]` by `h` under `inputs[i]`; `refused(i, plant)` for each whose step
     /// was refused (it did not move).
     fn step_each(plants: &mut [Self], inputs: &[Self::Input], h: f64, refused: impl FnMut(usize, &Self));
+    /// Take up to `substeps` steps of `h` of `plants` under `inputs` together, where the plant
+    /// type can: `taken[i]` is how many plant `i` took, stopping right after a step that left a
+    /// `watched[i]` plant with some `|nu_j| > limit_j`, and before a step
+    /// [`TaskPlant::step_each`] would refuse. The caller takes the remaining steps with
+    /// [`TaskPlant::step_each`]. The default takes none.
+    fn step_together(
+        plants: &mut [Self],
+        inputs: &[Self::Input],
+        h: f64,
+        substeps: u64,
+        watched: &[bool],
+        limit: Vector3<f64>,
+        taken: &mut [u64],
+    ) {
+        let _ = (plants, inputs, h, substeps, watched, limit);
+        taken.fill(0);
+    }
 }
 
 impl TaskPlant for Plant<AnyDisturbance> {
@@ -108,6 +125,19 @@ impl TaskPlant for Plant<AnyDisturbance> {
             }
             None
         });
+    }
+    fn step_together(
+        plants: &mut [Self],
+        taus: &[Vector3<f64>],
+        h: f64,
+        substeps: u64,
+        watched: &[bool],
+        limit: Vector3<f64>,
+        taken: &mut [u64],
+    ) {
+        // Groups of vessels in SIMD lanes, each group over all its substeps (plant_lanes).
+        let watch = crate::plant_lanes::Watch { watched, limit };
+        crate::plant_lanes::step_together(plants, taus, h, substeps, watch, taken);
     }
 }
 

@@ -214,6 +214,53 @@ fn an_unstable_plant_ends_episodes_as_diverged_or_non_finite_and_never_fails() {
 }
 
 #[test]
+fn a_vessel_that_runs_away_ends_the_same_alone_and_in_a_batch() {
+    // The anti-damped paper vessel under 300 N, several substeps per decision: the lanes take a
+    // group's substeps together and must stop where a vessel passes `nu_limit` (diverged: kept at
+    // that substep) or its next substep would not be finite (non_finite: kept before it), giving
+    // every sub-environment the steps it takes alone (one by one, no lanes).
+    let mut spec = ScenarioSpec::paper();
+    spec.saturation = SaturationSpec {
+        tau_max: [300.0, 350.0, 350.0],
+    };
+    let mut reasons = [0usize; 4];
+    // `nu_limit` 10 m/s stops the runaway first; 1e150 lets it run until a substep overflows.
+    for (dt, control_dt, limit) in [(0.05, 0.2, 10.0), (0.2, 0.6, 1e150)] {
+        spec.dt = dt;
+        let opts = EpisodeOptions {
+            control_dt,
+            nu_limit: Vector3::repeat(limit),
+            ..options(Autoreset::NextStep, false)
+        };
+        let n = 9;
+        let mut many = batch(&spec, n, opts);
+        let mut alone: Vec<TaskBatch> = (0..n).map(|_| batch(&spec, 1, opts)).collect();
+        for (i, one) in alone.iter_mut().enumerate() {
+            many.reset(i, Some(i as u64)).unwrap();
+            one.reset(0, Some(i as u64)).unwrap();
+        }
+        let (mut out, mut one) = (Out::new(n), Out::new(1));
+        for k in 0..150 {
+            let acts: Vec<Vector3<f64>> = (0..n).map(|i| action(k, i)).collect();
+            many.step(&acts, out.buffers()).unwrap();
+            for (i, env) in alone.iter_mut().enumerate() {
+                env.step(&acts[i..=i], one.buffers()).unwrap();
+                let at = format!("dt {dt} step {k} env {i}");
+                assert_eq!(&out.obs[i * OBS_DIM..(i + 1) * OBS_DIM], &one.obs[..], "{at}");
+                assert_eq!(out.reward[i].to_bits(), one.reward[0].to_bits(), "{at}");
+                assert_eq!(out.reason[i], one.reason[0], "{at}");
+                assert_eq!(out.t[i].to_bits(), one.t[0].to_bits(), "{at}");
+                reasons[usize::from(one.reason[0])] += 1;
+            }
+        }
+    }
+    assert!(
+        reasons[EndReason::Diverged as usize] > 0 && reasons[EndReason::NonFinite as usize] > 0,
+        "both ends met: {reasons:?}"
+    );
+}
+
+#[test]
 fn bad_input_is_refused_with_nothing_changed() {
     let spec = skjetne();
     let mut b = batch(&spec, 2, options(Autoreset::NextStep, true));

@@ -20,6 +20,41 @@ fn wrap_is_into_minus_pi_pi() {
 }
 
 #[test]
+fn wrap_skips_fmod_without_changing_a_bit() {
+    // `wrap_angle` takes `pi - a` as it is on [0, 2 pi) instead of calling `rem_euclid` there:
+    // the same bits as the plain formula everywhere, edges, signed zeros and NaN included.
+    let pi = std::f64::consts::PI;
+    let plain = |a: f64| pi - (pi - a).rem_euclid(2.0 * pi);
+    let mut a = vec![
+        0.0,
+        -0.0,
+        pi,
+        -pi,
+        2.0 * pi,
+        -2.0 * pi,
+        3.0 * pi,
+        1e-300,
+        -1e-300,
+        1e9,
+        -1e9,
+    ];
+    a.extend([f64::NAN, f64::INFINITY, f64::NEG_INFINITY]);
+    for k in [pi, -pi] {
+        a.extend([k.next_up(), k.next_down()]);
+    }
+    let mut state = 0x2545_f491_4f6c_dd1d_u64;
+    for _ in 0..100_000 {
+        state ^= state << 13;
+        state ^= state >> 7;
+        state ^= state << 17;
+        a.push((state >> 11) as f64 / (1u64 << 53) as f64 * 40.0 - 20.0);
+    }
+    for v in a {
+        assert_eq!(wrap_angle(v).to_bits(), plain(v).to_bits(), "a = {v:e}");
+    }
+}
+
+#[test]
 fn observation_is_in_the_body_frame() {
     let task = TrackingTask::new(
         Vector3::new(300.0, 350.0, 350.0),
