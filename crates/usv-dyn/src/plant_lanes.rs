@@ -15,7 +15,7 @@
 use nalgebra::{Vector3, Vector6};
 
 use crate::disturbance::Disturbance;
-use crate::plant::{next_grid, rates_still_water, Plant};
+use crate::plant::{next_grid, rates_still_water, Plant, MAX_T};
 use crate::real::{Isa, Lane, Lanes, Real, SameBits, V3};
 use crate::saturation::saturate;
 use crate::vessel::{CoriolisForm, Rot, VesselCoeffs};
@@ -71,6 +71,9 @@ pub(crate) fn step_group<const N: usize, I: Isa, D: Disturbance>(
     watch: Option<Watch<'_>>,
 ) -> u64 {
     debug_assert!(plants.len() == N && taus.len() == N);
+    if substeps == 0 {
+        return 0;
+    }
     let form = plants[0].model().vessel.coriolis_form();
     let mut clock = [(0.0, 0.0, 0u64, 0.0); N];
     let mut x = X::<Lanes<N, I>>::splat_from(&X {
@@ -111,19 +114,49 @@ pub(crate) fn step_group<const N: usize, I: Isa, D: Disturbance>(
     let h = Lanes::<N, I>::splat(dt);
     let still = plants.iter().all(|p| p.model().disturbance.is_zero());
 
-    let mut grid = [(0.0, 0u64, 0.0); N];
+    // The time grid (`Plant::next_time`): the first substep's point plant by plant (it may
+    // start a grid), then `n_grid + 1` on that grid, side by side: `t_grid + n dt`, the same
+    // operations, so the same bits.
+    let mut first = [(0.0, 0u64, 0.0); N];
+    for i in 0..N {
+        let Some(g) = next_grid(clock[i], dt) else { return 0 };
+        first[i] = g;
+    }
+    let t_grid = Lanes::<N, I>::new(first.map(|g| g.0));
+    let mut n_grid = Lanes::<N, I>::new(first.map(|g| g.1 as f64)); // exact below 2^53
+    let mut t = Lanes::<N, I>::new(clock.map(|c| c.0));
+    let mut t_next = Lanes::<N, I>::new(first.map(|g| g.2));
+    let max_t = Lanes::<N, I>::splat(MAX_T);
+    // `nu_limit` of the watched vessels (no limit for the others).
+    let limit = watch.map(|w| {
+        V3::<Lanes<N, I>>::new(
+            Lanes::new(std::array::from_fn(|i| {
+                if w.watched[i] {
+                    w.limit[0]
+                } else {
+                    f64::INFINITY
+                }
+            })),
+            Lanes::new(std::array::from_fn(|i| {
+                if w.watched[i] {
+                    w.limit[1]
+                } else {
+                    f64::INFINITY
+                }
+            })),
+            Lanes::new(std::array::from_fn(|i| {
+                if w.watched[i] {
+                    w.limit[2]
+                } else {
+                    f64::INFINITY
+                }
+            })),
+        )
+    });
     let mut h1 = V3::<Lanes<N, I>>::zeros();
     let mut taken = 0;
-    'substeps: while taken < substeps {
-        let (mut t, mut t_next, mut next) = ([0.0; N], [0.0; N], grid);
-        for i in 0..N {
-            let Some(g) = next_grid(clock[i], dt) else {
-                break 'substeps;
-            };
-            (t[i], t_next[i], next[i]) = (clock[i].0, g.2, g);
-        }
+    loop {
         // (No closures: they would not inherit the instruction set of the entry point.)
-        let (t, t_next) = (Lanes::<N, I>::new(t), Lanes::<N, I>::new(t_next));
         let (xn, h_start) = step_held(&mut Forces { plants, still }, &k, form, &x, &t, &t_next, h, tau_sat);
         let mut probe = xn.eta[0].nan_unless_finite();
         for v in [xn.eta[1], xn.eta[2], xn.nu[0], xn.nu[1], xn.nu[2]] {
@@ -132,26 +165,33 @@ pub(crate) fn step_group<const N: usize, I: Isa, D: Disturbance>(
         if <Lanes<N, I> as Real>::any(probe.is_nan()) {
             break; // not taken: the one-by-one path names the culprit
         }
-        (x, h1, grid, taken) = (xn, h_start, next, taken + 1);
-        for i in 0..N {
-            clock[i] = (grid[i].2, grid[i].0, grid[i].1, dt);
+        (x, h1, t, taken) = (xn, h_start, t_next, taken + 1);
+        if taken == substeps {
+            break;
         }
-        if let Some(w) = watch {
-            let past = (0..N).any(|i| {
-                let nu = x.nu.get(i);
-                w.watched[i] && (0..3).any(|j| nu[j].abs() > w.limit[j])
-            });
-            if past {
+        if let Some(lim) = &limit {
+            let mut past = x.nu[0].abs().gt(lim[0]);
+            for j in 1..3 {
+                past = <Lanes<N, I> as Real>::or(past, x.nu[j].abs().gt(lim[j]));
+            }
+            if <Lanes<N, I> as Real>::any(past) {
                 break;
             }
         }
+        let n_after = n_grid + Lanes::splat(1.0);
+        let t_after = t_grid + n_after * h;
+        let refused = <Lanes<N, I> as Real>::or(t_after.abs().gt(max_t), t_after.eq(t));
+        if <Lanes<N, I> as Real>::any(refused) {
+            break;
+        }
+        (n_grid, t_next) = (n_after, t_after);
     }
     if taken > 0 {
         for (i, p) in plants.iter_mut().enumerate() {
             let (e, n) = (x.eta.get(i), x.nu.get(i));
             p.commit_steps(
                 Vector6::new(e[0], e[1], e[2], n[0], n[1], n[2]),
-                grid[i],
+                (first[i].0, first[i].1 + taken - 1, t.0[i]),
                 dt,
                 tau_sat.get(i).to_vector(),
                 h1.get(i).to_vector(),
