@@ -18,6 +18,24 @@ use crate::integrator::{Rk4, System};
 use crate::plant::{rates, rates_jacobian};
 use crate::vessel::Vessel;
 
+/// Whether `A_k[(i, j)] = dF_i/dx_j` can be nonzero. The prediction model is still water with
+/// `g(eta) = 0` (eq. (5) with `H = 0`), so by [`rates_jacobian`] the continuous `A_c` has zero
+/// columns for `x`, `y` (nothing depends on the position), zeros in the rows of `nu'` under `eta`
+/// (eq. (5) has no `eta`) and `psi' = r`. `Phi' = A_c Phi` from `Phi(0) = I` then keeps, at every
+/// RK4 stage, columns 0 and 1 equal to `e_0`, `e_1`, rows 3-5 zero under `eta` and
+/// `Phi[2][0..3] = [0, 0, 1]`: each of these entries is a sum of products with an exact zero
+/// factor of `A_c` or of the previous stage (finite values), i.e. 0.0 bitwise whatever the state
+/// and input. The other 23 entries (the `1`s of the diagonal included) are kept; `B_k` is full
+/// (`Gamma` couples through `nu'`). The QP omits the zeros ([`super::qp::build`]); the test
+/// `discrete_jacobians_have_the_structural_zeros` checks them.
+pub const fn a_structural(i: usize, j: usize) -> bool {
+    match j {
+        0 | 1 => i == j,
+        2 => i <= 2,
+        _ => true,
+    }
+}
+
 /// State, `Phi` (column-major) and `Gamma` (column-major): 6 + 36 + 18.
 type Augmented = SVector<f64, 60>;
 

@@ -22,6 +22,7 @@ use clarabel::algebra::CscMatrix;
 use clarabel::solver::{SolverStatus, SupportedConeT};
 use nalgebra::{Matrix3, Matrix6, Vector3};
 
+use super::linearise::a_structural;
 use super::Linearisation;
 
 /// Where each block of the decision vector sits.
@@ -162,7 +163,8 @@ impl Triplets {
 /// on the zeros of the stage weight `Q` (fixed for a law): the stage blocks of `P` hold the
 /// diagonal and the nonzeros of `Q` (diagonal in [`super::MpcOptions`]: 6 entries instead of the
 /// 21 of a full block, which is what `P` costs clarabel in every interior-point iteration), the
-/// terminal block all 21 entries of the upper triangle of `P_N`.
+/// terminal block all 21 entries of the upper triangle of `P_N`; the dynamics rows hold the 23
+/// entries of `A_k` that are not zero by construction ([`a_structural`]) and all of `B_k`.
 pub fn build(lin: &Linearisation, terms: &QpTerms) -> Qp {
     let n = lin.a.len();
     let layout = Layout {
@@ -223,7 +225,8 @@ pub fn build(lin: &Linearisation, terms: &QpTerms) -> Qp {
         for ii in 0..6 {
             a.push(row + ii, layout.dx(k + 1) + ii, 1.0);
             if k > 0 {
-                for jj in 0..6 {
+                // Only the entries of A_k that can be nonzero (13 of 36 are zero by construction).
+                for jj in (0..6).filter(|&jj| a_structural(ii, jj)) {
                     a.push(row + ii, layout.dx(k) + jj, -lin.a[k][(ii, jj)]);
                 }
             }
