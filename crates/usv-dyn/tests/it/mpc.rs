@@ -4,6 +4,7 @@
 
 use clarabel::solver::SolverStatus;
 use nalgebra::{DMatrix, DVector, Matrix3, Matrix6, Matrix6x3, Vector3, Vector6};
+use usv_dyn::controller::mpc::linearise::a_structural;
 use usv_dyn::controller::mpc::{discrete_step, Linearise, MpcController, MpcOptions, OnInfeasible, Reuse, Terminal};
 use usv_dyn::guidance::{Guidance, PathPreview};
 use usv_dyn::plant::{rates, rates_jacobian};
@@ -112,6 +113,38 @@ fn discrete_jacobians_match_central_differences() {
                     "d F[{i}] / d z[{j}] at {s:?}: {an} vs {}",
                     col[i]
                 );
+            }
+        }
+    }
+}
+
+#[test]
+fn discrete_jacobians_have_the_structural_zeros() {
+    // The QP omits the entries of A_k outside `a_structural` (qp::build): they must be 0.0
+    // bitwise for every state and input (zero components, the kinks of |u|, included), both
+    // parameter sets and both Coriolis forms.
+    let mut seed = 7u64;
+    let mut rnd = move || {
+        seed = seed.wrapping_mul(6364136223846793005).wrapping_add(1442695040888963407);
+        (seed >> 11) as f64 / (1u64 << 53) as f64 * 2.0 - 1.0
+    };
+    for params in [VesselParams::cybership2_paper(), VesselParams::cybership2_skjetne2004()] {
+        for form in [CoriolisForm::SkewSymmetric, CoriolisForm::Printed] {
+            let vessel = Vessel::with_coriolis(params.clone(), form).unwrap();
+            for trial in 0..200 {
+                let mut x = Vector6::new(10.0 * rnd(), 10.0 * rnd(), 4.0 * rnd(), 2.0 * rnd(), rnd(), rnd());
+                if trial % 4 == 0 {
+                    x[3 + trial / 4 % 3] = 0.0;
+                }
+                let u = Vector3::new(300.0 * rnd(), 300.0 * rnd(), 300.0 * rnd());
+                let step = discrete_step(&vessel, &x, &u, 0.05, 1 + trial % 4).unwrap();
+                for i in 0..6 {
+                    for j in 0..6 {
+                        if !a_structural(i, j) {
+                            assert_eq!(step.a[(i, j)], 0.0, "A[{i}][{j}] at {x:?}, {u:?}");
+                        }
+                    }
+                }
             }
         }
     }
