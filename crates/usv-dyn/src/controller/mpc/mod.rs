@@ -791,14 +791,15 @@ impl<R: Reference> MpcController<R> {
                     .push(plan.lin.x_nom[k + 1] + Vector6::from_column_slice(&z[l.dx(k + 1)..l.dx(k + 1) + 6]));
             }
             let mut worst = (0.0, 0.0, None);
+            let sigma = plan.terms.slack_unit();
             for k in 1..=n {
                 for i in 0..3 {
-                    let s1 = z[l.s1(k) + i].max(0.0);
+                    let s1 = sigma * z[l.s1(k) + i].max(0.0);
                     if s1 / self.options.b1[i] > worst.0 {
                         worst = (s1 / self.options.b1[i], s1, Some(Signal::Z1(i)));
                     }
                     if l.soft_b2 {
-                        let s2 = z[l.s2(k) + i].max(0.0);
+                        let s2 = sigma * z[l.s2(k) + i].max(0.0);
                         if s2 / self.options.b2[i] > worst.0 {
                             worst = (s2 / self.options.b2[i], s2, Some(Signal::Z2(i)));
                         }

@@ -17,6 +17,12 @@
 //!
 //! with `e_k = x_bar_k - r_k` (heading wrapped), `z1 = eta - x_d`, `z2 = nu - nu_d`,
 //! `f_k = u_bar_k - u_ref_k` (`u_ref` the feed-forward of the reference).
+//!
+//! The slack variables of the decision vector are `s / sigma`, `sigma = 1 / sqrt(rho2)`
+//! ([`QpTerms::slack_unit`]): the same QP in other units (its optimum maps to the same `s`), in
+//! which the slack's quadratic weight is 1 instead of `rho2` (1e4 in the paper's options).
+//! clarabel's interior-point method is not scale invariant: in these units it needs 10.2
+//! iterations per QP of the paper run instead of 12.8 (BENCHMARKS.md, "MPC: a leaner QP").
 
 use clarabel::algebra::CscMatrix;
 use clarabel::solver::{SolverStatus, SupportedConeT};
@@ -59,11 +65,11 @@ impl Layout {
     pub fn dx(&self, k: usize) -> usize {
         (k - 1) * self.per_stage() + 3
     }
-    /// Index of `s1_k[0]`, `k = 1..N`.
+    /// Index of `s1_k[0]`, `k = 1..N` (in units of [`QpTerms::slack_unit`]).
     pub fn s1(&self, k: usize) -> usize {
         (k - 1) * self.per_stage() + 9
     }
-    /// Index of `s2_k[0]`, `k = 1..N` (only with [`Layout::soft_b2`]).
+    /// Index of `s2_k[0]`, `k = 1..N` (only with [`Layout::soft_b2`]; units as `s1`).
     pub fn s2(&self, k: usize) -> usize {
         (k - 1) * self.per_stage() + 12
     }
@@ -94,6 +100,13 @@ pub struct QpTerms {
     pub rho1: f64,
     /// Quadratic slack weight `rho2`.
     pub rho2: f64,
+}
+
+impl QpTerms {
+    /// `sigma = 1 / sqrt(rho2)`: the QP's slack variables are `s / sigma` (module docs).
+    pub fn slack_unit(&self) -> f64 {
+        1.0 / self.rho2.sqrt()
+    }
 }
 
 /// The data of one QP in clarabel's form.
@@ -198,7 +211,8 @@ pub fn build(lin: &Linearisation, terms: &QpTerms) -> Qp {
             q[c + ii] += 2.0 * terms.r[(ii, ii)] * f[ii];
         }
     }
-    // Cost: slacks.
+    // Cost: slacks, rho1 s + rho2 s^2 with s = sigma s'.
+    let sigma = terms.slack_unit();
     for k in 1..=n {
         let mut blocks = vec![layout.s1(k)];
         if layout.soft_b2 {
@@ -206,8 +220,8 @@ pub fn build(lin: &Linearisation, terms: &QpTerms) -> Qp {
         }
         for c in blocks {
             for ii in 0..3 {
-                p.push(c + ii, c + ii, 2.0 * terms.rho2);
-                q[c + ii] += terms.rho1;
+                p.push(c + ii, c + ii, 2.0 * terms.rho2 * sigma * sigma);
+                q[c + ii] += terms.rho1 * sigma;
             }
         }
     }
@@ -282,7 +296,7 @@ pub fn build(lin: &Linearisation, terms: &QpTerms) -> Qp {
             }
         }
     }
-    // Soft state constraints: +-(e_k,i + dx_k,i) - s_k,i <= b_i.
+    // Soft state constraints: +-(e_k,i + dx_k,i) - sigma s'_k,i <= b_i, -s'_k,i <= 0.
     for k in 1..=n {
         let e = lin.x_nom[k] - lin.x_ref[k];
         let mut groups = vec![(0usize, layout.s1(k), terms.b1)];
@@ -293,7 +307,7 @@ pub fn build(lin: &Linearisation, terms: &QpTerms) -> Qp {
             for ii in 0..3 {
                 for sign in [1.0, -1.0] {
                     a.push(row, layout.dx(k) + off + ii, sign);
-                    a.push(row, sc + ii, -1.0);
+                    a.push(row, sc + ii, -sigma);
                     b.push(bound[ii] - sign * e[off + ii]);
                     row += 1;
                 }
