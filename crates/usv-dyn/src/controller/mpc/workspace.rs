@@ -43,10 +43,12 @@ pub struct SolverSettings {
 }
 
 /// Clarabel's settings for the MPC's QPs: no presolve (no row is dropped, and data updates
-/// stay allowed), and the choices of `s`; the rest is clarabel's default.
+/// stay allowed), the choices of `s`, and interior-point steps to 0.998 of the way to the cone's
+/// boundary instead of clarabel's 0.99 ([`MAX_STEP_FRACTION`]); the rest is clarabel's default.
 pub fn settings(s: &SolverSettings) -> DefaultSettings<f64> {
     DefaultSettings {
         verbose: false,
+        max_step_fraction: MAX_STEP_FRACTION,
         presolve_enable: false,
         input_sparse_dropzeros: false,
         max_iter: s.max_iter,
@@ -58,6 +60,13 @@ pub fn settings(s: &SolverSettings) -> DefaultSettings<f64> {
         ..DefaultSettings::default()
     }
 }
+
+/// The fraction of the step to the cone's boundary an interior-point iteration takes (clarabel's
+/// `max_step_fraction`, default 0.99). The stopping tolerances are unchanged, so the answer is
+/// as accurate; the longer steps save iterations: per QP 10.4 -> 9.7 on the 40-s paper run,
+/// 9.0 -> 7.0 on the waypoint survey (0.995: 10.1, 8.0; 0.999: 9.5, 7.0; BENCHMARKS.md, "MPC: a
+/// leaner QP").
+pub const MAX_STEP_FRACTION: f64 = 0.998;
 
 /// A kept solver and the structure it was built for.
 struct Kept {
