@@ -3,11 +3,12 @@
 //! solve statistics (mean and p99 per control step, wall and thread CPU time). The speed figures
 //! of BENCHMARKS.md, "MPC".
 //!
-//! `cargo run --release --example mpc -- [duration_s] [repeats] [horizon] [sample_time_s] [paper|skjetne2004] [refine|norefine] [update|fresh] [equilibrate|noequilibrate] [tol]`
+//! `cargo run --release --example mpc -- [duration_s] [repeats] [horizon] [sample_time_s] [paper|skjetne2004] [refine|norefine] [update|fresh] [equilibrate|noequilibrate] [tol] [paper|waypoints]`
+//! (`waypoints`: the lawnmower survey, `WaypointsSpec::lawnmower()`, as the reference).
 use std::time::Instant;
 
 use usv_dyn::controller::mpc::Reuse;
-use usv_dyn::spec::{ControllerSpec, MpcSpec, ScenarioSpec};
+use usv_dyn::spec::{ControllerSpec, MpcSpec, ReferenceSpec, ScenarioSpec, WaypointsSpec};
 use usv_dyn::vessel::VesselParams;
 
 fn main() -> usv_dyn::Result<()> {
@@ -28,6 +29,9 @@ fn main() -> usv_dyn::Result<()> {
     }
     m.equilibrate = arg(8) == Some("equilibrate");
     m.tol = arg(9).map_or(m.tol, |s| s.parse().expect("tol"));
+    if arg(10) == Some("waypoints") {
+        spec.reference = ReferenceSpec::Waypoints(WaypointsSpec::lawnmower());
+    }
     spec.controller = ControllerSpec::Mpc(m);
     let mut best = f64::INFINITY;
     let mut last = None;
