@@ -49,18 +49,40 @@ impl System for Variational<'_> {
     type State = Augmented;
 
     fn deriv(&mut self, _t: f64, z: &Augmented, dz: &mut Augmented) -> Result<()> {
-        let x = Vector6::from_column_slice(&z.as_slice()[0..6]);
-        let phi = Matrix6::from_column_slice(&z.as_slice()[6..42]);
-        let gamma = Matrix6x3::from_column_slice(&z.as_slice()[42..60]);
+        let zs = z.as_slice();
+        let x = Vector6::from_column_slice(&zs[0..6]);
         let (a, b) = rates_jacobian(self.vessel, &x);
         let dx = rates(self.vessel, &x, &self.u);
-        let dphi = a * phi;
-        let dgamma = a * gamma + b;
         let out = dz.as_mut_slice();
         out[0..6].copy_from_slice(dx.as_slice());
-        out[6..42].copy_from_slice(dphi.as_slice());
-        out[42..60].copy_from_slice(dgamma.as_slice());
+        // Phi' = A_c Phi: columns 0 and 1 of A_c are zero, so those of Phi' are (a_structural).
+        out[6..18].fill(0.0);
+        for c in 2..6 {
+            let o = 6 + 6 * c;
+            a_c_mul(&a, &zs[o..o + 6], &mut out[o..o + 6]);
+        }
+        // Gamma' = A_c Gamma + B_c, B_c = [0; M^-1].
+        for c in 0..3 {
+            let o = 42 + 6 * c;
+            a_c_mul(&a, &zs[o..o + 6], &mut out[o..o + 6]);
+            for i in 3..6 {
+                out[o + i] += b[(i, c)];
+            }
+        }
         Ok(())
+    }
+}
+
+/// `out = A_c v` on the structure of [`rates_jacobian`]'s `A_c = [[0, dJ/dpsi nu, J(psi)], [0, 0,
+/// -M^-1 dn/dnu]]` (`J`'s third row and column `e_3`): 15 multiply-adds instead of 36 (the
+/// products with its exact zeros left out; the linearisation's cost was a fifth of the QP build
+/// and solve's besides clarabel).
+fn a_c_mul(a: &Matrix6<f64>, v: &[f64], out: &mut [f64]) {
+    out[0] = a[(0, 2)] * v[2] + a[(0, 3)] * v[3] + a[(0, 4)] * v[4];
+    out[1] = a[(1, 2)] * v[2] + a[(1, 3)] * v[3] + a[(1, 4)] * v[4];
+    out[2] = v[5];
+    for i in 3..6 {
+        out[i] = a[(i, 3)] * v[3] + a[(i, 4)] * v[4] + a[(i, 5)] * v[5];
     }
 }
 
