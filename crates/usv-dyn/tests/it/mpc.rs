@@ -130,7 +130,7 @@ fn discrete_jacobians_have_the_structural_zeros() {
     };
     for params in [VesselParams::cybership2_paper(), VesselParams::cybership2_skjetne2004()] {
         for form in [CoriolisForm::SkewSymmetric, CoriolisForm::Printed] {
-            let vessel = Vessel::with_coriolis(params.clone(), form).unwrap();
+            let vessel = Vessel::with_coriolis(params, form).unwrap();
             for trial in 0..200 {
                 let mut x = Vector6::new(10.0 * rnd(), 10.0 * rnd(), 4.0 * rnd(), 2.0 * rnd(), rnd(), rnd());
                 if trial % 4 == 0 {
