@@ -362,7 +362,7 @@ impl<D: Disturbance> Plant<D> {
         check::positive("dt", dt)?;
         let tau_sat = self.model.saturation.apply(tau);
         let st = self.integrate(&HeldForce(tau_sat), SVector::zeros(), dt)?;
-        self.commit(st.s.x, st.grid, dt, st.tau, st.h);
+        self.commit_steps(st.s.x, st.grid, dt, st.tau, st.h, 1);
         Ok(())
     }
 
@@ -417,20 +417,9 @@ impl<D: Disturbance> Plant<D> {
         (self.t, self.t_grid, self.n_grid, self.dt_grid)
     }
 
-    /// Take a computed step: the new state `x` at the grid point `grid` ([`Plant::next_time`]).
-    pub(crate) fn commit(
-        &mut self,
-        x: Vector6<f64>,
-        grid: (f64, u64, f64),
-        dt: f64,
-        tau_sat: Vector3<f64>,
-        h: Vector3<f64>,
-    ) {
-        self.commit_steps(x, grid, dt, tau_sat, h, 1);
-    }
-
-    /// [`Plant::commit`] of the last of `steps` steps of `dt` taken together (the lanes of
-    /// [`crate::plant_lanes`]): `grid` and `h` are the last step's.
+    /// Take `steps` computed steps of `dt` (one, or a run of them taken together in the lanes of
+    /// [`crate::plant_lanes`]): the new state `x` at the grid point `grid` ([`Plant::next_time`])
+    /// of the last, the force `tau_sat` held over them and `H` at the last one's start.
     pub(crate) fn commit_steps(
         &mut self,
         x: Vector6<f64>,

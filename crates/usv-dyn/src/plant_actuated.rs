@@ -137,7 +137,7 @@ impl<D: Disturbance, S: ActuatorSet> ActuatedPlant<D, S> {
                 what: format!("actuators[{i}] ({})", self.set.labels()[i]),
             });
         }
-        self.plant.commit(st.s.x, st.grid, dt, st.tau, st.h);
+        self.plant.commit_steps(st.s.x, st.grid, dt, st.tau, st.h, 1);
         self.xa = st.s.xa;
         self.commands = c;
         Ok(())
